@@ -44,7 +44,12 @@ add_executable(control_tests
   unit/sim/sim_test.cpp)
 target_link_libraries(control_tests PRIVATE papilio_app papilio_control papilio_sim GTest::gtest_main)
 target_compile_definitions(control_tests PRIVATE PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(control_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+gtest_discover_tests(control_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-ControlLoopProperty.*" PROPERTIES TIMEOUT 900)
+# The property tests check one property each over the same forty random flights, made once per
+# process: one ctest test for the suite flies them once, where a test per property would fly them
+# nine times. gtest still reports each property that fails by name.
+add_test(NAME ControlLoopProperty COMMAND control_tests --gtest_filter=ControlLoopProperty.*)
+set_tests_properties(ControlLoopProperty PROPERTIES TIMEOUT 900)
 
 # Counts heap allocations in the steady-state tick (its own binary: it replaces operator new).
 add_executable(alloc_tests alloc/alloc_test.cpp)

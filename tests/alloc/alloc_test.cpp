@@ -1,7 +1,8 @@
 // DESIGN.md, "One tick": the steady-state tick allocates no memory. This binary replaces the global
 // operator new/delete with counting versions (malloc/free underneath), builds the default sculpture
 // from config/sim.toml in lockstep, runs it past start-up, and then counts the allocations of
-// 10,000 ticks through ControlLoop::run.
+// 10,000 ticks through ControlLoop::run (1,000 under qemu-user and the sanitizers,
+// support/slow_builds.hpp).
 //
 // Under AddressSanitizer this works unchanged: a program's own operator new takes precedence over
 // the sanitizer runtime's, and the malloc/free underneath are still ASan's, so leaks, overflows and
@@ -24,8 +25,12 @@
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
+#include "../support/slow_builds.hpp"
 
 namespace {
+// 100 s of steady flight at 100 Hz natively; 10 s under qemu or the sanitizers.
+constexpr long kSteadyTicks = papilio::testing::slow_build_share(10000L, 10);
+
 std::atomic<long> g_allocations{0};
 std::atomic<bool> g_counting{false};
 
@@ -218,27 +223,27 @@ TEST(AllocationCounter, SeesTheLibrarysAllocations) {
   EXPECT_GT(c.stop(), 10);
 }
 
-TEST_F(SteadyState, TenThousandTicksAllocateNothing) {
+TEST_F(SteadyState, ThousandsOfTicksAllocateNothing) {
   const auto tick0 = w->loop->sample().tick;
   Counting c;
-  const bool more = w->loop->run(10000, nullptr);
+  const bool more = w->loop->run(kSteadyTicks, nullptr);
   const long n = c.stop();
   EXPECT_TRUE(more);
-  EXPECT_EQ(w->loop->sample().tick - tick0, 10000);
+  EXPECT_EQ(w->loop->sample().tick - tick0, kSteadyTicks);
   EXPECT_EQ(w->loop->sample().state, control::SafetyState::running);
-  EXPECT_EQ(n, 0) << "heap allocations in 10,000 steady-state ticks";
+  EXPECT_EQ(n, 0) << "heap allocations in " << kSteadyTicks << " steady-state ticks";
 }
 
-TEST_F(SteadyState, TenThousandTicksWithAnObserverAllocateNothing) {
+TEST_F(SteadyState, ThousandsOfTicksWithAnObserverAllocateNothing) {
   Tally tally;
   Counting c;
-  const bool more = w->loop->run(10000, &tally);
+  const bool more = w->loop->run(kSteadyTicks, &tally);
   const long n = c.stop();
   EXPECT_TRUE(more);
-  EXPECT_EQ(tally.ticks, 10000);
-  EXPECT_EQ(tally.running, 10000);
+  EXPECT_EQ(tally.ticks, kSteadyTicks);
+  EXPECT_EQ(tally.running, kSteadyTicks);
   EXPECT_NE(tally.sum, 0.0);
-  EXPECT_EQ(n, 0) << "heap allocations in 10,000 observed steady-state ticks";
+  EXPECT_EQ(n, 0) << "heap allocations in " << kSteadyTicks << " observed steady-state ticks";
 }
 
 TEST_F(SteadyState, AnAllocationInTheTickWouldBeCaught) {
@@ -304,7 +309,7 @@ class Advancing final : public control::TickObserver {
   std::int64_t period_;
 };
 
-TEST(SimWorldSteadyState, TenThousandTicksAllocateNothing) {
+TEST(SimWorldSteadyState, ThousandsOfTicksAllocateNothing) {
   const app::Settings s = app::load_settings(std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml");
   flight::FlightModel model(s.flight);
   model.set_manual_speed(s.manual_speed);
@@ -320,12 +325,12 @@ TEST(SimWorldSteadyState, TenThousandTicksAllocateNothing) {
   ASSERT_TRUE(loop.run(500, &obs));
   obs.ticks = obs.running = 0;
   Counting c;
-  const bool more = loop.run(10000, &obs);
+  const bool more = loop.run(kSteadyTicks, &obs);
   const long n = c.stop();
   EXPECT_TRUE(more);
-  EXPECT_EQ(obs.ticks, 10000);
-  EXPECT_EQ(obs.running, 10000) << "still flying: the servos followed (no tracking or bus fault)";
-  EXPECT_EQ(n, 0) << "heap allocations in 10,000 steady-state ticks";
+  EXPECT_EQ(obs.ticks, kSteadyTicks);
+  EXPECT_EQ(obs.running, kSteadyTicks) << "still flying: the servos followed (no tracking or bus fault)";
+  EXPECT_EQ(n, 0) << "heap allocations in " << kSteadyTicks << " steady-state ticks";
 }
 
 }  // namespace

@@ -129,11 +129,14 @@ TEST(Cli, TraceHeaderMatchesTheContract) {
 TEST(Cli, SameSeedGivesByteIdenticalTracesAndAnotherSeedDoesNot) {
   TempDir dir;
   const auto a = dir / "a.csv", b = dir / "b.csv", c = dir / "c.csv";
-  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", "20", "--trace", a.string()}, dir).exit_code, 0);
-  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", "20", "--trace", b.string()}, dir).exit_code, 0);
-  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", "20", "--seed", "7", "--trace", c.string()}, dir)
-                .exit_code,
-            0);
+  // 20 s of flight natively, 5 s under qemu or the sanitizers; a trace holds about 34 kB a second.
+  const std::string seconds = std::to_string(papilio::testing::slow_build_share(20, 4));
+  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--trace", a.string()}, dir).exit_code, 0);
+  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--trace", b.string()}, dir).exit_code, 0);
+  ASSERT_EQ(
+      papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--seed", "7", "--trace", c.string()}, dir)
+          .exit_code,
+      0);
   const std::string ta = read_file(a), tb = read_file(b), tc = read_file(c);
   EXPECT_GT(ta.size(), 100000u);
   EXPECT_TRUE(ta == tb) << "two runs with the same seed differ";

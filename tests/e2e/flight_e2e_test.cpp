@@ -1,16 +1,21 @@
 // MODEL.md §5.8: with the defaults, the butterfly reaches every keypoint of the default path and
-// stays inside its altitude band for ten simulated minutes.
+// stays inside its altitude band for ten simulated minutes. Under qemu-user and the sanitizers the
+// flights are shorter (support/slow_builds.hpp): the same checks over a share of the time.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <set>
 
 #include "papilio/app/config.hpp"
 #include "papilio/flight/model.hpp"
+#include "../support/slow_builds.hpp"
 
 namespace {
 
 using papilio::app::load_settings;
 using papilio::flight::FlightModel;
+using papilio::testing::slow_build_share;
 
 const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
 
@@ -42,9 +47,15 @@ FlightOutcome fly(const papilio::app::Settings& s, double seconds) {
 TEST(DefaultFlight, ReachesEveryKeypointAndHoldsItsAltitudeBandForTenMinutes) {
   const auto s = load_settings(kSim);
   ASSERT_EQ(s.flight.wing_triangles, 2096);
-  const FlightOutcome o = fly(s, 600.0);
+  // Natively ten minutes; a lap of the default path takes about 6.5 s, so at least ten arrivals at
+  // each keypoint leaves room. Under qemu or the sanitizers, 30 s
+  // and at least one arrival each.
+  const double seconds = slow_build_share(600.0, 20);
+  const long min_arrivals = std::max(1L, std::lround(10.0 * seconds / 600.0));
+  const FlightOutcome o = fly(s, seconds);
   for (std::size_t k = 0; k < o.arrivals_per_keypoint.size(); ++k)
-    EXPECT_GE(o.arrivals_per_keypoint[k], 10) << "keypoint " << k + 1 << " was rarely or never reached";
+    EXPECT_GE(o.arrivals_per_keypoint[k], min_arrivals)
+        << "keypoint " << k + 1 << " was rarely or never reached in " << seconds << " s";
   EXPECT_GE(o.z_min, s.altitude_band_m[0]);
   EXPECT_LE(o.z_max, s.altitude_band_m[1]);
   // It flies, rather than creeping: a monarch's foraging speed is of the order of 1–3 m/s.
@@ -53,11 +64,13 @@ TEST(DefaultFlight, ReachesEveryKeypointAndHoldsItsAltitudeBandForTenMinutes) {
 }
 
 TEST(DefaultFlight, FliesTheLoopWithOtherVortexSeedsAndTheSwallowtail) {
-  // The defaults are not tuned to one lucky seed.
+  // The defaults are not tuned to one lucky seed. Two minutes each natively, 20 s under
+  // qemu or the sanitizers.
+  const double seconds = slow_build_share(120.0, 6);
   for (std::uint64_t seed : {2u, 3u, 4u}) {
     auto s = load_settings(kSim);
     s.flight.seed = seed;
-    const FlightOutcome o = fly(s, 120.0);
+    const FlightOutcome o = fly(s, seconds);
     for (std::size_t k = 0; k < o.arrivals_per_keypoint.size(); ++k)
       EXPECT_GE(o.arrivals_per_keypoint[k], 1) << "seed " << seed << ", keypoint " << k + 1;
     EXPECT_GE(o.z_min, s.altitude_band_m[0]) << "seed " << seed;
@@ -66,7 +79,7 @@ TEST(DefaultFlight, FliesTheLoopWithOtherVortexSeedsAndTheSwallowtail) {
   auto s = load_settings(kSim);
   s.flight.species = papilio::flight::Species::swallowtail;
   s.flight.wing_triangles = 4132;
-  const FlightOutcome o = fly(s, 120.0);
+  const FlightOutcome o = fly(s, seconds);
   for (std::size_t k = 0; k < o.arrivals_per_keypoint.size(); ++k)
     EXPECT_GE(o.arrivals_per_keypoint[k], 1) << "swallowtail, keypoint " << k + 1;
   EXPECT_GE(o.z_min, s.altitude_band_m[0]);

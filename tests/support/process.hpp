@@ -16,6 +16,8 @@
 #include <thread>
 #include <vector>
 
+#include "slow_builds.hpp"
+
 namespace papilio::testing {
 
 struct ProcessResult {
@@ -75,16 +77,6 @@ inline int elf_machine(const char* path) {
   argv.push_back(nullptr);
   execv(argv[0], argv.data());
   _exit(127);
-}
-
-/// How much slower programs start and run here: 1, or 5 in a cross build whose tests run under
-/// qemu-user. Delays before a signal scale with it (never an assertion's bound).
-inline int emulation_slowdown() {
-#ifdef PAPILIO_TEST_EMULATOR
-  return 5;
-#else
-  return 1;
-#endif
 }
 
 /// Starts `args` (args[0] the program) with stdout and stderr to files in `dir`. When

@@ -37,12 +37,13 @@ using namespace std::chrono_literals;
 inline const std::string kBin = PAPILIO_BINARY;
 inline const std::string kSource = PAPILIO_SOURCE_DIR;
 
-/// Under ASan+UBSan everything is slower; waits get longer bounds (never asserted on).
+/// Under ASan+UBSan and under qemu-user everything is slower; waits get longer bounds (never
+/// asserted on).
 inline int slow_factor() {
 #if defined(__SANITIZE_ADDRESS__)
   return 4;
 #else
-  return 1;
+  return papilio::testing::emulation_slowdown();
 #endif
 }
 

@@ -396,7 +396,9 @@ TEST(ModbusBus, WriteNeverWaitsForASlowBoardAndTheNewestFrameWins) {
 
 TEST(ModbusBus, ADeadBoardMakesTheBusFailAndItRecoversWhenTheBoardIsBack) {
   mb::BusConfig c = one_board(mb::Transport::tcp, 4);
-  c.response_timeout_s = 0.02;
+  // Short, so the half second of silence gives many timeouts; scaled, so an answered request is
+  // never late on a slow run (under qemu one was, and counted a timeout the board never caused).
+  c.response_timeout_s = 0.02 * papilio::testing::modbus::slow_factor();
   auto o = emulated(c);
   o.faults.silent_at_s = 0.3;
   o.faults.silent_for_s = 0.5;

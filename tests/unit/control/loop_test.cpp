@@ -27,6 +27,7 @@
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
+#include "../../support/slow_builds.hpp"
 
 namespace papilio::control {
 namespace {
@@ -799,7 +800,8 @@ TEST(ControlLoop, ConsecutiveRunCallsKeepToTheFixedPeriod) {
 // manual or flight speed and tempo toward random keypoints, in half the runs an e-stop (held, a
 // reset refused while held, release, reset, homing again), then a requested stop to the park pose.
 // The runs are made once and shared; each TEST below checks one property over all of them, so a
-// failure names the property that broke.
+// failure names the property that broke. They share one process: ctest runs the whole
+// ControlLoopProperty suite as one test (tests/CMakeLists.txt), or each TEST would fly all forty.
 
 struct Scenario {
   double duration_s = 0;
@@ -982,7 +984,9 @@ const std::vector<ConfigResult>& random_runs() {
   static const std::vector<ConfigResult> runs = [] {
     std::mt19937_64 rng(20240601);
     std::vector<ConfigResult> out;
-    for (int n = 0; n < 40; ++n) out.push_back(run_random_config(rng, n));
+    // Forty natively; under qemu-user the first eight of the same forty (support/slow_builds.hpp).
+    const int configs = papilio::testing::emulated_share(40, 5);
+    for (int n = 0; n < configs; ++n) out.push_back(run_random_config(rng, n));
     return out;
   }();
   return runs;
