@@ -85,7 +85,7 @@ class Tmux {
 // The shell command for the window: the tool, then its exit code and the terminal's modes, and a
 // pause so the screen can still be read.
 std::string window_command(const Sculpture& s) {
-  return "TERM=screen " + kBin + " bench --config " + s.config() +
+  return "TERM=screen " + papilio::testing::emulator_prefix() + kBin + " bench --config " + s.config() +
          " interactive; code=$?; modes=$(stty -a | tr ' ' '\\n' | grep -E '^-?(icanon|echo)$' | tr '\\n' ' '); "
          "echo \"exit=$code modes: ${modes}end\"; sleep 60";
 }
@@ -173,11 +173,7 @@ class Pty {
       dup2(slave_, 2);
       ::close(master_);
       setenv("TERM", "xterm", 1);
-      std::vector<char*> argv;
-      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
+      papilio::testing::exec_program(args);
     }
   }
   ~Pty() {

@@ -79,6 +79,16 @@ inline int elf_machine(const char* path) {
   _exit(127);
 }
 
+/// What a shell command line puts before a program built here, as exec_program() does: the
+/// emulator and a space in a cross build, else nothing.
+inline std::string emulator_prefix() {
+#ifdef PAPILIO_TEST_EMULATOR
+  return std::string(PAPILIO_TEST_EMULATOR) + " ";
+#else
+  return {};
+#endif
+}
+
 /// Starts `args` (args[0] the program) with stdout and stderr to files in `dir`. When
 /// `signal_after_ms` > 0, sends `sig` after that delay (times emulation_slowdown()). Waits for the exit.
 inline ProcessResult run_process(const std::vector<std::string>& args, const std::filesystem::path& dir,

@@ -65,6 +65,7 @@ bool MaestroServoBus::prepare_device() {
 Status MaestroServoBus::open() {
   if (open_) return Status::ok;
   open_error_.clear();
+  unread_errors_.store(0, std::memory_order_relaxed);
   if (config_.link == Link::usb && !seam_) {
     seam_ = make_default_usb_seam(open_error_);
     if (!seam_) {
@@ -146,6 +147,7 @@ Status MaestroServoBus::read(ServoFeedback& feedback) {
   if (!config_.feedback) return Status::unsupported;
   feedback_.take(last_feedback_);
   feedback = last_feedback_.fb;
+  feedback.fault_bits |= unread_errors_.exchange(0, std::memory_order_acq_rel);
   feedback.age_ns = monotonic_ns() - last_feedback_.stamp_ns;
   return Status::ok;
 }
@@ -273,6 +275,7 @@ bool MaestroServoBus::read_feedback(ServoFeedback& fb) {
   }
   fb.fault_bits = errors;
   if (errors != 0) {
+    unread_errors_.fetch_or(errors, std::memory_order_acq_rel);
     stats_.device_errors.fetch_add(1, std::memory_order_relaxed);
     const bool timed_out = (errors & error::serial_timeout) != 0;
     if (timed_out) stats_.serial_timeouts.fetch_add(1, std::memory_order_relaxed);

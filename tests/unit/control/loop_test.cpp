@@ -980,13 +980,14 @@ ConfigResult run_random_config(std::mt19937_64& rng, int n) {
   return r;
 }
 
+// Forty natively; under qemu-user the first eight of the same forty (support/slow_builds.hpp).
+constexpr int kRandomConfigs = papilio::testing::emulated_share(40, 5);
+
 const std::vector<ConfigResult>& random_runs() {
   static const std::vector<ConfigResult> runs = [] {
     std::mt19937_64 rng(20240601);
     std::vector<ConfigResult> out;
-    // Forty natively; under qemu-user the first eight of the same forty (support/slow_builds.hpp).
-    const int configs = papilio::testing::emulated_share(40, 5);
-    for (int n = 0; n < configs; ++n) out.push_back(run_random_config(rng, n));
+    for (int n = 0; n < kRandomConfigs; ++n) out.push_back(run_random_config(rng, n));
     return out;
   }();
   return runs;
@@ -1012,7 +1013,8 @@ TEST(ControlLoopProperty, EveryRandomRunHomesFliesAndParksAtItsParkPose) {
     }
     ticks += r.ticks;
   }
-  EXPECT_GT(ticks, 40 * 1000);
+  EXPECT_EQ(random_runs().size(), static_cast<std::size_t>(kRandomConfigs));
+  EXPECT_GT(ticks, kRandomConfigs * 1000);
 }
 
 TEST(ControlLoopProperty, CommandsNeverLeaveTheSoftLimits) {
@@ -1049,7 +1051,7 @@ TEST(ControlLoopProperty, CommandsAreContinuousAcrossTheResumeAfterAnEstop) {
     EXPECT_LE(r.resume_gap_cmd, 1.0 + 1e-6) << r.what << ": the command jumped by " << r.resume_gap_cmd
                                            << " x vmax·period at the resume";
   }
-  EXPECT_GE(resumes, 10);
+  EXPECT_GE(resumes, kRandomConfigs / 4);  // half the configs press the e-stop
 }
 
 void expect_phases_coupled(bool prefer_tempo) {

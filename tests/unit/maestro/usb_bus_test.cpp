@@ -116,14 +116,22 @@ TEST(MaestroUsbBus, DeviceErrorsAreReportedCountedAndCleared) {
   ASSERT_TRUE(eventually([&] { return bus.stats().frames_ok >= 2; }));
   usb.with(0, [](auto& m) { m.raise_errors(mm::error::serial_timeout); return 0; });  // it tripped: servos off
   usb.take_log();
-  hal::ServoFeedback fb;
+  // The bus reads the error and clears it, and newer readings (error register 0) follow before this
+  // reader looks: it still gets the error, once.
+  ASSERT_TRUE(eventually([&] {
+    bus.write(frame_of({1500.0}));  // the bus works frame by frame
+    return usb.with(0, [](auto& m) { return m.errors(); }) == 0;
+  }));
+  const auto frames = bus.stats().frames_ok;
   ASSERT_TRUE(eventually([&] {
     bus.write(frame_of({1500.0}));
-    bus.read(fb);
-    return fb.fault_bits != 0;
+    return bus.stats().frames_ok >= frames + 3;
   }));
+  hal::ServoFeedback fb;
+  ASSERT_EQ(bus.read(fb), hal::Status::ok);
   EXPECT_EQ(fb.fault_bits, mm::error::serial_timeout);
-  ASSERT_TRUE(eventually([&] { return usb.with(0, [](auto& m) { return m.errors(); }) == 0; }));
+  ASSERT_EQ(bus.read(fb), hal::Status::ok);
+  EXPECT_EQ(fb.fault_bits, 0u) << "reported once, not for ever";
   const auto log = usb.take_log();
   EXPECT_NE(std::find(log.begin(), log.end(), mm::usb_clear_errors()), log.end());
   EXPECT_EQ(bus.stats().device_errors, 1u);

@@ -98,6 +98,10 @@ class MaestroServoBus final : public ServoBus {
   modbus::LatestMailbox<ServoFrame> frames_;
   modbus::LatestMailbox<StampedFeedback> feedback_;
   StampedFeedback last_feedback_{};
+  // Error bits the Maestro reported that no read() has returned yet. The feedback mailbox keeps only
+  // the newest reading, and the error register reads 0 again once cleared, so without this a
+  // reader slower than the bus thread could miss an error altogether.
+  std::atomic<std::uint32_t> unread_errors_{0};
   std::atomic<bool> want_enabled_{false};
   std::atomic<std::uint32_t> wake_{0};
   std::atomic<bool> stop_{false};
