@@ -12,6 +12,11 @@ option(PAPILIO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSaniti
 option(PAPILIO_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PAPILIO_BUILD_BENCH "Build the Google Benchmark programs" ON)
 
+# The presets build in unity mode (CMAKE_UNITY_BUILD: a target's sources compiled eight to a
+# translation unit), with precompiled headers (cmake/PrecompiledHeaders.cmake): a clean Release
+# build on 2 cores took 5m16 without either and 3m00 with both, and make test builds three times.
+# Sources therefore keep their file-local names distinct within a target. For quick edit-compile
+# cycles on one file, configure with -DCMAKE_UNITY_BUILD=OFF.
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()

@@ -6,6 +6,7 @@ add_library(papilio_app STATIC
   src/modbus_settings.cpp
   src/run.cpp
   src/sim_world.cpp
+  src/stop_signals.cpp
   src/telemetry.cpp
   src/trace.cpp)
 target_include_directories(papilio_app PUBLIC include)

@@ -16,6 +16,7 @@
 #include "../unit/bench/bench_support.hpp"
 #include "papilio/app/bench_files.hpp"
 #include "papilio/app/config.hpp"
+#include "../support/paths.hpp"
 
 namespace {
 
@@ -25,7 +26,7 @@ using papilio::testing::run_process;
 using papilio::testing::modbus::eventually;
 using namespace std::chrono_literals;
 
-const std::string kBin = PAPILIO_BINARY;
+using papilio::testing::kBin;
 const std::string kTmux = "/usr/bin/tmux";
 
 // Joints by index: 1 is left_fore_flap, 9 the abdomen.

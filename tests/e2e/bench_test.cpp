@@ -12,6 +12,7 @@
 #include "../unit/bench/bench_support.hpp"
 #include "papilio/app/bench_files.hpp"
 #include "papilio/app/config.hpp"
+#include "../support/paths.hpp"
 
 namespace {
 
@@ -21,7 +22,7 @@ using papilio::testing::run_process;
 using papilio::testing::modbus::Child;
 using namespace std::chrono_literals;
 
-const std::string kBin = PAPILIO_BINARY;
+using papilio::testing::kBin;
 
 // The default sculpture copied to a fresh folder, and `papilio bench` run on it.
 struct Bench : papilio::testing::SimSculpture {

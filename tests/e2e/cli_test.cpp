@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "../support/process.hpp"
+#include "../support/paths.hpp"
 
 namespace {
 
@@ -15,8 +16,8 @@ using papilio::testing::read_file;
 using papilio::testing::run_process;
 using papilio::testing::TempDir;
 
-const std::string kBin = PAPILIO_BINARY;
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kBin;
+using papilio::testing::kSim;
 
 ProcessResult papilio(const std::vector<std::string>& args, const TempDir& dir) {
   std::vector<std::string> full{kBin};

@@ -10,6 +10,7 @@
 #include "papilio/app/config.hpp"
 #include "papilio/flight/model.hpp"
 #include "../support/slow_builds.hpp"
+#include "../support/paths.hpp"
 
 namespace {
 
@@ -17,7 +18,7 @@ using papilio::app::load_settings;
 using papilio::flight::FlightModel;
 using papilio::testing::slow_build_share;
 
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kSim;
 
 struct FlightOutcome {
   std::vector<long> arrivals_per_keypoint;

@@ -8,6 +8,7 @@
 
 #include "../support/process.hpp"
 #include "../support/trace.hpp"
+#include "../support/paths.hpp"
 
 namespace {
 
@@ -19,8 +20,8 @@ using papilio::testing::Trace;
 
 Trace load(const std::filesystem::path& p) { return papilio::testing::load_trace(p); }
 
-const std::string kBin = PAPILIO_BINARY;
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kBin;
+using papilio::testing::kSim;
 
 TEST(Sculpture, EstopCutsPowerOnTheNextTickAndNothingMovesUntilReset) {
   TempDir dir;

@@ -21,6 +21,7 @@
 #include "papilio/app/sim_world.hpp"
 #include "papilio/app/status.hpp"
 #include "papilio/control/loop.hpp"
+#include "../support/paths.hpp"
 
 namespace papilio::app {
 namespace {
@@ -28,7 +29,7 @@ namespace {
 using namespace std::chrono_literals;
 using papilio::testing::TempDir;
 
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kSim;
 constexpr std::int64_t kMs = 1000000;
 
 // Records what the service would have told systemd.

@@ -18,6 +18,7 @@
 #include "papilio/app/bench_rig.hpp"
 #include "papilio/app/commands.hpp"
 #include "papilio/app/config.hpp"
+#include "papilio/app/stop_signals.hpp"
 
 namespace papilio::app {
 
@@ -29,9 +30,6 @@ constexpr int kExitUsage = 2;
 constexpr double kSettleS = 0.3;
 
 std::atomic<BenchRig*> g_rig{nullptr};
-std::atomic<bool> g_stop{false};
-
-void on_stop_signal(int) { g_stop.store(true); }
 void on_estop_signal(int) {
   if (auto* r = g_rig.load()) r->request_estop();
 }
@@ -42,12 +40,9 @@ void on_reset_signal(int) {
 // The signals of `papilio run`: SIGINT/SIGTERM stop (here: hold, then let go), SIGUSR1 latches the
 // e-stop, SIGUSR2 resets it. SIGHUP (the terminal went away) stops too.
 void install_signals() {
+  catch_stop_signals({SIGHUP});
   struct sigaction sa {};
   sigemptyset(&sa.sa_mask);
-  sa.sa_handler = on_stop_signal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-  sigaction(SIGHUP, &sa, nullptr);
   sa.sa_handler = on_estop_signal;
   sigaction(SIGUSR1, &sa, nullptr);
   sa.sa_handler = on_reset_signal;
@@ -164,7 +159,7 @@ int carry_out(BenchRig& rig, std::optional<std::size_t> joint, const std::string
     return std::nullopt;
   };
   while (rig.busy()) {
-    if (g_stop.exchange(false)) {
+    if (stop_requested().exchange(false)) {
       rig.hold();
       interrupted = true;
     }
@@ -172,7 +167,7 @@ int carry_out(BenchRig& rig, std::optional<std::size_t> joint, const std::string
     if (auto code = safety_exit()) return *code;
   }
   const double settle_until = rig.time_s() + kSettleS;
-  while (rig.time_s() < settle_until && !g_stop.load()) {
+  while (rig.time_s() < settle_until && !stop_requested().load()) {
     rig.tick();
     if (auto code = safety_exit()) return *code;
   }
@@ -390,7 +385,7 @@ int cmd_interactive(const Settings& s, const BenchArgs& a) {
   if (!rig) return code;
   g_rig.store(rig.get());
   install_signals();
-  const int r = run_bench_interactive(*rig, g_stop);
+  const int r = run_bench_interactive(*rig, stop_requested());
   g_rig.store(nullptr);
   return r;
 }

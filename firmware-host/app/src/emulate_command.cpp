@@ -12,6 +12,7 @@
 
 #include "papilio/app/commands.hpp"
 #include "papilio/app/config.hpp"
+#include "papilio/app/stop_signals.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/sim/modbus_emulator.hpp"
 
@@ -20,9 +21,6 @@ namespace papilio::app {
 namespace {
 
 namespace mb = hal::modbus;
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop.store(true); }
 
 struct ModbusArgs {
   std::string tcp, rtu, config, bus, profile = "generic", parity;
@@ -143,13 +141,7 @@ int run_modbus(const ModbusArgs& a) {
   std::printf("papilio emulate modbus: serving %zu board%s (%s) on %s\n", o.boards.size(),
               o.boards.size() == 1 ? "" : "s", boards.c_str(), emulator.where().c_str());
   std::fflush(stdout);
-  g_stop.store(false);
-  struct sigaction sa {};
-  sigemptyset(&sa.sa_mask);
-  sa.sa_handler = on_signal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-  emulator.run(g_stop, a.duration_s);
+  emulator.run(catch_stop_signals(), a.duration_s);
   std::printf("papilio emulate modbus: stats %s\n", emulator.stats_line().c_str());
   std::fflush(stdout);
   return 0;

@@ -9,6 +9,7 @@
 
 #include "papilio/app/commands.hpp"
 #include "papilio/app/config.hpp"
+#include "papilio/app/stop_signals.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
 #include "papilio/sim/maestro_serial_emulator.hpp"
 
@@ -17,9 +18,6 @@ namespace papilio::app {
 namespace {
 
 namespace mm = hal::maestro;
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop.store(true); }
 
 struct MaestroArgs {
   std::string link, tty, model = "mini12", config, bus;
@@ -85,13 +83,7 @@ int run_maestro(const MaestroArgs& a) {
               std::string(mm::info(*m).name).c_str(), emulator.where().c_str(), o.device.device_number,
               o.device.serial_timeout_units ? fmt::format("{} ms", o.device.serial_timeout_units * 10).c_str() : "off");
   std::fflush(stdout);
-  g_stop.store(false);
-  struct sigaction sa {};
-  sigemptyset(&sa.sa_mask);
-  sa.sa_handler = on_signal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-  emulator.run(g_stop, a.duration_s);
+  emulator.run(catch_stop_signals(), a.duration_s);
   std::printf("papilio emulate maestro: stats %s\n", emulator.stats_line().c_str());
   std::fflush(stdout);
   return 0;

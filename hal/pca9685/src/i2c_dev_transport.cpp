@@ -34,7 +34,7 @@ class SystemI2cDevPort final : public I2cDevPort {
   int fd_ = -1;
 };
 
-I2cDevPortFactory& factory_slot() {
+I2cDevPortFactory& i2c_dev_factory_slot() {
   static I2cDevPortFactory factory;
   return factory;
 }
@@ -42,9 +42,9 @@ I2cDevPortFactory& factory_slot() {
 }  // namespace
 
 std::unique_ptr<I2cDevPort> make_i2c_dev_port() { return std::make_unique<SystemI2cDevPort>(); }
-void set_i2c_dev_port_factory(I2cDevPortFactory factory) { factory_slot() = std::move(factory); }
+void set_i2c_dev_port_factory(I2cDevPortFactory factory) { i2c_dev_factory_slot() = std::move(factory); }
 I2cDevPortFactory i2c_dev_port_factory() {
-  if (factory_slot()) return factory_slot();
+  if (i2c_dev_factory_slot()) return i2c_dev_factory_slot();
   return [] { return make_i2c_dev_port(); };
 }
 

@@ -25,7 +25,7 @@ const char* to_string(I2cResult r) {
 
 namespace {
 
-HidPortFactory& factory_slot() {
+HidPortFactory& hid_factory_slot() {
   static HidPortFactory factory;
   return factory;
 }
@@ -47,10 +47,10 @@ const char* fix_for(I2cResult r) {
 
 }  // namespace
 
-void set_hid_port_factory(HidPortFactory factory) { factory_slot() = std::move(factory); }
+void set_hid_port_factory(HidPortFactory factory) { hid_factory_slot() = std::move(factory); }
 
 HidPortFactory hid_port_factory() {
-  if (factory_slot()) return factory_slot();
+  if (hid_factory_slot()) return hid_factory_slot();
   return [] { return make_hidapi_port(); };
 }
 

@@ -5,6 +5,7 @@
 
 #include "../../support/process.hpp"
 #include "papilio/app/config.hpp"
+#include "../../support/paths.hpp"
 
 namespace {
 
@@ -12,7 +13,7 @@ using papilio::app::ConfigError;
 using papilio::app::load_settings;
 using papilio::testing::TempDir;
 
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kSim;
 
 // Loads `text` from a file and returns the error it raises (fails the test if it loads).
 ConfigError error_of(const std::string& text) {

@@ -28,13 +28,14 @@
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
 #include "../../support/slow_builds.hpp"
+#include "../../support/paths.hpp"
 
 namespace papilio::control {
 namespace {
 
 using flight::Angle;
 
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kSim;
 
 app::Settings default_settings(bool coarse_wing) {
   app::Settings s = app::load_settings(kSim);

@@ -9,6 +9,7 @@
 #include "papilio/control/status_led.hpp"
 #include "papilio/control/triggers.hpp"
 #include "papilio/flight/model.hpp"
+#include "../../support/paths.hpp"
 
 namespace papilio {
 namespace {
@@ -219,10 +220,10 @@ TEST(VisitorBehaviour, WithNoVisitorForAwhileItSettlesOnTheKeypointItReaches) {
 using app::ConfigError;
 using testing::TempDir;
 
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kSim;
 
 // The default sim config with its [gpio] table replaced by `gpio`.
-std::string with_gpio(const std::string& gpio) {
+std::string sim_with_gpio(const std::string& gpio) {
   std::string text = testing::read_file(kSim);
   const auto at = text.find("[gpio]");
   const auto end = text.find("\n[", at + 1);
@@ -290,7 +291,7 @@ cooldown_s = 5
 
 TEST(GpioConfig, ReadsEveryLineAndTrigger) {
   TempDir dir;
-  const app::Settings s = load(with_gpio(kGpiod), dir);
+  const app::Settings s = load(sim_with_gpio(kGpiod), dir);
   const app::GpioSettings& g = s.gpio;
   EXPECT_EQ(g.backend, "gpiod");
   EXPECT_EQ(s.gpio_backend, "gpiod");
@@ -324,42 +325,42 @@ TEST(GpioConfig, TheExampleRaspberryPiConfigLoads) {
 TEST(GpioConfig, ErrorsNameTheFileLineKeyAndFix) {
   int line = 0;
   std::string key;
-  std::string e = error_of(with_gpio("[gpio]\nbackend = \"gpiod\"\n"), &line, &key);
+  std::string e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n"), &line, &key);
   EXPECT_NE(e.find("there is no [gpio.estop]. Fix: add [gpio.estop]"), std::string::npos) << e;
   EXPECT_EQ(key, "gpio.backend");
   EXPECT_GT(line, 0);
-  e = error_of(with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nbias = \"pull-up\"\n"), &line, &key);
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nbias = \"pull-up\"\n"), &line, &key);
   EXPECT_NE(e.find("[gpio.estop] line: is missing. Fix:"), std::string::npos) << e;
   EXPECT_EQ(key, "gpio.estop.line");
-  e = error_of(with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\nbias = \"up\"\n"));
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\nbias = \"up\"\n"));
   EXPECT_NE(e.find("\"up\" is not known. Fix: use one of \"as-is\", \"disabled\", \"pull-up\", \"pull-down\""),
             std::string::npos)
       << e;
-  e = error_of(with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.status_led]\nline = \"L\"\n"
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.status_led]\nline = \"L\"\n"
                          "debounce_ms = 3\n"));
   EXPECT_NE(e.find("unknown key \"debounce_ms\" in [gpio.status_led]"), std::string::npos) << "outputs have no debounce: " << e;
-  e = error_of(with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.reset]\nline = \"E\"\n"));
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.reset]\nline = \"E\"\n"));
   EXPECT_NE(e.find("[gpio.reset] line: \"E\" is also [gpio.estop]. Fix: give each role its own line"), std::string::npos) << e;
-  e = error_of(with_gpio("[gpio]\nbackend = \"none\"\n\n[gpio.estop]\nline = \"E\"\n"));
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"none\"\n\n[gpio.estop]\nline = \"E\"\n"));
   EXPECT_NE(e.find("is set, but [gpio] backend = \"none\""), std::string::npos) << e;
-  e = error_of(with_gpio("[gpio]\nbackend = \"sim\"\n\n[[gpio.trigger]]\nname = \"door\"\nbehaviour = \"flee\"\n"));
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"sim\"\n\n[[gpio.trigger]]\nname = \"door\"\nbehaviour = \"flee\"\n"));
   EXPECT_NE(e.find("[gpio.trigger \"door\"] sensor_m: is missing"), std::string::npos) << e;
-  e = error_of(with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"door\"\nbehaviour = \"flee\"\nsensor_m = [0, 0, 1]\n"
+  e = error_of(sim_with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"door\"\nbehaviour = \"flee\"\nsensor_m = [0, 0, 1]\n"
                          "flee_distance_m = 9\n"));
   EXPECT_NE(e.find("not within [flight] sensory_range_m"), std::string::npos) << e;
-  e = error_of(with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"pir\"\n"));
+  e = error_of(sim_with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"pir\"\n"));
   EXPECT_NE(e.find("behaviour: is missing. Fix: behaviour = \"wake\""), std::string::npos) << e;
-  e = error_of(with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n\n[[gpio.trigger]]\n"
+  e = error_of(sim_with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n\n[[gpio.trigger]]\n"
                          "name = \"pir\"\nbehaviour = \"wake\"\n"));
   EXPECT_NE(e.find("\"pir\" names two triggers"), std::string::npos) << e;
-  e = error_of(with_gpio("[gpio]\nbackend = \"gpoid\"\n"));
+  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpoid\"\n"));
   EXPECT_NE(e.find("\"gpoid\" is not known. Fix: use one of \"sim\", \"gpiod\", \"none\""), std::string::npos) << e;
 }
 
 TEST(GpioConfig, TheSimBackendTakesTheSameTablesWithoutLines) {
   TempDir dir;
   const app::Settings s =
-      load(with_gpio("[gpio]\nbackend = \"sim\"\n\n[gpio.reset]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n"), dir);
+      load(sim_with_gpio("[gpio]\nbackend = \"sim\"\n\n[gpio.reset]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n"), dir);
   EXPECT_TRUE(s.gpio.reset);
   EXPECT_EQ(s.gpio.triggers.size(), 1u);
 }

@@ -16,6 +16,7 @@
 #include "papilio/app/sim_world.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
+#include "../../support/paths.hpp"
 
 namespace papilio {
 namespace {
@@ -24,7 +25,7 @@ using control::SafetyState;
 using testing::FakeGpio;
 using testing::TempDir;
 
-const std::string kSim = std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml";
+using papilio::testing::kSim;
 
 FakeGpio* g_fake = nullptr;
 std::unique_ptr<hal::gpiod::Seam> make_fake() { return std::make_unique<testing::FakeSeam>(*g_fake); }
@@ -256,7 +257,7 @@ TEST(GpioRun, AMissingOrBusyLineRefusesToStart) {
 
 // ---- the binary ----
 
-const std::string kBin = PAPILIO_BINARY;
+using papilio::testing::kBin;
 
 TEST(GpioBinary, SimTriggersWakeAndScareTheButterflyInATrace) {
   TempDir dir;
