@@ -1,8 +1,8 @@
 # papilio: the two commands of the README.
 #   make run    install what is missing, build, and fly the default simulated monarch
-#   make test   install what is missing, build, and run the whole test suite (also under ASan+UBSan)
-#   make test-arm64  the suite again, cross-built for arm64 under qemu-aarch64 (not in `test`: too slow
-#               for CI's budget yet, docs/deploy.md); make test-all runs all three
+#   make test   install what is missing, build, and run the whole test suite three times: Release,
+#               ASan+UBSan, and cross-built for arm64 under qemu-aarch64 (each alone: make
+#               test-release, test-asan, test-arm64)
 #   make package  the .deb for amd64 and arm64 (build/ and build-arm64/)
 
 SHELL := /bin/bash
@@ -10,7 +10,7 @@ SHELL := /bin/bash
 JOBS ?= $(shell nproc)
 RUN_ARGS ?= --duration 20 --trace build/flight.csv --plot build/flight.svg
 
-.PHONY: run test test-all deps build build-asan test-release test-asan bench clean deps-arm64 build-arm64 test-arm64 package
+.PHONY: run test deps build build-asan test-release test-asan bench clean deps-arm64 build-arm64 test-arm64 package
 
 deps:
 	@scripts/install-deps.sh
@@ -40,21 +40,15 @@ build-arm64: deps-arm64
 	cmake --preset arm64
 	cmake --build --preset arm64 -j $(JOBS)
 
-# Under qemu the suite runs ~10x slower; the arm64 test preset leaves out only three long lockstep
-# flights (minutes of simulated flight through portable code the release and asan runs fly too).
+# Under qemu the long simulations fly a share of their time (tests/support/slow_builds.hpp).
 test-arm64: build-arm64
-	@echo "papilio: arm64 suite under qemu-aarch64, leaving out 3 long lockstep flights run by test-release and test-asan:"
-	@echo "  Cli.SameSeedGivesByteIdenticalTracesAndAnotherSeedDoesNot, DefaultFlight.ReachesEveryKeypointAndHoldsItsAltitudeBandForTenMinutes,"
-	@echo "  DefaultFlight.FliesTheLoopWithOtherVortexSeedsAndTheSwallowtail (CMakePresets.json, docs/deploy.md)"
 	ctest --preset arm64
 
 package: build build-arm64
 	cmake --build --preset release --target package
 	cmake --build --preset arm64 --target package
 
-test: test-release test-asan
-
-test-all: test test-arm64
+test: test-release test-asan test-arm64
 
 bench: build
 	build/bin/flight_bench
