@@ -18,6 +18,11 @@ add_executable(flight_tests
 target_link_libraries(flight_tests PRIVATE papilio_flight GTest::gtest_main)
 gtest_discover_tests(flight_tests DISCOVERY_TIMEOUT 60)
 
+# Unit tests of the HAL's shared bus bookkeeping (failure tracking, rate-limited warnings).
+add_executable(hal_tests unit/hal/bus_bookkeeping_test.cpp)
+target_link_libraries(hal_tests PRIVATE papilio_hal GTest::gtest_main)
+gtest_discover_tests(hal_tests DISCOVERY_TIMEOUT 60)
+
 # Unit tests of the app layer: config, trace, plot.
 add_executable(app_tests
   unit/app/config_test.cpp

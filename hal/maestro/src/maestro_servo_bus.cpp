@@ -17,7 +17,6 @@ namespace {
 
 using modbus::monotonic_ns;
 
-constexpr std::int64_t kLogEveryNs = 2000000000LL;  // at most one line per kind every 2 s
 
 spdlog::logger& log() {
   static const std::shared_ptr<spdlog::logger> logger = [] {
@@ -37,7 +36,7 @@ MaestroServoBus::MaestroServoBus(BusConfig config, std::unique_ptr<UsbSeam> seam
     : config_(std::move(config)), seam_(std::move(seam)) {
   budget_ = frame_budget(config_);
   // One request cannot legitimately take longer than its timeout (twice, with the settle after it).
-  stuck_after_ns_ = ns(4.0 * config_.response_timeout_s + 0.1);
+  failures_.set_stuck_after(ns(4.0 * config_.response_timeout_s + 0.1));
 }
 
 MaestroServoBus::~MaestroServoBus() { close(); }
@@ -102,8 +101,7 @@ Status MaestroServoBus::open() {
     return Status::io_error;
   }
   feedback_.take(last_feedback_);
-  consecutive_failures_ = 0;
-  failing_since_ns_ = 0;
+  failures_.reset();
   want_enabled_ = false;
   stop_ = false;
   open_ = true;
@@ -170,13 +168,7 @@ BusHealth MaestroServoBus::health() const {
   h.protocol_errors = stats_.stalls.load(std::memory_order_relaxed);
   h.reconnects = stats_.reconnects.load(std::memory_order_relaxed);
   h.dropped_frames = stats_.dropped_frames.load(std::memory_order_relaxed);
-  h.consecutive_failures = consecutive_failures_.load(std::memory_order_relaxed);
-  const std::int64_t now = monotonic_ns();
-  const std::int64_t since = failing_since_ns_.load(std::memory_order_acquire);
-  if (since != 0) h.failing_for_ns = now - since;
-  // A request that hangs far past its timeout is a failure while it lasts.
-  const std::int64_t started = request_start_ns_.load(std::memory_order_acquire);
-  if (started != 0 && now - started > stuck_after_ns_) h.failing_for_ns = std::max(h.failing_for_ns, now - started);
+  failures_.report(h, monotonic_ns());
   return h;
 }
 
@@ -204,26 +196,11 @@ std::string MaestroServoBus::stats_line() const {
 }
 
 void MaestroServoBus::log_limited(Kind kind, const std::string& message) {
-  std::lock_guard<std::mutex> lock(log_mutex_);
-  Limit& l = limits_[static_cast<std::size_t>(kind)];
-  const std::int64_t now = monotonic_ns();
-  if (l.last_ns != 0 && now - l.last_ns < kLogEveryNs) {
-    ++l.suppressed;
-    return;
-  }
-  if (l.suppressed > 0)
-    log().warn("bus \"{}\": {} ({} more like it in the last {:.0f} s)", config_.name, message, l.suppressed,
-               static_cast<double>(now - l.last_ns) * 1e-9);
-  else
-    log().warn("bus \"{}\": {}", config_.name, message);
-  l.last_ns = now;
-  l.suppressed = 0;
+  if (const auto line = warnings_.admit(kind, monotonic_ns(), message)) log().warn("bus \"{}\": {}", config_.name, *line);
 }
 
 void MaestroServoBus::note_failure() {
-  consecutive_failures_.fetch_add(1, std::memory_order_relaxed);
-  std::int64_t expected = 0;
-  failing_since_ns_.compare_exchange_strong(expected, monotonic_ns(), std::memory_order_acq_rel);
+  failures_.note_failure(monotonic_ns());
 }
 
 template <class Op>
@@ -231,9 +208,9 @@ bool MaestroServoBus::transact(const char* what, Op&& op) {
   const int tries = 1 + std::max(0, config_.retries);
   for (int t = 0; t < tries && link_up_; ++t) {
     if (t > 0) stats_.retries.fetch_add(1, std::memory_order_relaxed);
-    request_start_ns_.store(monotonic_ns(), std::memory_order_release);
+    failures_.request_started(monotonic_ns());
     const Status s = op();
-    request_start_ns_.store(0, std::memory_order_release);
+    failures_.request_done();
     stats_.requests.fetch_add(static_cast<std::uint64_t>(std::max(1, link_->requests_of_last_call())),
                               std::memory_order_relaxed);
     if (s == Status::ok) return true;
@@ -305,8 +282,7 @@ void MaestroServoBus::cycle(const ServoFrame& frame, bool want) {
   }
   last_cycle_ok_ = ok && link_up_;
   if (last_cycle_ok_) {
-    consecutive_failures_.store(0, std::memory_order_relaxed);
-    failing_since_ns_.store(0, std::memory_order_release);
+    failures_.note_success();
     stats_.frames_ok.fetch_add(1, std::memory_order_relaxed);
   }
 }
@@ -323,9 +299,9 @@ bool MaestroServoBus::ensure_connected() {
   if (link_up_) return true;
   sleep_interruptible(next_connect_ns_);
   if (stop_.load()) return false;
-  request_start_ns_.store(monotonic_ns(), std::memory_order_release);
+  failures_.request_started(monotonic_ns());
   const Status st = link_->connect();
-  request_start_ns_.store(0, std::memory_order_release);
+  failures_.request_done();
   if (st == Status::ok) {
     link_up_ = true;
     if (prepare_device()) {

@@ -23,7 +23,6 @@ std::int64_t monotonic_ns() {
 
 namespace {
 
-constexpr std::int64_t kLogEveryNs = 2000000000LL;  // at most one line per kind every 2 s
 constexpr std::uint32_t kStaleHeartbeatBit = 1u << 31;  // in ServoFeedback::fault_bits
 
 spdlog::logger& log() {
@@ -55,7 +54,7 @@ ModbusServoBus::ModbusServoBus(BusConfig config) : config_(std::move(config)) {
     has_positions_ = has_positions_ || d.profile.has_position();
   }
   // One request cannot legitimately take longer than its timeout plus the settle after it.
-  stuck_after_ns_ = ns(2.0 * config_.response_timeout_s + 4.0 * config_.settle() + 0.1);
+  failures_.set_stuck_after(ns(2.0 * config_.response_timeout_s + 4.0 * config_.settle() + 0.1));
 }
 
 ModbusServoBus::~ModbusServoBus() { close(); }
@@ -190,8 +189,7 @@ Status ModbusServoBus::open() {
   sf.stamp_ns = now;
   feedback_.publish(sf);
   feedback_.take(last_feedback_);
-  consecutive_failures_ = 0;
-  failing_since_ns_ = 0;
+  failures_.reset();
   want_enabled_ = false;
   stop_ = false;
   open_ = true;
@@ -266,14 +264,7 @@ BusHealth ModbusServoBus::health() const {
                       stats_.exceptions.load(std::memory_order_relaxed);
   h.reconnects = stats_.reconnects.load(std::memory_order_relaxed);
   h.dropped_frames = stats_.dropped_frames.load(std::memory_order_relaxed);
-  h.consecutive_failures = consecutive_failures_.load(std::memory_order_relaxed);
-  const std::int64_t now = monotonic_ns();
-  const std::int64_t since = failing_since_ns_.load(std::memory_order_acquire);
-  if (since != 0) h.failing_for_ns = now - since;
-  // A request that hangs far past its timeout (a wedged driver, a blocked write) is a failure too,
-  // while it lasts: the loop must not wait for the bus thread to find out.
-  const std::int64_t started = request_start_ns_.load(std::memory_order_acquire);
-  if (started != 0 && now - started > stuck_after_ns_) h.failing_for_ns = std::max(h.failing_for_ns, now - started);
+  failures_.report(h, monotonic_ns());
   return h;
 }
 
@@ -304,31 +295,15 @@ std::string ModbusServoBus::stats_line() const {
 }
 
 void ModbusServoBus::log_limited(Kind kind, const std::string& message) {
-  std::lock_guard<std::mutex> lock(log_mutex_);
-  Limit& l = limits_[static_cast<std::size_t>(kind)];
-  const std::int64_t now = monotonic_ns();
-  if (l.last_ns != 0 && now - l.last_ns < kLogEveryNs) {
-    ++l.suppressed;
-    return;
-  }
-  if (l.suppressed > 0)
-    log().warn("bus \"{}\": {} ({} more like it in the last {:.0f} s)", config_.name, message, l.suppressed,
-               static_cast<double>(now - l.last_ns) * 1e-9);
-  else
-    log().warn("bus \"{}\": {}", config_.name, message);
-  l.last_ns = now;
-  l.suppressed = 0;
+  if (const auto line = warnings_.admit(kind, monotonic_ns(), message)) log().warn("bus \"{}\": {}", config_.name, *line);
 }
 
 void ModbusServoBus::note_failure() {
-  consecutive_failures_.fetch_add(1, std::memory_order_relaxed);
-  std::int64_t expected = 0;
-  failing_since_ns_.compare_exchange_strong(expected, monotonic_ns(), std::memory_order_acq_rel);
+  failures_.note_failure(monotonic_ns());
 }
 
 void ModbusServoBus::note_success(bool frame_sent) {
-  consecutive_failures_.store(0, std::memory_order_relaxed);
-  failing_since_ns_.store(0, std::memory_order_release);
+  failures_.note_success();
   if (frame_sent) stats_.frames_ok.fetch_add(1, std::memory_order_relaxed);
 }
 
@@ -377,10 +352,10 @@ bool ModbusServoBus::transact(const Driver& d, const char* what, bool newest_win
     if (t > 0) stats_.retries.fetch_add(1, std::memory_order_relaxed);
     stats_.requests.fetch_add(1, std::memory_order_relaxed);
     errno = 0;
-    request_start_ns_.store(monotonic_ns(), std::memory_order_release);
+    failures_.request_started(monotonic_ns());
     const int rc = op();
     const int err = errno;
-    request_start_ns_.store(0, std::memory_order_release);
+    failures_.request_done();
     if (rc != -1) {
       timeouts_in_a_row_ = 0;
       return true;
@@ -542,10 +517,10 @@ bool ModbusServoBus::ensure_connected() {
   sleep_interruptible(next_connect_ns_);
   if (stop_.load()) return false;
   std::string error;
-  request_start_ns_.store(monotonic_ns(), std::memory_order_release);
+  failures_.request_started(monotonic_ns());
   const bool ok = connect_link(error);
   const int err = errno;
-  request_start_ns_.store(0, std::memory_order_release);
+  failures_.request_done();
   if (ok) {
     stats_.reconnects.fetch_add(1, std::memory_order_relaxed);
     log_limited(Kind::reconnect, fmt::format("reconnected to {}{}", name(),

@@ -39,6 +39,7 @@ spdlog::logger& log() {
 Pca9685ServoBus::Pca9685ServoBus(BusConfig config, std::unique_ptr<I2cTransport> transport)
     : config_(std::move(config)), transport_(transport ? std::move(transport) : make_transport(config_)) {
   prescale_ = config_.prescale();
+  failures_.set_stuck_after(kStuckAfterNs);
 }
 
 Pca9685ServoBus::~Pca9685ServoBus() { close(); }
@@ -91,8 +92,7 @@ Status Pca9685ServoBus::open() {
   }
   log().info("bus \"{}\": {} ready: prescale {} ({:.2f} Hz), {:.2f} µs per count", config_.name,
              transport_->describe(), prescale_, config_.actual_pwm_hz(), count_us(config_.oscillator_hz, prescale_));
-  consecutive_failures_ = 0;
-  failing_since_ns_ = 0;
+  failures_.reset();
   want_enabled_ = false;
   stop_ = false;
   open_ = true;
@@ -155,13 +155,7 @@ BusHealth Pca9685ServoBus::health() const {
   h.protocol_errors = stats_.nacks.load(std::memory_order_relaxed) + stats_.busy.load(std::memory_order_relaxed);
   h.reconnects = stats_.reconnects.load(std::memory_order_relaxed);
   h.dropped_frames = stats_.dropped_frames.load(std::memory_order_relaxed);
-  h.consecutive_failures = consecutive_failures_.load(std::memory_order_relaxed);
-  const std::int64_t now = now_ns();
-  const std::int64_t since = failing_since_ns_.load(std::memory_order_acquire);
-  if (since != 0) h.failing_for_ns = now - since;
-  // A transaction that hangs (a wedged adapter) is a failure while it lasts.
-  const std::int64_t started = request_start_ns_.load(std::memory_order_acquire);
-  if (started != 0 && now - started > kStuckAfterNs) h.failing_for_ns = std::max(h.failing_for_ns, now - started);
+  failures_.report(h, now_ns());
   return h;
 }
 
@@ -191,9 +185,7 @@ std::string Pca9685ServoBus::stats_line() const {
 }
 
 void Pca9685ServoBus::note_failure() {
-  consecutive_failures_.fetch_add(1, std::memory_order_relaxed);
-  std::int64_t expected = 0;
-  failing_since_ns_.compare_exchange_strong(expected, now_ns(), std::memory_order_acq_rel);
+  failures_.note_failure(now_ns());
 }
 
 void Pca9685ServoBus::count(I2cResult r) {
@@ -211,9 +203,9 @@ void Pca9685ServoBus::count(I2cResult r) {
 bool Pca9685ServoBus::send(const ServoFrame& frame, bool enabled) {
   FrameBytes bytes{};
   encode_frame(frame, config_.channels, config_.oscillator_hz, prescale_, enabled, bytes);
-  request_start_ns_.store(now_ns(), std::memory_order_release);
+  failures_.request_started(now_ns());
   const I2cResult r = transport_->write(config_.address, bytes);  // all 16 channels, one I2C write
-  request_start_ns_.store(0, std::memory_order_release);
+  failures_.request_done();
   {
     std::lock_guard<std::mutex> lock(transport_stats_mutex_);
     transport_stats_ = transport_->stats();
@@ -221,10 +213,9 @@ bool Pca9685ServoBus::send(const ServoFrame& frame, bool enabled) {
   if (r == I2cResult::ok) {
     stats_.frames_ok.fetch_add(1, std::memory_order_relaxed);
     if (streak_logged_)
-      log().info("bus \"{}\": frames go through again after {} failed", config_.name, consecutive_failures_.load());
+      log().info("bus \"{}\": frames go through again after {} failed", config_.name, failures_.consecutive_failures());
     streak_logged_ = false;
-    consecutive_failures_.store(0, std::memory_order_relaxed);
-    failing_since_ns_.store(0, std::memory_order_release);
+    failures_.note_success();
     return true;
   }
   count(r);

@@ -20,6 +20,8 @@
 #include <string>
 #include <thread>
 
+#include "papilio/hal/failure_tracker.hpp"
+#include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
 #include "papilio/hal/maestro/usb_seam.hpp"
 #include "papilio/hal/modbus/mailbox.hpp"
@@ -112,10 +114,7 @@ class MaestroServoBus final : public ServoBus {
     std::atomic<std::uint64_t> frames_ok{0}, requests{0}, retries{0}, timeouts{0}, stalls{0}, io_errors{0},
         reconnects{0}, dropped_frames{0}, device_errors{0}, serial_timeouts{0};
   } stats_;
-  std::atomic<std::uint32_t> consecutive_failures_{0};
-  std::atomic<std::int64_t> failing_since_ns_{0};
-  std::atomic<std::int64_t> request_start_ns_{0};
-  std::int64_t stuck_after_ns_ = 0;
+  FailureTracker failures_;
   bool last_cycle_ok_ = true;
   bool sent_off_ = false;  // the outputs-off frame went out since the last enable
 
@@ -123,12 +122,7 @@ class MaestroServoBus final : public ServoBus {
   std::int64_t backoff_ns_ = 0;
   int failed_connects_ = 0;
 
-  struct Limit {
-    std::int64_t last_ns = 0;
-    std::uint64_t suppressed = 0;
-  };
-  std::mutex log_mutex_;
-  std::array<Limit, static_cast<std::size_t>(Kind::count)> limits_{};
+  LimitedWarnings<Kind> warnings_;  // bus thread, and open()
 };
 
 }  // namespace papilio::hal::maestro

@@ -18,6 +18,8 @@
 #include <thread>
 #include <vector>
 
+#include "papilio/hal/failure_tracker.hpp"
+#include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
 #include "papilio/hal/modbus/mailbox.hpp"
@@ -131,10 +133,7 @@ class ModbusServoBus final : public ServoBus {
     std::atomic<std::uint64_t> frames_ok{0}, requests{0}, retries{0}, timeouts{0}, crc_errors{0}, bad_replies{0},
         exceptions{0}, io_errors{0}, reconnects{0}, dropped_frames{0}, watchdog_trips{0}, stale_heartbeats{0};
   } stats_;
-  std::atomic<std::uint32_t> consecutive_failures_{0};
-  std::atomic<std::int64_t> failing_since_ns_{0};  // 0 while healthy
-  std::atomic<std::int64_t> request_start_ns_{0};  // 0 unless a request is on the wire
-  std::int64_t stuck_after_ns_ = 0;                // a request this long is a hung link
+  FailureTracker failures_;
   int timeouts_in_a_row_ = 0;                      // TCP: this many and the link is renewed
   int last_errno_ = 0;                             // of the last failed request
   bool last_cycle_ok_ = true;
@@ -146,13 +145,7 @@ class ModbusServoBus final : public ServoBus {
   bool ever_connected_ = false;
   bool rs485_warned_ = false;
 
-  // Rate-limited logging (bus thread, and open()).
-  struct Limit {
-    std::int64_t last_ns = 0;
-    std::uint64_t suppressed = 0;
-  };
-  std::mutex log_mutex_;
-  std::array<Limit, static_cast<std::size_t>(Kind::count)> limits_{};
+  LimitedWarnings<Kind> warnings_;  // bus thread, and open()
 };
 
 /// CLOCK_MONOTONIC in ns: the bus's own timeline (the same one the real-time loop runs on).

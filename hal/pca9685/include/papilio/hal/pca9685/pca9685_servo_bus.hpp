@@ -21,6 +21,7 @@
 #include <string>
 #include <thread>
 
+#include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/modbus/mailbox.hpp"
 #include "papilio/hal/pca9685/bus_config.hpp"
 #include "papilio/hal/servo_bus.hpp"
@@ -92,9 +93,7 @@ class Pca9685ServoBus final : public ServoBus {
   } stats_;
   mutable std::mutex transport_stats_mutex_;
   I2cTransportStats transport_stats_{};
-  std::atomic<std::uint32_t> consecutive_failures_{0};
-  std::atomic<std::int64_t> failing_since_ns_{0};  // 0 while healthy
-  std::atomic<std::int64_t> request_start_ns_{0};  // 0 unless a transaction is on the wire
+  FailureTracker failures_;
   std::int64_t next_connect_ns_ = 0;
   std::int64_t backoff_ns_ = 0;
   std::int64_t last_retry_log_ns_ = 0;
