@@ -50,6 +50,10 @@ constexpr T slow_build_share(T full, int divisor) {
   return kEmulated || kSanitized ? detail::share(full, divisor) : full;
 }
 
+/// How much longer a wait may take here before a test gives up on it: 4 under the sanitizers, 5
+/// under qemu-user, else 1. For bounds on waiting, never for a bound an assertion checks.
+constexpr int slow_factor() { return kSanitized ? 4 : kEmulated ? 5 : 1; }
+
 /// How much slower programs start and run here: 1, or 5 under qemu-user. Delays before a signal
 /// scale with it (never an assertion's bound).
 constexpr int emulation_slowdown() { return kEmulated ? 5 : 1; }

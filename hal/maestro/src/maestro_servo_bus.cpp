@@ -17,7 +17,6 @@ namespace {
 
 using modbus::monotonic_ns;
 
-
 spdlog::logger& log() {
   static const std::shared_ptr<spdlog::logger> logger = [] {
     auto l = std::make_shared<spdlog::logger>("maestro", std::make_shared<spdlog::sinks::stderr_sink_mt>());

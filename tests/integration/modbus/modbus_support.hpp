@@ -37,15 +37,7 @@ using namespace std::chrono_literals;
 inline const std::string kBin = PAPILIO_BINARY;
 inline const std::string kSource = PAPILIO_SOURCE_DIR;
 
-/// Under ASan+UBSan and under qemu-user everything is slower; waits get longer bounds (never
-/// asserted on).
-inline int slow_factor() {
-#if defined(__SANITIZE_ADDRESS__)
-  return 4;
-#else
-  return papilio::testing::emulation_slowdown();
-#endif
-}
+using papilio::testing::slow_factor;  // support/slow_builds.hpp
 
 /// A child process with stdout and stderr in files. Killed (SIGKILL) if still running at the end.
 class Child {
