@@ -329,8 +329,12 @@ bool MaestroServoBus::ensure_connected() {
 
 void MaestroServoBus::thread_main() {
   ServoFrame frame{};
-  while (!stop_.load(std::memory_order_acquire)) {
+  for (;;) {
+    // The wake count before stop_: close() sets stop_ and then bumps the count, so a count read
+    // before the bump ends the wait below at the bump, and one read after it finds stop_ set.
+    // (The other order could read stop_ clear and then the bumped count, and wait for ever.)
     const std::uint32_t seen = wake_.load(std::memory_order_acquire);
+    if (stop_.load(std::memory_order_acquire)) break;
     const bool fresh = frames_.take(frame);
     const bool want = want_enabled_.load(std::memory_order_acquire);
     // Nothing new to send (and the outputs are as wanted): wait for the loop. A lost device is

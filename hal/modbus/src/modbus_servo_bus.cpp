@@ -580,8 +580,12 @@ void ModbusServoBus::thread_main() {
       if (!d.watchdog_armed || d.enabled != (want ? Known::on : Known::off)) return true;
     return false;
   };
-  while (!stop_.load(std::memory_order_acquire)) {
+  for (;;) {
+    // The wake count before stop_: close() sets stop_ and then bumps the count, so a count read
+    // before the bump ends the wait below at the bump, and one read after it finds stop_ set.
+    // (The other order could read stop_ clear and then the bumped count, and wait for ever.)
     const std::uint32_t seen = wake_.load(std::memory_order_acquire);
+    if (stop_.load(std::memory_order_acquire)) break;
     const bool fresh = frames_.take(frame);
     const bool want = want_enabled_.load(std::memory_order_acquire);
     // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that

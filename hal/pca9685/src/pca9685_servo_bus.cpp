@@ -242,8 +242,12 @@ void Pca9685ServoBus::sleep_interruptible(std::int64_t until_ns) {
 void Pca9685ServoBus::thread_main() {
   ServoFrame frame{};
   bool sent_enabled = false, have_frame = false, last_ok = true;
-  while (!stop_.load(std::memory_order_acquire)) {
+  for (;;) {
+    // The wake count before stop_: close() sets stop_ and then bumps the count, so a count read
+    // before the bump ends the wait below at the bump, and one read after it finds stop_ set.
+    // (The other order could read stop_ clear and then the bumped count, and wait for ever.)
     const std::uint32_t seen = wake_.load(std::memory_order_acquire);
+    if (stop_.load(std::memory_order_acquire)) break;
     const bool fresh = frames_.take(frame);
     have_frame = have_frame || fresh;
     const bool want = want_enabled_.load(std::memory_order_acquire);
