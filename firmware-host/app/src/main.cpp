@@ -1,6 +1,7 @@
 // The `papilio` command: run, check and plot (DESIGN.md, "The papilio command").
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -45,7 +46,8 @@ bool load(const std::string& path, papilio::app::Settings& out) {
     out = papilio::app::load_settings(path);
     return true;
   } catch (const papilio::app::ConfigError& e) {
-    std::fprintf(stderr, "papilio: config error: %s\n", e.what());
+    // Through the logger, so that under systemd the journal files it as an error, not a warning.
+    spdlog::error("papilio: config error: {}", e.what());
     return false;
   }
 }
@@ -123,8 +125,8 @@ int main(int argc, char** argv) {
       const double p = period_ms * 1e-3;
       const double steps = p / settings.flight.dt_s;
       if (std::abs(steps - std::round(steps)) > 1e-6 || steps < 0.5) {
-        std::fprintf(stderr, "papilio run: --period-ms %g is not a whole number of model steps of %g ms\n", period_ms,
-                     settings.flight.dt_s * 1e3);
+        spdlog::error("papilio run: --period-ms {:g} is not a whole number of model steps of {:g} ms", period_ms,
+                      settings.flight.dt_s * 1e3);
         return kExitUsage;
       }
       run_opt.period_s = p;
@@ -133,7 +135,7 @@ int main(int argc, char** argv) {
       std::string error;
       auto e = papilio::app::parse_sim_event(text, error);
       if (!e) {
-        std::fprintf(stderr, "papilio run: --sim-event %s\n", error.c_str());
+        spdlog::error("papilio run: --sim-event {}", error);
         return kExitUsage;
       }
       run_opt.events.push_back(*e);
@@ -151,7 +153,7 @@ int main(int argc, char** argv) {
       std::printf("papilio plot: wrote %s\n", plot_out.c_str());
       return 0;
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "papilio plot: %s\n", e.what());
+      spdlog::error("papilio plot: {}", e.what());
       return kExitRuntime;
     }
   }

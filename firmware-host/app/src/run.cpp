@@ -233,17 +233,16 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     const auto name = e.action.substr(e.action.find(':') + 1);
     if ((e.action.rfind("freeze:", 0) == 0 || e.action.rfind("dead:", 0) == 0) &&
         std::none_of(settings.joints.begin(), settings.joints.end(), [&](const auto& j) { return j.name == name; })) {
-      std::fprintf(stderr, "papilio run: --sim-event %s: no joint named \"%s\" in %s\n", e.action.c_str(), name.c_str(),
-                   settings.file.c_str());
+      spdlog::error("papilio run: --sim-event {}: no joint named \"{}\" in {}", e.action, name, settings.file);
       return 2;
     }
     if (e.action.rfind("trigger:", 0) == 0 &&
         (settings.gpio.backend != "sim" ||
          std::none_of(settings.gpio.triggers.begin(), settings.gpio.triggers.end(),
                       [&](const auto& t) { return t.behaviour.name == name; }))) {
-      std::fprintf(stderr, "papilio run: --sim-event %s: no simulated [[gpio.trigger]] named \"%s\" in %s. Fix: add "
-                   "one (docs/gpio.md) with [gpio] backend = \"sim\"\n", e.action.c_str(), name.c_str(),
-                   settings.file.c_str());
+      spdlog::error("papilio run: --sim-event {}: no simulated [[gpio.trigger]] named \"{}\" in {}. Fix: add one "
+                    "(docs/gpio.md) with [gpio] backend = \"sim\"",
+                    e.action, name, settings.file);
       return 2;
     }
   }
@@ -263,11 +262,10 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   for (std::size_t b = 0; b < world.bus_count(); ++b) {
     const double most = world.bus(b).capabilities().max_update_hz;
     if (1.0 / settings.loop.period_s > most + 1e-9) {
-      std::fprintf(stderr,
-                   "papilio run: %s: [loop] period_s = %g s asks bus \"%s\" for %g frames/s, more than the %.1f it "
-                   "can take. Fix: raise period_s to at least %.4g s\n",
-                   settings.file.c_str(), settings.loop.period_s, settings.buses[b].name.c_str(),
-                   1.0 / settings.loop.period_s, most, 1.0 / most);
+      spdlog::error("papilio run: {}: [loop] period_s = {:g} s asks bus \"{}\" for {:g} frames/s, more than the {:.1f} "
+                    "it can take. Fix: raise period_s to at least {:.4g} s",
+                    settings.file, settings.loop.period_s, settings.buses[b].name, 1.0 / settings.loop.period_s, most,
+                    1.0 / most);
       return 2;
     }
   }
