@@ -55,8 +55,10 @@ TEST(MaestroRun, SculptureFliesOnTheSerialMaestroAndItsTimeoutTripsAfterwards) {
   EXPECT_GE(p.at("frames ok"), 150);
   // Feedback: every joint's position came back while running, and it is a position papilio
   // commanded shortly before (the Maestro moves its outputs at once without speed limits; the
-  // pipeline is a frame or more each way, more on a loaded machine, so up to 10 frames back).
+  // pipeline is a frame or more each way, more on a loaded machine, so up to 10 frames back, and
+  // that many times more in a slow build: under qemu on a busy host it lagged 20 frames).
   // Around the injected error a reading may be missing: the servos were off until the next frame.
+  const std::size_t window = 10 * static_cast<std::size_t>(slow_factor());
   const Trace t = load_trace(trace);
   std::size_t running = 0;
   std::map<std::string, int> missing, unmatched;
@@ -70,7 +72,7 @@ TEST(MaestroRun, SculptureFliesOnTheSerialMaestroAndItsTimeoutTripsAfterwards) {
       }
       const double fb = t.num(r, j + "_fb_deg");
       bool matched = false;
-      for (std::size_t back = 0; back <= 10 && back <= r && !matched; ++back)
+      for (std::size_t back = 0; back <= window && back <= r && !matched; ++back)
         matched = std::abs(fb - t.num(r - back, j + "_cmd_deg")) < 0.1;
       if (!matched) ++unmatched[j];
     }
