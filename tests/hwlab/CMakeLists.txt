@@ -13,11 +13,14 @@ add_test(NAME hwlab.setup
 set_tests_properties(hwlab.setup PROPERTIES FIXTURES_SETUP hwlab LABELS hwlab TIMEOUT 900)
 
 # papilio_hwlab_suite(NAME <name> MODULES <group>... PROGRAMS <target-or-path>...
-#                     SCRIPT <guest-script.sh> [FILES <path>...] [TIMEOUT <seconds>])
+#                     SCRIPT <guest-script.sh> [FILES <path>...] [TIMEOUT <seconds>]
+#                     [SYSTEMD] [INSTALL])
 # Registers the ctest test hwlab.<name> (label hwlab): packs the suite into an initramfs, boots it,
 # and passes iff SCRIPT exits 0 in the guest. TIMEOUT (default 120 s) bounds the whole boot.
+# SYSTEMD boots systemd as PID 1 and runs SCRIPT as a unit; INSTALL lays this build's install tree
+# (the .deb's files) into the guest's root.
 function(papilio_hwlab_suite)
-  cmake_parse_arguments(PARSE_ARGV 0 arg "" "NAME;SCRIPT;TIMEOUT" "MODULES;PROGRAMS;FILES")
+  cmake_parse_arguments(PARSE_ARGV 0 arg "SYSTEMD;INSTALL" "NAME;SCRIPT;TIMEOUT" "MODULES;PROGRAMS;FILES")
   if(NOT arg_NAME OR NOT arg_SCRIPT)
     message(FATAL_ERROR "papilio_hwlab_suite: NAME and SCRIPT are required")
   endif()
@@ -35,6 +38,12 @@ function(papilio_hwlab_suite)
   set(args --name ${arg_NAME} --work ${CMAKE_CURRENT_BINARY_DIR}/hwlab-${arg_NAME}
            --script ${arg_SCRIPT} --timeout ${arg_TIMEOUT}
            --kernel-record ${PAPILIO_HWLAB_KERNEL_RECORD})
+  if(arg_SYSTEMD)
+    list(APPEND args --init systemd)
+  endif()
+  if(arg_INSTALL)
+    list(APPEND args --install ${CMAKE_BINARY_DIR} --cmake ${CMAKE_COMMAND})
+  endif()
   foreach(group IN LISTS arg_MODULES)
     if(NOT group IN_LIST PAPILIO_HWLAB_GROUPS)
       message(FATAL_ERROR "papilio_hwlab_suite(${arg_NAME}): unknown MODULES group '${group}' "

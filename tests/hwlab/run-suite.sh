@@ -6,23 +6,29 @@
 # the reason.
 # Usage: run-suite.sh --name N --work DIR --script S [--timeout SECONDS] [--kernel-record FILE]
 #                     [--module GROUP]... [--program FILE]... [--file PATH]...
+#                     [--init busybox|systemd] [--install BUILD_DIR --cmake CMAKE]
+# --init systemd packs systemd, journald, systemctl and journalctl with a minimal set of units, and
+# the suite runs as lab.service under systemd as PID 1. --install lays the build's install tree
+# (what the .deb holds: /usr/bin/papilio, /etc/papilio, the unit, the udev rules) into the root.
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")" && pwd)"
 # shellcheck source=host-lib.sh
 . "$here/host-lib.sh"
 
-name="" work="" script="" timeout=120 record="" modules=() programs=() files=()
+name="" work="" script="" timeout=120 record="" init=busybox install="" cmake=cmake modules=() programs=() files=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --name) name="$2" ;; --work) work="$2" ;; --script) script="$2" ;; --timeout) timeout="$2" ;;
     --kernel-record) record="$2" ;;
     --module) modules+=("$2") ;; --program) programs+=("$2") ;; --file) files+=("$2") ;;
+    --init) init="$2" ;; --install) install="$2" ;; --cmake) cmake="$2" ;;
     *) hwlab_die "run-suite.sh: unknown argument '$1'" ;;
   esac
   shift 2
 done
 [ -n "$name" ] && [ -n "$work" ] && [ -f "$script" ] || hwlab_die "run-suite.sh: need --name, --work and an existing --script"
+case "$init" in busybox|systemd) ;; *) hwlab_die "run-suite.sh: --init is busybox or systemd, not '$init'" ;; esac
 
 mkdir -p "$work"
 exec 8>"$work/lock"
@@ -40,11 +46,13 @@ seconds_since() { local tenths=$(( ($(date +%s%N) - $1) / 100000000 )); echo "$(
 packing=$(date +%s%N)
 root="$work/root"
 rm -rf "$root"
-mkdir -p "$root"/{bin,sbin,dev,proc,sys,tmp,root,lib,lib64,lab/bin,lab/modules}
-mkdir -p "$root/usr" && ln -sfn ../lib "$root/usr/lib"    # merged /usr, as on Debian 12
+mkdir -p "$root"/{dev,proc,sys,tmp,run,root,etc,var,lab/bin,lab/modules} "$root"/usr/{bin,sbin,lib,lib64}
+for d in bin sbin lib lib64; do ln -s "usr/$d" "$root/$d"; done   # merged /usr, as on Debian 12
+ln -s ../run "$root/var/run"
 cp "$(command -v busybox)" "$root/bin/busybox"
 ln -s busybox "$root/bin/sh"               # /init links the other applets itself
 cp "$here/guest/init" "$root/init"
+cp "$here/guest/run" "$root/lab/run"
 cp "$here/guest/lib.sh" "$root/lab/lib.sh"
 cp "$script" "$root/lab/suite.sh"
 echo "$name" >"$root/lab/name"
@@ -72,6 +80,46 @@ for program in "${programs[@]}"; do
   cp "$program" "$root/lab/bin/"
   copy_libraries "$program"
 done
+# The build's install tree, as the package lays it out (its prefix is /usr, like the .deb's).
+if [ -n "$install" ]; then
+  [ -f "$install/cmake_install.cmake" ] || hwlab_die "--install $install is not a configured build folder"
+  DESTDIR="$root" "$cmake" --install "$install" --prefix /usr >"$work/install.log" ||
+    hwlab_die "cmake --install $install failed: $(tail -5 "$work/install.log")"
+  for program in "$root"/usr/bin/*; do copy_libraries "$program"; done   # ldd ignores a script
+fi
+
+# systemd as PID 1: the manager, the journal and the two tools a suite talks to them with, the
+# units of a plain boot to multi-user.target, and lab.service (guest/lab.service) to run the suite.
+if [ "$init" = systemd ]; then
+  for tool in /lib/systemd/systemd /lib/systemd/systemd-journald "$(command -v systemctl)" "$(command -v journalctl)"; do
+    [ -x "$tool" ] || hwlab_die "no $tool for --init systemd; scripts/install-deps.sh installs it (package systemd)"
+    mkdir -p "$root$(dirname "$tool")" && cp "$tool" "$root$tool"
+    copy_libraries "$tool"
+  done
+  units="$root/usr/lib/systemd/system"
+  mkdir -p "$units"/{multi-user,sockets,sysinit}.target.wants
+  for unit in multi-user.target basic.target sysinit.target sockets.target timers.target \
+              paths.target slices.target local-fs.target local-fs-pre.target swap.target shutdown.target \
+              network.target network-pre.target network-online.target \
+              systemd-journald.service systemd-journald.socket systemd-journald-dev-log.socket \
+              systemd-journald@.service systemd-journald-varlink@.socket; do
+    [ -e "/lib/systemd/system/$unit" ] || hwlab_die "no /lib/systemd/system/$unit for --init systemd (package systemd)"
+    cp -P "/lib/systemd/system/$unit" "$units/"
+  done
+  ln -s multi-user.target "$units/default.target"
+  ln -s ../systemd-journald.socket ../systemd-journald-dev-log.socket "$units/sockets.target.wants/"
+  ln -s ../systemd-journald.service "$units/sysinit.target.wants/"
+  cp "$here/guest/lab.service" "$units/"
+  ln -s ../lab.service "$units/multi-user.target.wants/"
+  echo 'root:x:0:0:root:/root:/bin/sh' >"$root/etc/passwd"
+  echo 'root:x:0:' >"$root/etc/group"
+  # A machine ID makes this boot not the first: on a first boot systemd would apply presets,
+  # which without preset files enable (and start) every installed unit, papilio's included.
+  echo 6c61622d7061706970696f2d67756573 >"$root/etc/machine-id"
+  cp /usr/lib/os-release "$root/etc/os-release"
+  : >"$root/lab/systemd"
+fi
+
 for file in "${files[@]}"; do
   [ -e "$file" ] || hwlab_die "file $file does not exist"
   # A file named like the harness's own would replace it, and a suite could pass without running.
