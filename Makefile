@@ -1,9 +1,8 @@
 # papilio: the two commands of the README.
 #   make run    install what is missing, build, and fly the default simulated monarch
-#   make test   install what is missing, build, and run the whole test suite twice: Release and
-#               ASan+UBSan (each alone: make test-release, test-asan)
-#   make test-arm64  the suite cross-built for arm64 under qemu-aarch64; make test-all runs all three.
-#               Not in `test` for now: under qemu one Maestro bus test can hang (docs/deploy.md)
+#   make test   install what is missing, build, and run the whole test suite three times: Release,
+#               ASan+UBSan, and the arm64 cross build under qemu-aarch64 (each alone: make
+#               test-release, test-asan, test-arm64)
 #   make package  the .deb for amd64 and arm64 (build/ and build-arm64/)
 
 SHELL := /bin/bash
@@ -11,7 +10,7 @@ SHELL := /bin/bash
 JOBS ?= $(shell nproc)
 RUN_ARGS ?= --duration 20 --trace build/flight.csv --plot build/flight.svg
 
-.PHONY: run test test-all deps build build-asan test-release test-asan bench clean deps-arm64 build-arm64 test-arm64 package
+.PHONY: run test deps build build-asan test-release test-asan bench clean deps-arm64 build-arm64 test-arm64 package
 
 deps:
 	@scripts/install-deps.sh
@@ -49,9 +48,7 @@ package: build build-arm64
 	cmake --build --preset release --target package
 	cmake --build --preset arm64 --target package
 
-test: test-release test-asan
-
-test-all: test test-arm64
+test: test-release test-asan test-arm64
 
 bench: build
 	build/bin/flight_bench
