@@ -33,6 +33,10 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 target_sources(papilio_app PRIVATE src/service.cpp src/status.cpp)
 target_link_libraries(papilio_app PRIVATE PkgConfig::SYSTEMD spdlog::spdlog)
+# main.cpp logs too. Every translation unit must see spdlog configured alike (the shared library,
+# the external fmt): one that takes it header-only gets a registry of its own, whose default
+# logger (timestamps, stdout) never saw init_logging().
+target_link_libraries(papilio PRIVATE spdlog::spdlog)
 set_source_files_properties(src/service.cpp PROPERTIES COMPILE_DEFINITIONS PAPILIO_VERSION="${PROJECT_VERSION}")
 target_sources(papilio PRIVATE src/status_command.cpp)
 

@@ -57,7 +57,10 @@ TEST(Cli, BadConfigNamesFileLineKeyAndFixAndExitsTwo) {
   write(cfg, "[flight]\nspecies = \"monarch\"\natraction_force_n = 0.03\n");
   const auto r = papilio({"run", "--config", cfg.string(), "--duration", "1"}, dir);
   EXPECT_EQ(r.exit_code, 2) << r.err;
-  EXPECT_NE(r.err.find(cfg.string() + ":3"), std::string::npos) << r.err;
+  // The whole line, undecorated, on stderr and nowhere else: spdlog's default logger (a timestamp,
+  // "[error]", stdout) would mean main.cpp logged past init_logging's.
+  EXPECT_EQ(r.err.rfind("papilio: config error: " + cfg.string() + ":3: ", 0), 0u) << r.err;
+  EXPECT_EQ(r.out.find("config error"), std::string::npos) << r.out;
   EXPECT_NE(r.err.find("atraction_force_n"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("did you mean \"attraction_force_n\""), std::string::npos) << r.err;
   const auto c = papilio({"check", "--config", cfg.string()}, dir);
