@@ -102,7 +102,7 @@ Status MaestroServoBus::open() {
   feedback_.take(last_feedback_);
   failures_.reset();
   want_enabled_ = false;
-  stop_ = false;
+  signal_.reset();
   open_ = true;
   thread_ = std::thread([this] { thread_main(); });
   return Status::ok;
@@ -110,9 +110,7 @@ Status MaestroServoBus::open() {
 
 void MaestroServoBus::close() {
   if (thread_.joinable()) {
-    stop_.store(true);
-    wake_.fetch_add(1, std::memory_order_release);
-    wake_.notify_one();
+    signal_.stop();
     thread_.join();
   }
   if (open_) log().info("{}", stats_line());
@@ -124,18 +122,14 @@ void MaestroServoBus::close() {
 
 Status MaestroServoBus::set_enabled(bool enabled) {
   if (!open_) return Status::not_open;
-  if (want_enabled_.exchange(enabled) != enabled) {
-    wake_.fetch_add(1, std::memory_order_release);
-    wake_.notify_one();
-  }
+  if (want_enabled_.exchange(enabled) != enabled) signal_.wake();
   return Status::ok;
 }
 
 Status MaestroServoBus::write(const ServoFrame& frame) {
   if (!open_) return Status::not_open;
   if (frames_.publish(frame)) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);
-  wake_.fetch_add(1, std::memory_order_release);
-  wake_.notify_one();
+  signal_.wake();
   return Status::ok;
 }
 
@@ -289,7 +283,7 @@ void MaestroServoBus::cycle(const ServoFrame& frame, bool want) {
 void MaestroServoBus::sleep_interruptible(std::int64_t until_ns) {
   for (;;) {
     const std::int64_t left = until_ns - monotonic_ns();
-    if (left <= 0 || stop_.load(std::memory_order_relaxed)) return;
+    if (left <= 0 || signal_.stopping()) return;
     std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 5000000)));
   }
 }
@@ -297,7 +291,7 @@ void MaestroServoBus::sleep_interruptible(std::int64_t until_ns) {
 bool MaestroServoBus::ensure_connected() {
   if (link_up_) return true;
   sleep_interruptible(next_connect_ns_);
-  if (stop_.load()) return false;
+  if (signal_.stopping()) return false;
   failures_.request_started(monotonic_ns());
   const Status st = link_->connect();
   failures_.request_done();
@@ -330,17 +324,15 @@ bool MaestroServoBus::ensure_connected() {
 void MaestroServoBus::thread_main() {
   ServoFrame frame{};
   for (;;) {
-    // The wake count before stop_: close() sets stop_ and then bumps the count, so a count read
-    // before the bump ends the wait below at the bump, and one read after it finds stop_ set.
-    // (The other order could read stop_ clear and then the bumped count, and wait for ever.)
-    const std::uint32_t seen = wake_.load(std::memory_order_acquire);
-    if (stop_.load(std::memory_order_acquire)) break;
+    const auto ticket = signal_.ticket();
+    if (!ticket) break;
+    const std::uint32_t seen = *ticket;
     const bool fresh = frames_.take(frame);
     const bool want = want_enabled_.load(std::memory_order_acquire);
     // Nothing new to send (and the outputs are as wanted): wait for the loop. A lost device is
     // reconnected only when there is something to send, so an idle bus never spins.
     if (!fresh && (want || sent_off_)) {
-      wake_.wait(seen, std::memory_order_acquire);
+      signal_.wait(seen);
       continue;
     }
     if (!ensure_connected()) {

@@ -191,7 +191,7 @@ Status ModbusServoBus::open() {
   feedback_.take(last_feedback_);
   failures_.reset();
   want_enabled_ = false;
-  stop_ = false;
+  signal_.reset();
   open_ = true;
   thread_ = std::thread([this] { thread_main(); });
   return Status::ok;
@@ -199,9 +199,7 @@ Status ModbusServoBus::open() {
 
 void ModbusServoBus::close() {
   if (thread_.joinable()) {
-    stop_.store(true);
-    wake_.fetch_add(1, std::memory_order_release);
-    wake_.notify_one();
+    signal_.stop();
     thread_.join();
   }
   if (open_) log().info("{}", stats_line());
@@ -216,18 +214,14 @@ void ModbusServoBus::close() {
 
 Status ModbusServoBus::set_enabled(bool enabled) {
   if (!open_) return Status::not_open;
-  if (want_enabled_.exchange(enabled) != enabled) {
-    wake_.fetch_add(1, std::memory_order_release);
-    wake_.notify_one();
-  }
+  if (want_enabled_.exchange(enabled) != enabled) signal_.wake();
   return Status::ok;
 }
 
 Status ModbusServoBus::write(const ServoFrame& frame) {
   if (!open_) return Status::not_open;
   if (frames_.publish(frame)) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);
-  wake_.fetch_add(1, std::memory_order_release);
-  wake_.notify_one();
+  signal_.wake();
   return Status::ok;
 }
 
@@ -334,7 +328,7 @@ void ModbusServoBus::settle_and_flush() {
   const int fd = modbus_get_socket(ctx_);
   const int settle_ms = std::max(1, static_cast<int>(std::lround(config_.settle() * 1e3)));
   const std::int64_t give_up = monotonic_ns() + 4 * ns(config_.settle());
-  while (fd >= 0 && !stop_.load(std::memory_order_relaxed)) {
+  while (fd >= 0 && !signal_.stopping()) {
     pollfd p{fd, POLLIN | POLLRDHUP, 0};
     const int r = ::poll(&p, 1, settle_ms);
     if (r <= 0 || (p.revents & (POLLHUP | POLLERR | POLLNVAL | POLLRDHUP)) != 0) break;
@@ -507,7 +501,7 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
 void ModbusServoBus::sleep_interruptible(std::int64_t until_ns) {
   for (;;) {
     const std::int64_t left = until_ns - monotonic_ns();
-    if (left <= 0 || stop_.load(std::memory_order_relaxed)) return;
+    if (left <= 0 || signal_.stopping()) return;
     std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 5000000)));
   }
 }
@@ -515,7 +509,7 @@ void ModbusServoBus::sleep_interruptible(std::int64_t until_ns) {
 bool ModbusServoBus::ensure_connected() {
   if (link_up_) return true;
   sleep_interruptible(next_connect_ns_);
-  if (stop_.load()) return false;
+  if (signal_.stopping()) return false;
   std::string error;
   failures_.request_started(monotonic_ns());
   const bool ok = connect_link(error);
@@ -581,17 +575,15 @@ void ModbusServoBus::thread_main() {
     return false;
   };
   for (;;) {
-    // The wake count before stop_: close() sets stop_ and then bumps the count, so a count read
-    // before the bump ends the wait below at the bump, and one read after it finds stop_ set.
-    // (The other order could read stop_ clear and then the bumped count, and wait for ever.)
-    const std::uint32_t seen = wake_.load(std::memory_order_acquire);
-    if (stop_.load(std::memory_order_acquire)) break;
+    const auto ticket = signal_.ticket();
+    if (!ticket) break;
+    const std::uint32_t seen = *ticket;
     const bool fresh = frames_.take(frame);
     const bool want = want_enabled_.load(std::memory_order_acquire);
     // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that
     // refuses a request is asked again once a frame, not in a tight loop).
     if (!fresh && (!due(want) || (link_up_ && !last_cycle_ok_))) {
-      wake_.wait(seen, std::memory_order_acquire);
+      signal_.wait(seen);
       continue;
     }
     if (!ensure_connected()) {

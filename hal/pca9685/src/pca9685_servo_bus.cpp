@@ -94,7 +94,7 @@ Status Pca9685ServoBus::open() {
              transport_->describe(), prescale_, config_.actual_pwm_hz(), count_us(config_.oscillator_hz, prescale_));
   failures_.reset();
   want_enabled_ = false;
-  stop_ = false;
+  signal_.reset();
   open_ = true;
   thread_ = std::thread([this] { thread_main(); });
   return Status::ok;
@@ -102,9 +102,7 @@ Status Pca9685ServoBus::open() {
 
 void Pca9685ServoBus::close() {
   if (thread_.joinable()) {
-    stop_.store(true);
-    wake_.fetch_add(1, std::memory_order_release);
-    wake_.notify_one();
+    signal_.stop();
     thread_.join();
   }
   if (link_up_) {
@@ -120,18 +118,14 @@ void Pca9685ServoBus::close() {
 
 Status Pca9685ServoBus::set_enabled(bool enabled) {
   if (!open_) return Status::not_open;
-  if (want_enabled_.exchange(enabled) != enabled) {
-    wake_.fetch_add(1, std::memory_order_release);
-    wake_.notify_one();
-  }
+  if (want_enabled_.exchange(enabled) != enabled) signal_.wake();
   return Status::ok;
 }
 
 Status Pca9685ServoBus::write(const ServoFrame& frame) {
   if (!open_) return Status::not_open;
   if (frames_.publish(frame)) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);
-  wake_.fetch_add(1, std::memory_order_release);
-  wake_.notify_one();
+  signal_.wake();
   return Status::ok;
 }
 
@@ -234,7 +228,7 @@ bool Pca9685ServoBus::send(const ServoFrame& frame, bool enabled) {
 void Pca9685ServoBus::sleep_interruptible(std::int64_t until_ns) {
   for (;;) {
     const std::int64_t left = until_ns - now_ns();
-    if (left <= 0 || stop_.load(std::memory_order_relaxed)) return;
+    if (left <= 0 || signal_.stopping()) return;
     std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 5000000)));
   }
 }
@@ -243,21 +237,19 @@ void Pca9685ServoBus::thread_main() {
   ServoFrame frame{};
   bool sent_enabled = false, have_frame = false, last_ok = true;
   for (;;) {
-    // The wake count before stop_: close() sets stop_ and then bumps the count, so a count read
-    // before the bump ends the wait below at the bump, and one read after it finds stop_ set.
-    // (The other order could read stop_ clear and then the bumped count, and wait for ever.)
-    const std::uint32_t seen = wake_.load(std::memory_order_acquire);
-    if (stop_.load(std::memory_order_acquire)) break;
+    const auto ticket = signal_.ticket();
+    if (!ticket) break;
+    const std::uint32_t seen = *ticket;
     const bool fresh = frames_.take(frame);
     have_frame = have_frame || fresh;
     const bool want = want_enabled_.load(std::memory_order_acquire);
     if (link_up_ && !fresh && (want == sent_enabled || !have_frame) && last_ok) {
-      wake_.wait(seen, std::memory_order_acquire);
+      signal_.wait(seen);
       continue;
     }
     if (!link_up_) {
       sleep_interruptible(next_connect_ns_);
-      if (stop_.load()) break;
+      if (signal_.stopping()) break;
       std::string error;
       if (!connect(error)) {
         note_failure();
@@ -282,7 +274,7 @@ void Pca9685ServoBus::thread_main() {
     last_ok = send(frame, want);
     if (last_ok) sent_enabled = want;
     // A failed frame with nothing newer: wait for the loop's next one rather than spin.
-    if (!last_ok && link_up_) wake_.wait(seen, std::memory_order_acquire);
+    if (!last_ok && link_up_) signal_.wait(seen);
   }
 }
 

@@ -19,6 +19,7 @@
 #include <string>
 #include <thread>
 
+#include "papilio/hal/bus_thread_signal.hpp"
 #include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
@@ -104,8 +105,7 @@ class MaestroServoBus final : public ServoBus {
   // reader slower than the bus thread could miss an error altogether.
   std::atomic<std::uint32_t> unread_errors_{0};
   std::atomic<bool> want_enabled_{false};
-  std::atomic<std::uint32_t> wake_{0};
-  std::atomic<bool> stop_{false};
+  BusThreadSignal signal_;  // the loop wakes the bus thread; close() stops it
   std::atomic<bool> open_{false};
   std::thread thread_;
 

@@ -17,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "papilio/hal/bus_thread_signal.hpp"
 #include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
@@ -122,8 +123,7 @@ class ModbusServoBus final : public ServoBus {
   StampedFeedback last_feedback_{};  // the loop's copy
   bool has_positions_ = false;
   std::atomic<bool> want_enabled_{false};
-  std::atomic<std::uint32_t> wake_{0};
-  std::atomic<bool> stop_{false};
+  BusThreadSignal signal_;  // the loop wakes the bus thread; close() stops it
   std::atomic<bool> open_{false};
   std::thread thread_;
 

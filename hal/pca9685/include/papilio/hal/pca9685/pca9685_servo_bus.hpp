@@ -21,6 +21,7 @@
 #include <string>
 #include <thread>
 
+#include "papilio/hal/bus_thread_signal.hpp"
 #include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/modbus/mailbox.hpp"
 #include "papilio/hal/pca9685/bus_config.hpp"
@@ -82,8 +83,7 @@ class Pca9685ServoBus final : public ServoBus {
 
   modbus::LatestMailbox<ServoFrame> frames_;
   std::atomic<bool> want_enabled_{false};
-  std::atomic<std::uint32_t> wake_{0};
-  std::atomic<bool> stop_{false};
+  BusThreadSignal signal_;  // the loop wakes the bus thread; close() stops it
   std::atomic<bool> open_{false};
   std::thread thread_;
 
