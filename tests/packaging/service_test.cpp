@@ -3,14 +3,20 @@
 // status`, the journal's level prefixes, and the whole of it end to end: a real `papilio run` that
 // talks sd_notify to a socket of the test's, as systemd would, and `papilio status` reading it.
 #include <gtest/gtest.h>
+#include <poll.h>
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
 
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
 #include <cstdlib>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <toml++/toml.h>
 #include <vector>
 
@@ -281,37 +287,56 @@ TEST(Journal, LinesCarryTheLevelPrefixesOnlyForTheJournal) {
 }
 
 // The notify socket systemd gives a Type=notify service: a Unix datagram socket in NOTIFY_SOCKET.
+// Like PID 1 it reads all the time, on a thread of its own: a datagram socket's queue holds only
+// net.unix.max_dgram_qlen messages (10 on Debian), and sd_notify(3) blocks once it is full. A test
+// that read only while it waited (as this one first did) stalled papilio's telemetry thread, and so
+// its exit, whenever the parking after SIGTERM outlasted ten watchdog pets (under qemu on a busy host).
 class NotifySocket {
  public:
-  explicit NotifySocket(const std::filesystem::path& path) : path_(path) {
+  explicit NotifySocket(const std::filesystem::path& path) {
     fd_ = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
     sockaddr_un a{};
     a.sun_family = AF_UNIX;
     std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path.c_str());
     EXPECT_EQ(bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0) << std::strerror(errno);
+    reader_ = std::thread([this] { read_until_stopped(); });
   }
-  ~NotifySocket() { ::close(fd_); }
-  /// Collects datagrams until one contains `text` or `limit` passes; true when it came.
+  ~NotifySocket() {
+    stop_.store(true);
+    reader_.join();
+    ::close(fd_);
+  }
+  NotifySocket(const NotifySocket&) = delete;
+  NotifySocket& operator=(const NotifySocket&) = delete;
+
+  /// Waits until a datagram contains `text`, at most `limit` (scaled for slow builds); true when one came.
   bool wait_for(const std::string& text, std::chrono::milliseconds limit) {
-    const auto end = std::chrono::steady_clock::now() + limit * papilio::testing::modbus::slow_factor();
-    for (;;) {
-      for (const auto& m : messages)
-        if (m.find(text) != std::string::npos) return true;
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
-      if (left.count() <= 0) return false;
-      pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, static_cast<int>(std::min<long long>(left.count(), 100))) > 0) {
-        char buf[4096];
-        const ssize_t n = recv(fd_, buf, sizeof buf, 0);
-        if (n > 0) messages.emplace_back(buf, static_cast<std::size_t>(n));
-      }
-    }
+    std::unique_lock lock(mutex_);
+    return arrived_.wait_for(lock, limit * papilio::testing::modbus::slow_factor(), [&] {
+      return std::any_of(messages_.begin(), messages_.end(),
+                         [&](const std::string& m) { return m.find(text) != std::string::npos; });
+    });
   }
-  std::vector<std::string> messages;
 
  private:
-  std::filesystem::path path_;
+  void read_until_stopped() {
+    while (!stop_.load()) {
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 50) <= 0) continue;
+      char buf[4096];
+      const ssize_t n = recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) continue;
+      std::lock_guard lock(mutex_);
+      messages_.emplace_back(buf, static_cast<std::size_t>(n));
+      arrived_.notify_all();
+    }
+  }
   int fd_ = -1;
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::condition_variable arrived_;
+  std::vector<std::string> messages_;
+  std::thread reader_;
 };
 
 TEST(ServiceEndToEnd, ARealRunTalksToSystemdAndPapilioStatusReadsIt) {
@@ -322,7 +347,12 @@ TEST(ServiceEndToEnd, ARealRunTalksToSystemdAndPapilioStatusReadsIt) {
   setenv("NOTIFY_SOCKET", (dir / "notify").c_str(), 1);
   setenv("WATCHDOG_USEC", "400000", 1);
   setenv("RUNTIME_DIRECTORY", dir.path().c_str(), 1);
-  papilio::testing::modbus::Child run({PAPILIO_BINARY, "run", "--config", kSim, "--quiet"}, dir.path(), "run");
+  // The shipped sim config, with the room every real-time test run here gets (kRoomySafety): under
+  // qemu beside other tests, 2,096 triangles at 100 Hz can overrun, and the overrun guard is not
+  // what this tests.
+  const auto config = dir / "sim.toml";
+  papilio::testing::modbus::write_text(config, papilio::testing::modbus::edited_config("sim.toml", {}));
+  papilio::testing::modbus::Child run({PAPILIO_BINARY, "run", "--config", config.string(), "--quiet"}, dir.path(), "run");
   unsetenv("NOTIFY_SOCKET");
   unsetenv("WATCHDOG_USEC");
   unsetenv("RUNTIME_DIRECTORY");
@@ -337,13 +367,13 @@ TEST(ServiceEndToEnd, ARealRunTalksToSystemdAndPapilioStatusReadsIt) {
   const auto st = papilio::testing::run_process({PAPILIO_BINARY, "status", "--file", file.string()}, dir.path());
   EXPECT_EQ(st.exit_code, 0) << st.err;
   EXPECT_NE(st.out.find(fmt::format("(pid {}, papilio ", run.pid())), std::string::npos) << st.out;
-  EXPECT_NE(st.out.find("  config      " + kSim), std::string::npos) << st.out;
+  EXPECT_NE(st.out.find("  config      " + config.string()), std::string::npos) << st.out;
   EXPECT_NE(st.out.find("  supervisor  "), std::string::npos) << st.out;
   EXPECT_NE(st.out.find(" overruns"), std::string::npos) << st.out;
   EXPECT_NE(st.out.find("  bus         \"servos\" (sim): "), std::string::npos) << st.out;
 
   // systemctl stop: SIGTERM parks the sculpture, papilio says so, and the status file goes.
-  run.stop(SIGTERM, 30s * papilio::testing::emulation_slowdown());  // parking takes long under qemu
+  run.stop(SIGTERM, 30s);  // stop() scales its bound for slow builds (150 s under qemu)
   EXPECT_EQ(run.exit_code(), 0) << run.err();
   EXPECT_NE(run.out().find("ended parked (stop requested)"), std::string::npos) << run.out();
   EXPECT_TRUE(notify.wait_for("STOPPING=1", 5s));
