@@ -57,6 +57,15 @@ TEST(Sculpture, EstopCutsPowerOnTheNextTickAndNothingMovesUntilReset) {
   for (std::size_t i = last_estop; i < t.rows.size(); ++i) running_again |= t.str(i, "state") == "running";
   EXPECT_TRUE(running_again);
   EXPECT_NE(r.out.find("e-stops 1"), std::string::npos) << r.out;
+  // The operator hears of each, in order, on stderr (the journal, under systemd).
+  const auto pressed = r.err.find("papilio run: e-stop at t = 10.01 s: servo power cut.");
+  const auto refused = r.err.find("papilio run: reset refused at t = 12.01 s: the e-stop is still pressed.");
+  const auto reset = r.err.find("papilio run: e-stop reset at t = 14.01 s: servo power on, homing");
+  ASSERT_NE(pressed, std::string::npos) << r.err;
+  ASSERT_NE(refused, std::string::npos) << r.err;
+  ASSERT_NE(reset, std::string::npos) << r.err;
+  EXPECT_LT(pressed, refused);
+  EXPECT_LT(refused, reset);
 }
 
 TEST(Sculpture, SigtermParksAndExitsZero) {

@@ -1,6 +1,7 @@
 #include "papilio/app/telemetry.hpp"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -46,7 +47,31 @@ void Telemetry::on_tick(const control::TickSample& s) {
   }
 }
 
+std::vector<SafetyNotice> safety_notices(const control::TickSample& before, const control::TickSample& now) {
+  std::vector<SafetyNotice> out;
+  if (now.estops > before.estops) {
+    const int n = now.estops - before.estops;
+    out.push_back({true, fmt::format("papilio run: e-stop{} at t = {:.2f} s: servo power cut. The sculpture stays still until "
+                                     "the e-stop is released and a reset is given ([gpio.reset], or SIGUSR2)",
+                                     n > 1 ? fmt::format(" ({} times)", n) : "", now.t_s)});
+  }
+  if (now.refused_resets > before.refused_resets)
+    out.push_back({true, fmt::format("papilio run: reset refused at t = {:.2f} s: the e-stop is still pressed. Fix: release "
+                                     "it, then give the reset again",
+                                     now.t_s)});
+  if (before.state == control::SafetyState::estop && now.state != control::SafetyState::estop)
+    out.push_back({false, fmt::format("papilio run: e-stop reset at t = {:.2f} s: {}", now.t_s,
+                                      now.power ? fmt::format("servo power on, {}", control::to_string(now.state))
+                                                : std::string(control::to_string(now.state)))});
+  return out;
+}
+
 void Telemetry::consume(const control::TickSample& s) {
+  for (const SafetyNotice& n : safety_notices(last_seen_, s)) {
+    if (n.warning) spdlog::warn("{}", n.text);
+    else spdlog::info("{}", n.text);
+  }
+  last_seen_ = s;
   RunStats& st = stats_;
   if (trace_ && traced_ticks_++ % settings_.trace.every_ticks == 0) trace_->write(s);
   ++st.samples;

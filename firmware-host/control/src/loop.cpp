@@ -200,6 +200,8 @@ void ControlLoop::fill_sample() {
   const flight::FlightState& fs = f.state();
   sample_.t_s = static_cast<double>(loop_ns_ - start_ns_) * 1e-9;
   sample_.state = supervisor_.state();
+  sample_.estops = supervisor_.estops();
+  sample_.refused_resets = supervisor_.refused_resets();
   sample_.power = power_;
   sample_.target = f.path().target();
   sample_.position = fs.position_m;

@@ -68,8 +68,21 @@ class Telemetry final : public control::TickObserver {
   std::atomic<bool> done_{false};
   long dropped_ = 0;
   long traced_ticks_ = 0;
+  control::TickSample last_seen_;  ///< for safety_notices
   RunStats stats_;
 };
+
+/// A line for the operator about the safety chain (an e-stop, a refused reset, a reset): it goes
+/// to the log, and so to the journal, where a sculpture that runs for months is looked after.
+struct SafetyNotice {
+  bool warning = false;  ///< else info
+  std::string text;
+};
+
+/// What changed in the safety chain from `before` (the previous sample telemetry saw; a default
+/// one at the start) to `now`. In real time telemetry may drop samples, so an e-stop or a refused
+/// reset counts by the supervisor's counters, not by seeing the one tick the state changed.
+std::vector<SafetyNotice> safety_notices(const control::TickSample& before, const control::TickSample& now);
 
 /// The status line for a sample.
 std::string status_line(const control::TickSample& s, const Settings& settings, const RunStats& stats);

@@ -39,6 +39,8 @@ struct TickSample {
   std::int64_t tick = 0;
   double t_s = 0.0;                 ///< loop time since start
   SafetyState state = SafetyState::idle;
+  int estops = 0;                   ///< e-stop latches so far (Supervisor::estops)
+  int refused_resets = 0;           ///< resets refused because the e-stop was held
   bool power = false;
   flight::Vec3 target{0, 0, 0}, position{0, 0, 0}, velocity{0, 0, 0};
   std::array<double, flight::kAngleCount> angles_deg{};  ///< the model's, unconstrained

@@ -1,0 +1,66 @@
+// The operator's log lines about the safety chain (telemetry.cpp, safety_notices): an e-stop, a
+// reset refused while it is held, and the reset that ends it, each once, even when real-time
+// telemetry dropped the samples in between.
+#include <gtest/gtest.h>
+
+#include "papilio/app/telemetry.hpp"
+
+namespace papilio::app {
+namespace {
+
+using control::SafetyState;
+
+control::TickSample sample(double t, SafetyState state, int estops, int refused, bool power) {
+  control::TickSample s;
+  s.t_s = t;
+  s.state = state;
+  s.estops = estops;
+  s.refused_resets = refused;
+  s.power = power;
+  return s;
+}
+
+TEST(SafetyNotices, AnEstopWarnsOnceWithTheTimeAndWhatEndsIt) {
+  const auto run = sample(10.00, SafetyState::running, 0, 0, true);
+  const auto hit = sample(10.01, SafetyState::estop, 1, 0, false);
+  const auto n = safety_notices(run, hit);
+  ASSERT_EQ(n.size(), 1u);
+  EXPECT_TRUE(n[0].warning);
+  EXPECT_EQ(n[0].text, "papilio run: e-stop at t = 10.01 s: servo power cut. The sculpture stays still until the "
+                       "e-stop is released and a reset is given ([gpio.reset], or SIGUSR2)");
+  // Latched: the ticks after it say nothing more.
+  EXPECT_TRUE(safety_notices(hit, sample(10.02, SafetyState::estop, 1, 0, false)).empty());
+  EXPECT_TRUE(safety_notices(run, sample(10.01, SafetyState::running, 0, 0, true)).empty());
+}
+
+TEST(SafetyNotices, ARefusedResetWarnsAndTheResetThatTakesIsInfo) {
+  const auto held = sample(12.00, SafetyState::estop, 1, 0, false);
+  const auto refused = safety_notices(held, sample(12.01, SafetyState::estop, 1, 1, false));
+  ASSERT_EQ(refused.size(), 1u);
+  EXPECT_TRUE(refused[0].warning);
+  EXPECT_EQ(refused[0].text, "papilio run: reset refused at t = 12.01 s: the e-stop is still pressed. Fix: release it, "
+                             "then give the reset again");
+
+  const auto reset = safety_notices(sample(14.00, SafetyState::estop, 1, 1, false),
+                                    sample(14.01, SafetyState::homing, 1, 1, true));
+  ASSERT_EQ(reset.size(), 1u);
+  EXPECT_FALSE(reset[0].warning);
+  EXPECT_EQ(reset[0].text, "papilio run: e-stop reset at t = 14.01 s: servo power on, homing");
+  // [loop] restart_after_reset = false: it stays parked, unpowered.
+  const auto parked = safety_notices(sample(14.00, SafetyState::estop, 1, 1, false),
+                                     sample(14.01, SafetyState::parked, 1, 1, false));
+  ASSERT_EQ(parked.size(), 1u);
+  EXPECT_EQ(parked[0].text, "papilio run: e-stop reset at t = 14.01 s: parked");
+}
+
+TEST(SafetyNotices, DroppedSamplesStillCountEveryEstop) {
+  // Between two samples telemetry saw: an e-stop, a reset, and a second e-stop (real time, queue full).
+  const auto n = safety_notices(sample(20.0, SafetyState::running, 1, 0, true), sample(20.5, SafetyState::estop, 3, 0, false));
+  ASSERT_EQ(n.size(), 1u);
+  EXPECT_NE(n[0].text.find("e-stop (2 times) at t = 20.50 s"), std::string::npos) << n[0].text;
+  // The first sample of a run that starts latched is seen against a default sample: one e-stop.
+  EXPECT_EQ(safety_notices(control::TickSample{}, sample(0.01, SafetyState::estop, 1, 0, false)).size(), 1u);
+}
+
+}  // namespace
+}  // namespace papilio::app
