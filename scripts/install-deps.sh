@@ -25,6 +25,9 @@ packages=(
   # Depends come from dpkg-shlibdeps (dpkg-dev), which needs file; the package test installs it
   # into a scratch root under fakeroot; the unit test runs systemd-analyze (systemd).
   libsystemd-dev dpkg-dev file fakeroot systemd
+  # hwlab.service-gpio boots udevd in the lab guest, so the package's udev rule for the GPIO chips
+  # is applied by the real daemon (udev's postinst skips starting it here: no systemd on the host).
+  udev
 )
 
 # The arm64 cross build: Debian's cross compiler, qemu-user to run its tests (no binfmt needed),

@@ -6,9 +6,10 @@
 # the reason.
 # Usage: run-suite.sh --name N --work DIR --script S [--timeout SECONDS] [--kernel-record FILE]
 #                     [--module GROUP]... [--program FILE]... [--file PATH]...
-#                     [--init busybox|systemd] [--install BUILD_DIR --cmake CMAKE]
+#                     [--init busybox|systemd] [--udev yes] [--install BUILD_DIR --cmake CMAKE]
 # --init systemd packs systemd, journald, systemctl and journalctl with a minimal set of units, and
-# the suite runs as lab.service under systemd as PID 1. --install lays the build's install tree
+# the suite runs as lab.service under systemd as PID 1. --udev yes (with --init systemd) adds
+# systemd-udevd and udevadm, with no rules but those the install tree brings. --install lays the build's install tree
 # (what the .deb holds: /usr/bin/papilio, /etc/papilio, the unit, the udev rules) into the root.
 set -euo pipefail
 
@@ -16,19 +17,20 @@ here="$(cd "$(dirname "$0")" && pwd)"
 # shellcheck source=host-lib.sh
 . "$here/host-lib.sh"
 
-name="" work="" script="" timeout=120 record="" init=busybox install="" cmake=cmake modules=() programs=() files=()
+name="" work="" script="" timeout=120 record="" init=busybox udev=no install="" cmake=cmake modules=() programs=() files=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --name) name="$2" ;; --work) work="$2" ;; --script) script="$2" ;; --timeout) timeout="$2" ;;
     --kernel-record) record="$2" ;;
     --module) modules+=("$2") ;; --program) programs+=("$2") ;; --file) files+=("$2") ;;
-    --init) init="$2" ;; --install) install="$2" ;; --cmake) cmake="$2" ;;
+    --init) init="$2" ;; --udev) udev="$2" ;; --install) install="$2" ;; --cmake) cmake="$2" ;;
     *) hwlab_die "run-suite.sh: unknown argument '$1'" ;;
   esac
   shift 2
 done
 [ -n "$name" ] && [ -n "$work" ] && [ -f "$script" ] || hwlab_die "run-suite.sh: need --name, --work and an existing --script"
 case "$init" in busybox|systemd) ;; *) hwlab_die "run-suite.sh: --init is busybox or systemd, not '$init'" ;; esac
+case "$udev/$init" in no/*|yes/systemd) ;; *) hwlab_die "run-suite.sh: --udev is yes (with --init systemd) or no, not '$udev'" ;; esac
 
 mkdir -p "$work"
 exec 8>"$work/lock"
@@ -109,6 +111,24 @@ if [ "$init" = systemd ]; then
   ln -s multi-user.target "$units/default.target"
   ln -s ../systemd-journald.socket ../systemd-journald-dev-log.socket "$units/sockets.target.wants/"
   ln -s ../systemd-journald.service "$units/sysinit.target.wants/"
+  # udevd as Debian starts it (its sockets, the daemon and the coldplug trigger), so a suite sees
+  # a package's rules applied by the real thing. Debian's own rules stay out: the suite checks ours.
+  if [ "$udev" = yes ]; then
+    for tool in /bin/udevadm; do
+      [ -x "$tool" ] || hwlab_die "no $tool for --udev; scripts/install-deps.sh installs it (package udev)"
+      cp "$tool" "$root/usr/bin/udevadm"
+      copy_libraries "$tool"
+    done
+    mkdir -p "$root/usr/lib/systemd" "$root/usr/lib/udev/rules.d" "$root/etc/udev/rules.d"
+    ln -s ../../bin/udevadm "$root/usr/lib/systemd/systemd-udevd"   # what Debian's udev does
+    for unit in systemd-udevd.service systemd-udevd-control.socket systemd-udevd-kernel.socket \
+                systemd-udev-trigger.service; do
+      [ -e "/lib/systemd/system/$unit" ] || hwlab_die "no /lib/systemd/system/$unit for --udev (package udev)"
+      cp -P "/lib/systemd/system/$unit" "$units/"
+    done
+    ln -s ../systemd-udevd-control.socket ../systemd-udevd-kernel.socket "$units/sockets.target.wants/"
+    ln -s ../systemd-udevd.service ../systemd-udev-trigger.service "$units/sysinit.target.wants/"
+  fi
   cp "$here/guest/lab.service" "$units/"
   ln -s ../lab.service "$units/multi-user.target.wants/"
   echo 'root:x:0:0:root:/root:/bin/sh' >"$root/etc/passwd"

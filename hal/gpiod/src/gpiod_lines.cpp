@@ -42,9 +42,20 @@ constexpr const char* kPermissionFix =
     "udev rule that gives /dev/gpiochip* to that group (packaging/udev/60-papilio-gpio.rules; docs/gpio.md, "
     "\"Permissions\")";
 
-[[noreturn]] void permission_denied(const LineSpec& spec, const std::string& path) {
+// EACCES is the file's mode and group; EPERM, on a node the user could open, is a device cgroup:
+// a systemd unit's DevicePolicy= (or a container) that does not list the GPIO chips.
+[[noreturn]] void permission_denied(const LineSpec& spec, const std::string& path, int error) {
+  if (error == EPERM)
+    throw GpioError(fmt::format(
+        "[{}] cannot open {}: operation not permitted, so a device policy forbids it (a systemd unit's "
+        "DevicePolicy= without DeviceAllow=char-gpiochip rw, or a container's device list). Fix: add "
+        "DeviceAllow=char-gpiochip rw to the unit; papilio.service has it, and `systemctl cat papilio` shows a "
+        "drop-in that takes it away",
+        spec.key, path));
   throw GpioError(fmt::format("[{}] cannot open {}: permission denied. {}", spec.key, path, kPermissionFix));
 }
+
+bool is_denial(int error) { return error == EACCES || error == EPERM; }
 
 }  // namespace
 
@@ -163,8 +174,8 @@ ResolvedLine GpiodBank::resolve(const LineSpec& spec) {
       if (c.path == want || c.name == want || (!c.error && c.label == want)) candidates.push_back(&c);
     if (candidates.empty()) {
       const bool unreadable = std::any_of(chips_.begin(), chips_.end(), [](const ChipInfo& c) { return c.error; });
-      if (unreadable && std::all_of(chips_.begin(), chips_.end(), [](const ChipInfo& c) { return c.error == EACCES || c.error == EPERM; }))
-        permission_denied(spec, chips_.front().path);
+      if (unreadable && std::all_of(chips_.begin(), chips_.end(), [](const ChipInfo& c) { return is_denial(c.error); }))
+        permission_denied(spec, chips_.front().path, chips_.front().error);
       throw GpioError(fmt::format("[{}] chip \"{}\" not found. This board has {}. Fix: set chip to one of those "
                                   "labels (a Raspberry Pi 4's header is \"pinctrl-bcm2711\", a Pi 5's "
                                   "\"pinctrl-rp1\"; docs/gpio.md)",
@@ -178,7 +189,7 @@ ResolvedLine GpiodBank::resolve(const LineSpec& spec) {
                                   "\"pinctrl-bcm2711\"), or give the line's name",
                                   spec.key, spec.line));
     const ChipInfo& c = *candidates.front();
-    if (c.error == EACCES || c.error == EPERM) permission_denied(spec, c.path);
+    if (is_denial(c.error)) permission_denied(spec, c.path, c.error);
     const unsigned offset = static_cast<unsigned>(std::stoul(spec.line));
     if (offset >= c.lines)
       throw GpioError(fmt::format("[{}] line {} is beyond the {} lines of {}. Fix: use an offset below {} (gpioinfo "
@@ -189,14 +200,14 @@ ResolvedLine GpiodBank::resolve(const LineSpec& spec) {
     r.offset = offset;
     return r;
   }
-  bool denied = false;
+  int denied = 0;  // the errno of the first chip we may not open
   for (const ChipInfo* c : candidates) {
     if (c->error) {
-      denied = denied || c->error == EACCES || c->error == EPERM;
+      if (!denied && is_denial(c->error)) denied = c->error;
       continue;
     }
     const int offset = seam_->find_line(c->path, spec.line);
-    if (offset == -EACCES || offset == -EPERM) denied = true;
+    if (!denied && is_denial(-offset)) denied = -offset;
     if (offset < 0) continue;
     r.chip_path = c->path;
     r.chip_label = c->label;
@@ -204,7 +215,7 @@ ResolvedLine GpiodBank::resolve(const LineSpec& spec) {
     r.name = spec.line;
     return r;
   }
-  if (denied) permission_denied(spec, candidates.front()->path);
+  if (denied) permission_denied(spec, candidates.front()->path, denied);
   std::vector<ChipInfo> searched;
   for (const ChipInfo* c : candidates) searched.push_back(*c);
   throw GpioError(fmt::format("[{}] no line named \"{}\" on {}. Fix: use a name that gpioinfo lists{}, or an offset "
@@ -227,7 +238,7 @@ std::unique_ptr<Line> GpiodBank::request(const LineSpec& spec, const ResolvedLin
                                 spec.key, where.describe(),
                                 holder.empty() ? "" : fmt::format(" by \"{}\"", holder), spec.key));
   }
-  if (error == EACCES || error == EPERM) permission_denied(spec, where.chip_path);
+  if (is_denial(error)) permission_denied(spec, where.chip_path, error);
   throw GpioError(fmt::format("[{}] cannot request {}: {}. Fix: check that no kernel driver or device-tree overlay "
                               "claims the pin",
                               spec.key, where.describe(), std::strerror(error)));

@@ -1,27 +1,9 @@
 # hwlab.service (runs as lab.service under systemd, PID 1): papilio.service from the package's own
 # files, driven with systemctl and read back with journalctl, /proc and `papilio status`.
-unit=papilio.service
-conf=/etc/papilio/papilio.toml
-
-# Prints one property of the unit (systemctl show).
-prop() { systemctl show -p "$1" --value "$unit"; }
-
-# Waits up to SECONDS for property PROP to read VALUE; fails the suite, saying what it read, if not.
-# wait_prop PROP VALUE SECONDS WHY
-wait_prop() {
-  _wp_left=$(( $3 * 5 ))
-  while [ "$(prop "$1")" != "$2" ]; do
-    [ "$_wp_left" -gt 0 ] || lab_fail "$4: $1 is '$(prop "$1")', not '$2', after $3 s"
-    sleep 0.2
-    _wp_left=$((_wp_left - 1))
-  done
-}
+. /lab/service-lib.sh
 
 # Field N (1-based) of /proc/PID/stat; the command name "(papilio)" has no spaces.
 stat_field() { cut -d' ' -f"$2" "/proc/$1/stat"; }
-
-# Prints the unit's journal (papilio's lines and systemd's about it) on the console.
-show_journal() { journalctl --no-pager -u "$unit" | grep -v '^.*papilio\[[0-9]*\]:     '; }
 
 lab_step "the package's files are in place and the unit loads"
 for f in /usr/bin/papilio /lib/systemd/system/$unit "$conf" /var/lib/papilio /lib/udev/rules.d/60-papilio-gpio.rules; do
@@ -30,24 +12,10 @@ done
 [ "$(prop LoadState)" = loaded ] || lab_fail "systemd does not load $unit: $(systemctl status "$unit" 2>&1 | tail -5)"
 
 lab_step "what postinst does: the papilio user in gpio, dialout and plugdev, the state folder, enable"
-# (packaging.deb runs the postinst itself, with adduser; busybox has none, so the lines are written.)
-echo 'papilio:x:997:997:papilio sculpture controller:/var/lib/papilio:/usr/sbin/nologin' >>/etc/passwd
-printf '%s\n' 'dialout:x:20:papilio' 'plugdev:x:46:papilio' 'gpio:x:996:papilio' 'papilio:x:997:' >>/etc/group
-chown papilio:papilio /var/lib/papilio && chmod 0750 /var/lib/papilio || lab_fail "cannot set up /var/lib/papilio"
-lab_run systemctl daemon-reload
-lab_run systemctl enable "$unit"
-[ "$(systemctl is-enabled "$unit")" = enabled ] || lab_fail "$unit is not enabled after systemctl enable"
-[ -L /etc/systemd/system/multi-user.target.wants/$unit ] || lab_fail "enable made no multi-user.target.wants link: the unit would not start at boot"
+postinst_steps
 
 lab_step "the site's edit: a loop this emulated guest keeps up with"
-# One emulated CPU (no KVM), shared with the host's other tests, is far slower than a Pi: a coarser
-# wing mesh and a 20 Hz loop that tolerates late ticks, so only the SIGSTOP below stalls it, and
-# a real-time papilio leaves the suite (not real-time) the CPU it needs.
-sed -i 's/^wing_triangles = 2096 /wing_triangles = 256 /; s/^period_s = 0\.01 .*/period_s = 0.05/
-        s/^\[safety\]$/[safety]\nstall_s = 2.0\nmax_consecutive_overruns = 1000/' "$conf"
-grep -q '^wing_triangles = 256 ' "$conf" && grep -qx 'period_s = 0.05' "$conf" && grep -qx 'stall_s = 2.0' "$conf" ||
-  lab_fail "the edit of $conf did not apply (config/sim.toml changed?)"
-papilio check --config "$conf" >/tmp/check.out 2>&1 || { cat /tmp/check.out; lab_fail "papilio check refuses the edited $conf"; }
+edit_for_the_guest
 
 lab_step "start: the start job ends at READY=1, with a status line and the watchdog armed"
 systemctl start "$unit" || { show_journal; lab_fail "systemctl start $unit failed"; }
@@ -91,8 +59,6 @@ for want in "(pid $pid, papilio " "supervisor " "loop " " overruns" "bus        
 done
 
 lab_step "the journal keeps papilio's lines with their levels"
-# Lines of one priority only (info..info): a line logged at another level is not among them.
-at_level() { journalctl --no-pager -t papilio -p "$1..$1" -o cat; }
 at_level info | grep -q '^papilio run: monarch, 256 wing triangles' ||
   { journalctl --no-pager -t papilio -o verbose | tail -40; lab_fail "the start line is not in the journal at priority info"; }
 

@@ -166,6 +166,21 @@ TEST(GpiodLookup, PermissionDeniedNamesTheGroupAndTheUdevRule) {
   }
 }
 
+// EPERM on open is a device cgroup's refusal (systemd's DevicePolicy=, devices.allow), not the
+// node's mode: the fix is the unit's DeviceAllow, not a group (hwlab.service-gpio stages it).
+TEST(GpiodLookup, ADevicePolicyRefusalNamesDeviceAllowNotTheGroup) {
+  FakeGpio gpio;
+  gpio.add_chip("", {}, EPERM);
+  GpiodBank bank(std::make_unique<FakeSeam>(gpio), "papilio");
+  for (const std::string chip : {"", "pinctrl-bcm2711", "/dev/gpiochip0"}) {
+    const std::string e = error_of([&] { bank.resolve(spec("gpio.estop", chip, "estop")); });
+    EXPECT_NE(e.find("[gpio.estop] cannot open /dev/gpiochip0: operation not permitted, so a device policy forbids it"),
+              std::string::npos) << chip << ": " << e;
+    EXPECT_NE(e.find("Fix: add DeviceAllow=char-gpiochip rw to the unit"), std::string::npos) << e;
+    EXPECT_EQ(e.find("gpio group"), std::string::npos) << e;
+  }
+}
+
 TEST(GpiodLines, ABusyLineNamesItsHolderAndTheKey) {
   Board b;
   b.gpio.line(0, 5).holder = "gpio-fan";
