@@ -7,6 +7,7 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "modbus_support.hpp"
@@ -58,8 +59,14 @@ class Probe {
 };
 
 
-// Every running row has feedback for every joint, and it follows the command.
+// Every running row has feedback for every joint, and it follows the command: within
+// `max_error_deg` of the command of that tick or of one of the few before it. A reading is one bus
+// frame old at best, and a loaded machine (ASan, qemu, the other tests) delays the bus thread by a
+// few more ticks while the wings sweep at hundreds of degrees a second; a fixed bound on the same
+// tick failed under ASan (24.6° against 20°, three ticks in a row). Feedback that does not follow
+// (frozen, or another channel's) is still far from every recent command.
 void expect_feedback_follows(const Trace& t, double max_error_deg) {
+  const std::size_t lag_ticks = 3 * static_cast<std::size_t>(papilio::testing::modbus::slow_factor());
   std::size_t running = 0;
   for (std::size_t i = 0; i < t.rows.size(); ++i) {
     if (t.str(i, "state") != "running") continue;
@@ -67,7 +74,11 @@ void expect_feedback_follows(const Trace& t, double max_error_deg) {
     for (const auto& j : kJoints) {
       const std::string fb = t.str(i, j + "_fb_deg");
       ASSERT_FALSE(fb.empty()) << j << " has no feedback at t=" << t.str(i, "t_s");
-      EXPECT_LT(std::abs(std::stod(fb) - t.num(i, j + "_cmd_deg")), max_error_deg) << j << " at t=" << t.str(i, "t_s");
+      double nearest = 1e9;
+      for (std::size_t k = 0; k <= lag_ticks && k <= i; ++k)
+        nearest = std::min(nearest, std::abs(std::stod(fb) - t.num(i - k, j + "_cmd_deg")));
+      EXPECT_LT(nearest, max_error_deg) << j << " at t=" << t.str(i, "t_s") << ", against the last " << lag_ticks
+                                        << " ticks' commands";
     }
   }
   EXPECT_GT(running, 50u) << "the sculpture hardly ran";
