@@ -5,11 +5,13 @@
 
 namespace papilio::hal {
 
-std::int64_t MonotonicClock::now_ns() const {
+std::int64_t monotonic_ns() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
+
+std::int64_t MonotonicClock::now_ns() const { return monotonic_ns(); }
 
 void MonotonicClock::sleep_until(std::int64_t deadline_ns) {
   timespec ts{};

@@ -17,6 +17,7 @@
 #include <ctime>
 
 #include "papilio/app/atomic_file.hpp"
+#include "papilio/hal/clock.hpp"
 
 #ifndef PAPILIO_VERSION
 #define PAPILIO_VERSION "0.0.0"
@@ -25,11 +26,6 @@
 namespace papilio::app {
 
 namespace {
-
-std::int64_t monotonic_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 constexpr std::int64_t kStatusEveryNs = 1000000000LL;  // the status file is rewritten once a second
 
@@ -103,7 +99,7 @@ ServiceMonitor::ServiceMonitor(const control::ControlLoop& loop, const Settings&
     info_.bus_names.push_back(b.name);
     info_.bus_types.push_back(b.type);
   }
-  next_write_ns_ = monotonic_ns();
+  next_write_ns_ = hal::monotonic_ns();
 }
 
 ServiceMonitor::~ServiceMonitor() { finish(); }
@@ -133,7 +129,7 @@ void ServiceMonitor::on_tick(const control::TickSample& s) {
 }
 
 void ServiceMonitor::on_poll() {
-  const std::int64_t now = monotonic_ns();
+  const std::int64_t now = hal::monotonic_ns();
   watchdog_.poll({tick_.load(std::memory_order_acquire), lateness_ns_.load(std::memory_order_relaxed)}, now);
   if (snapshots_.take(latest_)) have_latest_ = true;
   if (!have_latest_ || now < next_write_ns_) return;

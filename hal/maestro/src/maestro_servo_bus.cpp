@@ -9,13 +9,11 @@
 #include <cmath>
 
 #include "links.hpp"
-#include "papilio/hal/modbus/modbus_servo_bus.hpp"  // monotonic_ns: the bus threads' one timeline
+#include "papilio/hal/clock.hpp"
 
 namespace papilio::hal::maestro {
 
 namespace {
-
-using modbus::monotonic_ns;
 
 spdlog::logger& log() {
   static const std::shared_ptr<spdlog::logger> logger = [] {
@@ -61,7 +59,7 @@ bool MaestroServoBus::prepare_device() {
 }
 
 Status MaestroServoBus::open() {
-  if (open_) return Status::ok;
+  if (worker_.running()) return Status::ok;
   open_error_.clear();
   unread_errors_.store(0, std::memory_order_relaxed);
   if (config_.link == Link::usb && !seam_) {
@@ -101,40 +99,29 @@ Status MaestroServoBus::open() {
   }
   feedback_.take(last_feedback_);
   failures_.reset();
-  want_enabled_ = false;
-  signal_.reset();
-  open_ = true;
-  thread_ = std::thread([this] { thread_main(); });
+  worker_.start([this] { thread_main(); });
   return Status::ok;
 }
 
 void MaestroServoBus::close() {
-  if (thread_.joinable()) {
-    signal_.stop();
-    thread_.join();
-  }
-  if (open_) log().info("{}", stats_line());
-  open_ = false;
+  const bool was_open = worker_.running();
+  worker_.stop();
+  if (was_open) log().info("{}", stats_line());
   if (link_) link_->disconnect();
   link_up_ = false;
   link_.reset();
 }
 
 Status MaestroServoBus::set_enabled(bool enabled) {
-  if (!open_) return Status::not_open;
-  if (want_enabled_.exchange(enabled) != enabled) signal_.wake();
-  return Status::ok;
+  return worker_.set_enabled(enabled);
 }
 
 Status MaestroServoBus::write(const ServoFrame& frame) {
-  if (!open_) return Status::not_open;
-  if (frames_.publish(frame)) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);
-  signal_.wake();
-  return Status::ok;
+  return worker_.write(frame);
 }
 
 Status MaestroServoBus::read(ServoFeedback& feedback) {
-  if (!open_) return Status::not_open;
+  if (!worker_.running()) return Status::not_open;
   if (!config_.feedback) return Status::unsupported;
   feedback_.take(last_feedback_);
   feedback = last_feedback_.fb;
@@ -225,7 +212,7 @@ bool MaestroServoBus::transact(const char* what, Op&& op) {
       stats_.stalls.fetch_add(1, std::memory_order_relaxed);
       log_limited(Kind::stall, fmt::format("warning: {}: {}", what, why));
     }
-    if (frames_.pending()) break;  // a newer frame waits; it wins over a retry
+    if (worker_.frame_pending()) break;  // a newer frame waits; it wins over a retry
   }
   return false;
 }
@@ -280,18 +267,10 @@ void MaestroServoBus::cycle(const ServoFrame& frame, bool want) {
   }
 }
 
-void MaestroServoBus::sleep_interruptible(std::int64_t until_ns) {
-  for (;;) {
-    const std::int64_t left = until_ns - monotonic_ns();
-    if (left <= 0 || signal_.stopping()) return;
-    std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 5000000)));
-  }
-}
-
 bool MaestroServoBus::ensure_connected() {
   if (link_up_) return true;
-  sleep_interruptible(next_connect_ns_);
-  if (signal_.stopping()) return false;
+  worker_.sleep_until(next_connect_ns_);
+  if (worker_.stopping()) return false;
   failures_.request_started(monotonic_ns());
   const Status st = link_->connect();
   failures_.request_done();
@@ -324,15 +303,15 @@ bool MaestroServoBus::ensure_connected() {
 void MaestroServoBus::thread_main() {
   ServoFrame frame{};
   for (;;) {
-    const auto ticket = signal_.ticket();
+    const auto ticket = worker_.ticket();
     if (!ticket) break;
     const std::uint32_t seen = *ticket;
-    const bool fresh = frames_.take(frame);
-    const bool want = want_enabled_.load(std::memory_order_acquire);
+    const bool fresh = worker_.take(frame);
+    const bool want = worker_.enabled_wanted();
     // Nothing new to send (and the outputs are as wanted): wait for the loop. A lost device is
     // reconnected only when there is something to send, so an idle bus never spins.
     if (!fresh && (want || sent_off_)) {
-      signal_.wait(seen);
+      worker_.wait(seen);
       continue;
     }
     if (!ensure_connected()) {

@@ -14,16 +14,11 @@
 #include <cstring>
 
 #include "links.hpp"
+#include "papilio/hal/clock.hpp"
 
 namespace papilio::hal::maestro {
 
 namespace {
-
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
 
 speed_t baud_constant(int baud) {
   switch (baud) {
@@ -130,7 +125,7 @@ class SerialLink final : public MaestroLink {
   Status send(const SerialEncoder& e, std::size_t want, std::uint8_t* reply) {
     if (fd_ < 0) return fail(Status::io_error, "not connected");
     if (!e.ok()) return fail(Status::protocol_error, "commands larger than the buffer");
-    const std::int64_t deadline = now_ns() + static_cast<std::int64_t>(c_.response_timeout_s * 1e9);
+    const std::int64_t deadline = monotonic_ns() + static_cast<std::int64_t>(c_.response_timeout_s * 1e9);
     std::size_t done = 0;
     const auto bytes = e.bytes();
     while (done < bytes.size()) {
@@ -164,7 +159,7 @@ class SerialLink final : public MaestroLink {
   }
 
   Status wait(short events, std::int64_t deadline, const char* what) {
-    const std::int64_t left = deadline - now_ns();
+    const std::int64_t left = deadline - monotonic_ns();
     if (left <= 0) return fail(Status::timeout, fmt::format("{} timed out", what));
     pollfd p{fd_, events, 0};
     const int r = ::poll(&p, 1, static_cast<int>(std::max<std::int64_t>(1, left / 1000000)));

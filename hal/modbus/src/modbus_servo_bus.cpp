@@ -13,13 +13,9 @@
 #include <cstring>
 #include <thread>
 
-namespace papilio::hal::modbus {
+#include "papilio/hal/clock.hpp"
 
-std::int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
+namespace papilio::hal::modbus {
 
 namespace {
 
@@ -142,7 +138,7 @@ void ModbusServoBus::fail_open(Status& status, const std::string& why) {
 }
 
 Status ModbusServoBus::open() {
-  if (open_) return Status::ok;
+  if (worker_.running()) return Status::ok;
   open_error_.clear();
   if (config_.drivers.empty()) {
     open_error_ = "no drivers on the bus";
@@ -190,20 +186,14 @@ Status ModbusServoBus::open() {
   feedback_.publish(sf);
   feedback_.take(last_feedback_);
   failures_.reset();
-  want_enabled_ = false;
-  signal_.reset();
-  open_ = true;
-  thread_ = std::thread([this] { thread_main(); });
+  worker_.start([this] { thread_main(); });
   return Status::ok;
 }
 
 void ModbusServoBus::close() {
-  if (thread_.joinable()) {
-    signal_.stop();
-    thread_.join();
-  }
-  if (open_) log().info("{}", stats_line());
-  open_ = false;
+  const bool was_open = worker_.running();
+  worker_.stop();
+  if (was_open) log().info("{}", stats_line());
   if (ctx_) {
     if (link_up_) modbus_close(ctx_);
     link_up_ = false;
@@ -213,20 +203,15 @@ void ModbusServoBus::close() {
 }
 
 Status ModbusServoBus::set_enabled(bool enabled) {
-  if (!open_) return Status::not_open;
-  if (want_enabled_.exchange(enabled) != enabled) signal_.wake();
-  return Status::ok;
+  return worker_.set_enabled(enabled);
 }
 
 Status ModbusServoBus::write(const ServoFrame& frame) {
-  if (!open_) return Status::not_open;
-  if (frames_.publish(frame)) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);
-  signal_.wake();
-  return Status::ok;
+  return worker_.write(frame);
 }
 
 Status ModbusServoBus::read(ServoFeedback& feedback) {
-  if (!open_) return Status::not_open;
+  if (!worker_.running()) return Status::not_open;
   if (!has_positions_) return Status::unsupported;
   feedback_.take(last_feedback_);
   feedback = last_feedback_.fb;
@@ -328,7 +313,7 @@ void ModbusServoBus::settle_and_flush() {
   const int fd = modbus_get_socket(ctx_);
   const int settle_ms = std::max(1, static_cast<int>(std::lround(config_.settle() * 1e3)));
   const std::int64_t give_up = monotonic_ns() + 4 * ns(config_.settle());
-  while (fd >= 0 && !signal_.stopping()) {
+  while (fd >= 0 && !worker_.stopping()) {
     pollfd p{fd, POLLIN | POLLRDHUP, 0};
     const int r = ::poll(&p, 1, settle_ms);
     if (r <= 0 || (p.revents & (POLLHUP | POLLERR | POLLNVAL | POLLRDHUP)) != 0) break;
@@ -376,7 +361,7 @@ bool ModbusServoBus::transact(const Driver& d, const char* what, bool newest_win
     }
     const int code = exception_code(err);
     if (code >= 1 && code <= 3) break;  // illegal function, address or value: a retry gets the same
-    if (newest_wins && frames_.pending()) break;  // a newer frame waits; it wins over a retry
+    if (newest_wins && worker_.frame_pending()) break;  // a newer frame waits; it wins over a retry
     errno = err;
   }
   return false;
@@ -498,18 +483,10 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
   return true;
 }
 
-void ModbusServoBus::sleep_interruptible(std::int64_t until_ns) {
-  for (;;) {
-    const std::int64_t left = until_ns - monotonic_ns();
-    if (left <= 0 || signal_.stopping()) return;
-    std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 5000000)));
-  }
-}
-
 bool ModbusServoBus::ensure_connected() {
   if (link_up_) return true;
-  sleep_interruptible(next_connect_ns_);
-  if (signal_.stopping()) return false;
+  worker_.sleep_until(next_connect_ns_);
+  if (worker_.stopping()) return false;
   std::string error;
   failures_.request_started(monotonic_ns());
   const bool ok = connect_link(error);
@@ -575,15 +552,15 @@ void ModbusServoBus::thread_main() {
     return false;
   };
   for (;;) {
-    const auto ticket = signal_.ticket();
+    const auto ticket = worker_.ticket();
     if (!ticket) break;
     const std::uint32_t seen = *ticket;
-    const bool fresh = frames_.take(frame);
-    const bool want = want_enabled_.load(std::memory_order_acquire);
+    const bool fresh = worker_.take(frame);
+    const bool want = worker_.enabled_wanted();
     // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that
     // refuses a request is asked again once a frame, not in a tight loop).
     if (!fresh && (!due(want) || (link_up_ && !last_cycle_ok_))) {
-      signal_.wait(seen);
+      worker_.wait(seen);
       continue;
     }
     if (!ensure_connected()) {
@@ -594,7 +571,7 @@ void ModbusServoBus::thread_main() {
   }
   // Closing: the loop's last frame still reaches the boards, and their outputs go off (nobody
   // commands them from now on; the watchdog would do the same, later).
-  const bool fresh = frames_.take(frame);
+  const bool fresh = worker_.take(frame);
   if (link_up_ && (fresh || due(false))) cycle(frame, fresh, false);
 }
 

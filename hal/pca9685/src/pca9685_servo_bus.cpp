@@ -17,11 +17,6 @@ namespace {
 constexpr std::int64_t kLogEveryNs = 2000000000LL;      // reconnect attempts: one line per 2 s at most
 constexpr std::int64_t kStuckAfterNs = 1000000000LL;    // a transaction this long is a hung adapter
 
-std::int64_t now_ns() {
-  static const MonotonicClock clock;
-  return clock.now_ns();
-}
-
 std::int64_t ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
 spdlog::logger& log() {
@@ -82,7 +77,7 @@ bool Pca9685ServoBus::connect(std::string& error) {
 }
 
 Status Pca9685ServoBus::open() {
-  if (open_) return Status::ok;
+  if (worker_.running()) return Status::ok;
   open_error_.clear();
   std::string error;
   if (!connect(error)) {
@@ -93,18 +88,13 @@ Status Pca9685ServoBus::open() {
   log().info("bus \"{}\": {} ready: prescale {} ({:.2f} Hz), {:.2f} µs per count", config_.name,
              transport_->describe(), prescale_, config_.actual_pwm_hz(), count_us(config_.oscillator_hz, prescale_));
   failures_.reset();
-  want_enabled_ = false;
-  signal_.reset();
-  open_ = true;
-  thread_ = std::thread([this] { thread_main(); });
+  worker_.start([this] { thread_main(); });
   return Status::ok;
 }
 
 void Pca9685ServoBus::close() {
-  if (thread_.joinable()) {
-    signal_.stop();
-    thread_.join();
-  }
+  const bool was_open = worker_.running();
+  worker_.stop();
   if (link_up_) {
     // Nobody commands the servos from now on: no pulses (the PCA9685 has no watchdog of its own).
     const auto off = all_off();
@@ -112,24 +102,18 @@ void Pca9685ServoBus::close() {
   }
   link_up_ = false;
   if (transport_) transport_->close();
-  if (open_) log().info("{}", stats_line());
-  open_ = false;
+  if (was_open) log().info("{}", stats_line());
 }
 
 Status Pca9685ServoBus::set_enabled(bool enabled) {
-  if (!open_) return Status::not_open;
-  if (want_enabled_.exchange(enabled) != enabled) signal_.wake();
-  return Status::ok;
+  return worker_.set_enabled(enabled);
 }
 
 Status Pca9685ServoBus::write(const ServoFrame& frame) {
-  if (!open_) return Status::not_open;
-  if (frames_.publish(frame)) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);
-  signal_.wake();
-  return Status::ok;
+  return worker_.write(frame);
 }
 
-Status Pca9685ServoBus::read(ServoFeedback&) { return open_ ? Status::unsupported : Status::not_open; }
+Status Pca9685ServoBus::read(ServoFeedback&) { return worker_.running() ? Status::unsupported : Status::not_open; }
 
 ServoCapabilities Pca9685ServoBus::capabilities() const {
   ServoCapabilities c;
@@ -149,7 +133,7 @@ BusHealth Pca9685ServoBus::health() const {
   h.protocol_errors = stats_.nacks.load(std::memory_order_relaxed) + stats_.busy.load(std::memory_order_relaxed);
   h.reconnects = stats_.reconnects.load(std::memory_order_relaxed);
   h.dropped_frames = stats_.dropped_frames.load(std::memory_order_relaxed);
-  failures_.report(h, now_ns());
+  failures_.report(h, monotonic_ns());
   return h;
 }
 
@@ -179,7 +163,7 @@ std::string Pca9685ServoBus::stats_line() const {
 }
 
 void Pca9685ServoBus::note_failure() {
-  failures_.note_failure(now_ns());
+  failures_.note_failure(monotonic_ns());
 }
 
 void Pca9685ServoBus::count(I2cResult r) {
@@ -197,7 +181,7 @@ void Pca9685ServoBus::count(I2cResult r) {
 bool Pca9685ServoBus::send(const ServoFrame& frame, bool enabled) {
   FrameBytes bytes{};
   encode_frame(frame, config_.channels, config_.oscillator_hz, prescale_, enabled, bytes);
-  failures_.request_started(now_ns());
+  failures_.request_started(monotonic_ns());
   const I2cResult r = transport_->write(config_.address, bytes);  // all 16 channels, one I2C write
   failures_.request_done();
   {
@@ -220,45 +204,37 @@ bool Pca9685ServoBus::send(const ServoFrame& frame, bool enabled) {
   if (r == I2cResult::gone) {
     link_up_ = false;
     transport_->close();
-    next_connect_ns_ = now_ns();  // the first reopen at once, then backing off
+    next_connect_ns_ = monotonic_ns();  // the first reopen at once, then backing off
   }
   return false;
-}
-
-void Pca9685ServoBus::sleep_interruptible(std::int64_t until_ns) {
-  for (;;) {
-    const std::int64_t left = until_ns - now_ns();
-    if (left <= 0 || signal_.stopping()) return;
-    std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(left, 5000000)));
-  }
 }
 
 void Pca9685ServoBus::thread_main() {
   ServoFrame frame{};
   bool sent_enabled = false, have_frame = false, last_ok = true;
   for (;;) {
-    const auto ticket = signal_.ticket();
+    const auto ticket = worker_.ticket();
     if (!ticket) break;
     const std::uint32_t seen = *ticket;
-    const bool fresh = frames_.take(frame);
+    const bool fresh = worker_.take(frame);
     have_frame = have_frame || fresh;
-    const bool want = want_enabled_.load(std::memory_order_acquire);
+    const bool want = worker_.enabled_wanted();
     if (link_up_ && !fresh && (want == sent_enabled || !have_frame) && last_ok) {
-      signal_.wait(seen);
+      worker_.wait(seen);
       continue;
     }
     if (!link_up_) {
-      sleep_interruptible(next_connect_ns_);
-      if (signal_.stopping()) break;
+      worker_.sleep_until(next_connect_ns_);
+      if (worker_.stopping()) break;
       std::string error;
       if (!connect(error)) {
         note_failure();
         backoff_ns_ = backoff_ns_ == 0 ? ns(config_.reconnect_min_s) : std::min(2 * backoff_ns_, ns(config_.reconnect_max_s));
-        next_connect_ns_ = now_ns() + backoff_ns_;
-        if (now_ns() - last_retry_log_ns_ > kLogEveryNs) {
+        next_connect_ns_ = monotonic_ns() + backoff_ns_;
+        if (monotonic_ns() - last_retry_log_ns_ > kLogEveryNs) {
           log().warn("bus \"{}\": warning: {}; next try in {:.0f} ms", config_.name, error,
                      static_cast<double>(backoff_ns_) * 1e-6);
-          last_retry_log_ns_ = now_ns();
+          last_retry_log_ns_ = monotonic_ns();
         }
         if (fresh) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);  // taken, never sent
         continue;
@@ -274,7 +250,7 @@ void Pca9685ServoBus::thread_main() {
     last_ok = send(frame, want);
     if (last_ok) sent_enabled = want;
     // A failed frame with nothing newer: wait for the loop's next one rather than spin.
-    if (!last_ok && link_up_) signal_.wait(seen);
+    if (!last_ok && link_up_) worker_.wait(seen);
   }
 }
 

@@ -12,7 +12,7 @@
 #include "papilio/app/config.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
-#include "papilio/hal/modbus/mailbox.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/modbus/modbus_servo_bus.hpp"
 #include "papilio/sim/modbus_emulator.hpp"
 
@@ -117,50 +117,6 @@ TEST(ModbusWire, ErrnoKindsFollowLibmodbus) {
   EXPECT_EQ(mb::classify(EMBXGTAR), mb::Fault::exception);
   EXPECT_EQ(mb::exception_code(EMBXSBUSY), 6);
   EXPECT_EQ(mb::classify(ECONNRESET), mb::Fault::io);
-}
-
-TEST(ModbusMailbox, NewestWinsAndReplacedFramesAreCounted) {
-  mb::LatestMailbox<int> box;
-  int v = 0;
-  EXPECT_FALSE(box.take(v));
-  EXPECT_FALSE(box.publish(1));
-  EXPECT_TRUE(box.publish(2));  // 1 was never taken: replaced
-  EXPECT_TRUE(box.publish(3));
-  EXPECT_TRUE(box.pending());
-  ASSERT_TRUE(box.take(v));
-  EXPECT_EQ(v, 3);
-  EXPECT_FALSE(box.take(v));
-  EXPECT_FALSE(box.publish(4));
-  ASSERT_TRUE(box.take(v));
-  EXPECT_EQ(v, 4);
-}
-
-TEST(ModbusMailbox, TwoThreadsNeverSeeATornOrOlderFrame) {
-  struct Big {
-    std::array<long, 64> v{};
-  };
-  mb::LatestMailbox<Big> box;
-  std::atomic<bool> done{false};
-  long last = -1, torn = 0, backwards = 0;
-  std::thread consumer([&] {
-    Big b;
-    while (!done.load() || box.pending()) {
-      if (!box.take(b)) continue;
-      for (long x : b.v) torn += x != b.v[0];
-      backwards += b.v[0] < last;
-      last = b.v[0];
-    }
-  });
-  Big b;
-  for (long i = 0; i < 200000; ++i) {
-    b.v.fill(i);
-    box.publish(b);
-  }
-  done = true;
-  consumer.join();
-  EXPECT_EQ(torn, 0);
-  EXPECT_EQ(backwards, 0);
-  EXPECT_EQ(last, 199999);  // the newest is never lost
 }
 
 // --- the [[bus]] keys ---------------------------------------------------------------------------

@@ -1,12 +1,17 @@
 // The bookkeeping every threaded servo bus shares (hal/include/papilio/hal): the failure tracker
-// behind health(), the rate limit on warnings (both take the clock as an argument), and the signal
-// that wakes and stops the bus thread.
+// behind health(), the rate limit on warnings (both take the clock as an argument), the signal
+// that wakes and stops the bus thread, the latest-value mailbox, and the BusWorker that puts the
+// loop's side and the thread together.
 #include <gtest/gtest.h>
 
+#include <array>
+#include <atomic>
 #include <thread>
 
 #include "papilio/hal/bus_thread_signal.hpp"
+#include "papilio/hal/bus_worker.hpp"
 #include "papilio/hal/failure_tracker.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 
 namespace papilio::hal {
@@ -131,6 +136,135 @@ TEST(BusThreadSignal, AStopAtAnyMomentEndsTheThreadsWait) {
   }
   go.store(-1, std::memory_order_release);
   bus.join();
+}
+
+TEST(LatestMailbox, NewestWinsAndReplacedFramesAreCounted) {
+  LatestMailbox<int> box;
+  int v = 0;
+  EXPECT_FALSE(box.take(v));
+  EXPECT_FALSE(box.publish(1));
+  EXPECT_TRUE(box.publish(2));  // 1 was never taken: replaced
+  EXPECT_TRUE(box.publish(3));
+  EXPECT_TRUE(box.pending());
+  ASSERT_TRUE(box.take(v));
+  EXPECT_EQ(v, 3);
+  EXPECT_FALSE(box.take(v));
+  EXPECT_FALSE(box.publish(4));
+  ASSERT_TRUE(box.take(v));
+  EXPECT_EQ(v, 4);
+}
+
+TEST(LatestMailbox, TwoThreadsNeverSeeATornOrOlderFrame) {
+  struct Big {
+    std::array<long, 64> v{};
+  };
+  LatestMailbox<Big> box;
+  std::atomic<bool> done{false};
+  long last = -1, torn = 0, backwards = 0;
+  std::thread consumer([&] {
+    Big b;
+    while (!done.load() || box.pending()) {
+      if (!box.take(b)) continue;
+      for (long x : b.v) torn += x != b.v[0];
+      backwards += b.v[0] < last;
+      last = b.v[0];
+    }
+  });
+  Big b;
+  for (long i = 0; i < 200000; ++i) {
+    b.v.fill(i);
+    box.publish(b);
+  }
+  done = true;
+  consumer.join();
+  EXPECT_EQ(torn, 0);
+  EXPECT_EQ(backwards, 0);
+  EXPECT_EQ(last, 199999);  // the newest is never lost
+}
+
+ServoFrame frame_with(double us) {
+  ServoFrame f;
+  f.count = 1;
+  f.pulse_us[0] = us;
+  return f;
+}
+
+// A body that only waits, as a bus thread with nothing to send: the test takes the frames itself.
+void idle_body(BusWorker& w) {
+  while (auto t = w.ticket()) w.wait(*t);
+}
+
+TEST(BusWorker, WritesNeedAnOpenBusWakeItsThreadAndCountAFrameItNeverTook) {
+  std::atomic<std::uint64_t> dropped{0};
+  BusWorker w(dropped);
+  EXPECT_FALSE(w.running());
+  EXPECT_EQ(w.write(frame_with(1500)), Status::not_open);
+  EXPECT_EQ(w.set_enabled(true), Status::not_open);
+  w.start([&] { idle_body(w); });
+  EXPECT_TRUE(w.running());
+  const auto before = w.ticket();
+  ASSERT_TRUE(before.has_value());
+  EXPECT_EQ(w.write(frame_with(1500)), Status::ok);
+  EXPECT_NE(w.ticket(), before) << "a write must wake the bus thread";
+  EXPECT_EQ(dropped.load(), 0u);
+  EXPECT_EQ(w.write(frame_with(1600)), Status::ok);  // 1500 was never taken
+  EXPECT_EQ(dropped.load(), 1u);
+  EXPECT_TRUE(w.frame_pending());
+  ServoFrame got;
+  ASSERT_TRUE(w.take(got));
+  EXPECT_EQ(got.pulse_us[0], 1600);
+  EXPECT_FALSE(w.take(got));
+  w.stop();
+  EXPECT_FALSE(w.running());
+  EXPECT_EQ(w.write(frame_with(1700)), Status::not_open);
+  EXPECT_EQ(dropped.load(), 1u);
+}
+
+TEST(BusWorker, AnEnableWakesTheThreadOnlyWhenItChanges) {
+  std::atomic<std::uint64_t> dropped{0};
+  BusWorker w(dropped);
+  w.start([&] { idle_body(w); });
+  const auto t0 = w.ticket();
+  EXPECT_EQ(w.set_enabled(false), Status::ok);  // already off: nothing for the thread to do
+  EXPECT_EQ(w.ticket(), t0);
+  EXPECT_EQ(w.set_enabled(true), Status::ok);
+  EXPECT_TRUE(w.enabled_wanted());
+  const auto t1 = w.ticket();
+  EXPECT_NE(t1, t0);
+  w.set_enabled(true);
+  EXPECT_EQ(w.ticket(), t1);
+  w.stop();
+}
+
+TEST(BusWorker, StopCutsAReconnectBackOffShortAndStartBeginsAfresh) {
+  std::atomic<std::uint64_t> dropped{0};
+  BusWorker w(dropped);
+  w.start([&] { idle_body(w); });
+  w.set_enabled(true);
+  w.stop();
+  const std::int64_t deadline = monotonic_ns() + 3600 * kS;  // an hour of back-off
+  std::atomic<std::int64_t> woke{0};
+  std::atomic<bool> started{false};
+  w.start([&] {
+    started = true;
+    w.sleep_until(deadline);
+    woke = monotonic_ns();
+  });
+  EXPECT_FALSE(w.enabled_wanted()) << "start() wants the outputs off until the loop says otherwise";
+  while (!started) std::this_thread::yield();
+  w.stop();  // joins: a sleep that ignored the stop would hold this for the hour
+  ASSERT_GT(woke.load(), 0);
+  EXPECT_LT(woke.load(), deadline);
+  EXPECT_TRUE(w.stopping());
+  EXPECT_FALSE(w.ticket().has_value());
+
+  // A second open: not stopping any more, and the new body runs and finds work to wait for.
+  std::atomic<int> ran{0};  // 1: found a ticket, 2: found the stop
+  w.start([&] { ran = w.ticket().has_value() ? 1 : 2; });
+  EXPECT_FALSE(w.stopping());
+  while (ran == 0) std::this_thread::yield();
+  w.stop();
+  EXPECT_EQ(ran.load(), 1);
 }
 
 }  // namespace

@@ -15,6 +15,10 @@ class Clock {
   virtual bool is_virtual() const = 0;
 };
 
+/// CLOCK_MONOTONIC in nanoseconds: the one timeline of the bus threads' stamps, deadlines and
+/// back-offs, and of MonotonicClock.
+std::int64_t monotonic_ns();
+
 /// CLOCK_MONOTONIC with absolute-deadline sleeps (clock_nanosleep TIMER_ABSTIME).
 class MonotonicClock final : public Clock {
  public:

@@ -1,12 +1,12 @@
 #pragma once
 // A latest-value mailbox between one producer thread and one consumer thread (a triple buffer):
 // publish() and take() are wait-free, never allocate, and the newest value always wins. The control
-// loop hands frames to the bus thread through one; the bus thread hands feedback back through
-// another.
+// loop hands frames to a bus thread through one (BusWorker); the bus thread hands feedback back
+// through another, and the service's status snapshots go to the telemetry thread through a third.
 #include <array>
 #include <atomic>
 
-namespace papilio::hal::modbus {
+namespace papilio::hal {
 
 template <class T>
 class LatestMailbox {
@@ -37,4 +37,4 @@ class LatestMailbox {
   unsigned front_ = 2;  // the consumer's slot
 };
 
-}  // namespace papilio::hal::modbus
+}  // namespace papilio::hal

@@ -14,7 +14,7 @@
 #include "papilio/app/status.hpp"
 #include "papilio/app/telemetry.hpp"
 #include "papilio/control/loop.hpp"
-#include "papilio/hal/modbus/mailbox.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 
 namespace papilio::app {
 
@@ -108,7 +108,7 @@ class ServiceMonitor final : public control::TickObserver, public TelemetryHook 
   StatusInfo info_;
   std::int64_t snapshot_every_ticks_;
   std::atomic<std::int64_t> tick_{-1}, lateness_ns_{0};
-  hal::modbus::LatestMailbox<StatusSnapshot> snapshots_;
+  hal::LatestMailbox<StatusSnapshot> snapshots_;
   StatusSnapshot latest_{};
   bool have_latest_ = false;
   std::int64_t next_write_ns_ = 0;

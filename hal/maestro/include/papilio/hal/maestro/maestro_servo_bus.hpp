@@ -17,14 +17,13 @@
 #include <cstdint>
 #include <memory>
 #include <string>
-#include <thread>
 
-#include "papilio/hal/bus_thread_signal.hpp"
+#include "papilio/hal/bus_worker.hpp"
 #include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
 #include "papilio/hal/maestro/usb_seam.hpp"
-#include "papilio/hal/modbus/mailbox.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/servo_bus.hpp"
 
 namespace papilio::hal::maestro {
@@ -84,7 +83,6 @@ class MaestroServoBus final : public ServoBus {
   bool read_feedback(ServoFeedback& fb);
   void note_failure();
   void log_limited(Kind kind, const std::string& message);
-  void sleep_interruptible(std::int64_t until_ns);
 
   BusConfig config_;
   FrameBudget budget_;
@@ -97,17 +95,12 @@ class MaestroServoBus final : public ServoBus {
     ServoFeedback fb{};
     std::int64_t stamp_ns = 0;
   };
-  modbus::LatestMailbox<ServoFrame> frames_;
-  modbus::LatestMailbox<StampedFeedback> feedback_;
+  LatestMailbox<StampedFeedback> feedback_;
   StampedFeedback last_feedback_{};
   // Error bits the Maestro reported that no read() has returned yet. The feedback mailbox keeps only
   // the newest reading, and the error register reads 0 again once cleared, so without this a
   // reader slower than the bus thread could miss an error altogether.
   std::atomic<std::uint32_t> unread_errors_{0};
-  std::atomic<bool> want_enabled_{false};
-  BusThreadSignal signal_;  // the loop wakes the bus thread; close() stops it
-  std::atomic<bool> open_{false};
-  std::thread thread_;
 
   struct AtomicStats {
     std::atomic<std::uint64_t> frames_ok{0}, requests{0}, retries{0}, timeouts{0}, stalls{0}, io_errors{0},
@@ -122,6 +115,9 @@ class MaestroServoBus final : public ServoBus {
   int failed_connects_ = 0;
 
   LimitedWarnings<Kind> warnings_;  // bus thread, and open()
+
+  // Last, so it is destroyed first: its thread is joined while every member it uses still lives.
+  BusWorker worker_{stats_.dropped_frames};  // the loop hands frames and the enable to the bus thread
 };
 
 }  // namespace papilio::hal::maestro

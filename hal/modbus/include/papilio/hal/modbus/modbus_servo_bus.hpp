@@ -14,15 +14,14 @@
 #include <cstdint>
 #include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
-#include "papilio/hal/bus_thread_signal.hpp"
+#include "papilio/hal/bus_worker.hpp"
 #include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
-#include "papilio/hal/modbus/mailbox.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/servo_bus.hpp"
 
 typedef struct _modbus modbus_t;
@@ -69,7 +68,7 @@ class ModbusServoBus final : public ServoBus {
   std::string stats_line() const;
   const BusConfig& config() const { return config_; }
   /// A frame is waiting in the mailbox that the bus thread has not taken yet (for benchmarks).
-  bool frame_pending() const { return frames_.pending(); }
+  bool frame_pending() const { return worker_.frame_pending(); }
 
  private:
   enum class Known : std::uint8_t { unknown, off, on };
@@ -104,7 +103,6 @@ class ModbusServoBus final : public ServoBus {
   void count(Fault f, int err, const Driver& d, const char* what);
   void fail_open(Status& status, const std::string& why);
   void log_limited(Kind kind, const std::string& message);
-  void sleep_interruptible(std::int64_t until_ns);
 
   BusConfig config_;
   WireBudget budget_;
@@ -118,14 +116,9 @@ class ModbusServoBus final : public ServoBus {
     ServoFeedback fb{};
     std::int64_t stamp_ns = 0;  // when it was read
   };
-  LatestMailbox<ServoFrame> frames_;
   LatestMailbox<StampedFeedback> feedback_;
   StampedFeedback last_feedback_{};  // the loop's copy
   bool has_positions_ = false;
-  std::atomic<bool> want_enabled_{false};
-  BusThreadSignal signal_;  // the loop wakes the bus thread; close() stops it
-  std::atomic<bool> open_{false};
-  std::thread thread_;
 
   // Counters: written by the bus thread, read from any thread.
   struct AtomicStats {
@@ -145,9 +138,9 @@ class ModbusServoBus final : public ServoBus {
   bool rs485_warned_ = false;
 
   LimitedWarnings<Kind> warnings_;  // bus thread, and open()
-};
 
-/// CLOCK_MONOTONIC in ns: the bus's own timeline (the same one the real-time loop runs on).
-std::int64_t monotonic_ns();
+  // Last, so it is destroyed first: its thread is joined while every member it uses still lives.
+  BusWorker worker_{stats_.dropped_frames};  // the loop hands frames and the enable to the bus thread
+};
 
 }  // namespace papilio::hal::modbus

@@ -19,11 +19,9 @@
 #include <memory>
 #include <mutex>
 #include <string>
-#include <thread>
 
-#include "papilio/hal/bus_thread_signal.hpp"
+#include "papilio/hal/bus_worker.hpp"
 #include "papilio/hal/failure_tracker.hpp"
-#include "papilio/hal/modbus/mailbox.hpp"
 #include "papilio/hal/pca9685/bus_config.hpp"
 #include "papilio/hal/servo_bus.hpp"
 
@@ -73,7 +71,6 @@ class Pca9685ServoBus final : public ServoBus {
   bool send(const ServoFrame& frame, bool enabled);
   void count(I2cResult r);
   void note_failure();
-  void sleep_interruptible(std::int64_t until_ns);
 
   BusConfig config_;
   std::unique_ptr<I2cTransport> transport_;
@@ -81,11 +78,6 @@ class Pca9685ServoBus final : public ServoBus {
   bool link_up_ = false;   // bus thread (and open/close)
   std::string open_error_;
 
-  modbus::LatestMailbox<ServoFrame> frames_;
-  std::atomic<bool> want_enabled_{false};
-  BusThreadSignal signal_;  // the loop wakes the bus thread; close() stops it
-  std::atomic<bool> open_{false};
-  std::thread thread_;
 
   struct AtomicStats {
     std::atomic<std::uint64_t> frames_ok{0}, nacks{0}, timeouts{0}, busy{0}, io_errors{0}, gone{0}, reconnects{0},
@@ -98,6 +90,9 @@ class Pca9685ServoBus final : public ServoBus {
   std::int64_t backoff_ns_ = 0;
   std::int64_t last_retry_log_ns_ = 0;
   bool streak_logged_ = false;
+
+  // Last, so it is destroyed first: its thread is joined while every member it uses still lives.
+  BusWorker worker_{stats_.dropped_frames};  // the loop hands frames and the enable to the bus thread
 };
 
 }  // namespace papilio::hal::pca9685
