@@ -114,11 +114,9 @@ if [ "$init" = systemd ]; then
   # udevd as Debian starts it (its sockets, the daemon and the coldplug trigger), so a suite sees
   # a package's rules applied by the real thing. Debian's own rules stay out: the suite checks ours.
   if [ "$udev" = yes ]; then
-    for tool in /bin/udevadm; do
-      [ -x "$tool" ] || hwlab_die "no $tool for --udev; scripts/install-deps.sh installs it (package udev)"
-      cp "$tool" "$root/usr/bin/udevadm"
-      copy_libraries "$tool"
-    done
+    [ -x /bin/udevadm ] || hwlab_die "no /bin/udevadm for --udev; scripts/install-deps.sh installs it (package udev)"
+    cp /bin/udevadm "$root/usr/bin/udevadm"
+    copy_libraries /bin/udevadm
     mkdir -p "$root/usr/lib/systemd" "$root/usr/lib/udev/rules.d" "$root/etc/udev/rules.d"
     ln -s ../../bin/udevadm "$root/usr/lib/systemd/systemd-udevd"   # what Debian's udev does
     for unit in systemd-udevd.service systemd-udevd-control.socket systemd-udevd-kernel.socket \

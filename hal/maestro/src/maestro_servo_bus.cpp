@@ -303,11 +303,9 @@ bool MaestroServoBus::ensure_connected() {
 void MaestroServoBus::thread_main() {
   ServoFrame frame{};
   for (;;) {
-    const auto ticket = worker_.ticket();
-    if (!ticket) break;
-    const std::uint32_t seen = *ticket;
-    const bool fresh = worker_.take(frame);
-    const bool want = worker_.enabled_wanted();
+    const auto turn = worker_.next(frame);
+    if (!turn) break;
+    const auto [seen, fresh, want] = *turn;
     // Nothing new to send (and the outputs are as wanted): wait for the loop. A lost device is
     // reconnected only when there is something to send, so an idle bus never spins.
     if (!fresh && (want || sent_off_)) {

@@ -552,11 +552,9 @@ void ModbusServoBus::thread_main() {
     return false;
   };
   for (;;) {
-    const auto ticket = worker_.ticket();
-    if (!ticket) break;
-    const std::uint32_t seen = *ticket;
-    const bool fresh = worker_.take(frame);
-    const bool want = worker_.enabled_wanted();
+    const auto turn = worker_.next(frame);
+    if (!turn) break;
+    const auto [seen, fresh, want] = *turn;
     // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that
     // refuses a request is asked again once a frame, not in a tight loop).
     if (!fresh && (!due(want) || (link_up_ && !last_cycle_ok_))) {

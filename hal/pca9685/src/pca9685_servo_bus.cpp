@@ -213,12 +213,10 @@ void Pca9685ServoBus::thread_main() {
   ServoFrame frame{};
   bool sent_enabled = false, have_frame = false, last_ok = true;
   for (;;) {
-    const auto ticket = worker_.ticket();
-    if (!ticket) break;
-    const std::uint32_t seen = *ticket;
-    const bool fresh = worker_.take(frame);
+    const auto turn = worker_.next(frame);
+    if (!turn) break;
+    const auto [seen, fresh, want] = *turn;
     have_frame = have_frame || fresh;
-    const bool want = worker_.enabled_wanted();
     if (link_up_ && !fresh && (want == sent_enabled || !have_frame) && last_ok) {
       worker_.wait(seen);
       continue;

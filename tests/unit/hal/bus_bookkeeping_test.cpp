@@ -220,6 +220,26 @@ TEST(BusWorker, WritesNeedAnOpenBusWakeItsThreadAndCountAFrameItNeverTook) {
   EXPECT_EQ(dropped.load(), 1u);
 }
 
+TEST(BusWorker, ATurnCarriesTheNewestFrameTheWantedEnableAndNothingOnceStopped) {
+  std::atomic<std::uint64_t> dropped{0};
+  BusWorker w(dropped);
+  w.start([&] { idle_body(w); });  // the test takes the turns itself
+  ASSERT_EQ(w.write(frame_with(1500)), Status::ok);
+  ServoFrame got;
+  auto turn = w.next(got);
+  ASSERT_TRUE(turn.has_value());
+  EXPECT_TRUE(turn->fresh);
+  EXPECT_EQ(got.pulse_us[0], 1500);
+  EXPECT_FALSE(turn->want_enabled);
+  w.set_enabled(true);
+  turn = w.next(got);
+  ASSERT_TRUE(turn.has_value());
+  EXPECT_FALSE(turn->fresh);
+  EXPECT_TRUE(turn->want_enabled);
+  w.stop();
+  EXPECT_FALSE(w.next(got).has_value());
+}
+
 TEST(BusWorker, AnEnableWakesTheThreadOnlyWhenItChanges) {
   std::atomic<std::uint64_t> dropped{0};
   BusWorker w(dropped);

@@ -68,6 +68,27 @@ class BusWorker {
 
   // ---- the bus thread's side ----
 
+  /// One turn of the bus thread's loop: what it found, and the ticket to wait() on if that is
+  /// nothing to do.
+  struct Turn {
+    std::uint32_t ticket = 0;
+    bool fresh = false;         ///< a new frame was copied out
+    bool want_enabled = false;  ///< the loop wants the outputs on
+  };
+
+  /// The top of the bus thread's loop: the ticket first (so a write() after it ends the wait),
+  /// then the newest frame into `frame` if one came, and the wanted enable; nothing once the
+  /// thread should end.
+  std::optional<Turn> next(ServoFrame& frame) {
+    const auto t = signal_.ticket();
+    if (!t) return std::nullopt;
+    Turn turn;
+    turn.ticket = *t;
+    turn.fresh = frames_.take(frame);
+    turn.want_enabled = enabled_wanted();
+    return turn;
+  }
+
   /// Before it looks for work: the ticket to wait() on, or nothing once it should end.
   std::optional<std::uint32_t> ticket() const { return signal_.ticket(); }
 
