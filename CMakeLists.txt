@@ -45,6 +45,7 @@ find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 include(cmake/PrecompiledHeaders.cmake)
 
+add_subdirectory(configfile)
 add_subdirectory(firmware-host/flight)
 add_subdirectory(hal)
 add_subdirectory(hal/modbus)

@@ -5,7 +5,7 @@
 #include <memory>
 
 #include "papilio/app/config.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/loop.hpp"
 
 namespace {
@@ -14,7 +14,7 @@ void BM_ControlTick(benchmark::State& state) {
   auto settings = papilio::app::load_settings(PAPILIO_SOURCE_DIR "/config/sim.toml");
   settings.flight.wing_triangles = static_cast<int>(state.range(0));
   papilio::flight::FlightModel model(settings.flight);
-  papilio::app::SimWorld world(settings, true);
+  papilio::app::Hardware world(settings, true);
   papilio::control::ControlLoop loop(world.sculpture(model), settings.safety, settings.limiter);
   std::string error;
   if (!loop.start(error)) state.SkipWithError(error.c_str());

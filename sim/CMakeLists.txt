@@ -1,6 +1,7 @@
 # The simulated world: HAL backends for a sculpture that exists only in software.
 add_library(papilio_sim STATIC
   src/servo_plant.cpp
+  src/sim_backend.cpp
   src/sim_gpio.cpp
   src/sim_servo_bus.cpp)
 target_include_directories(papilio_sim PUBLIC include)

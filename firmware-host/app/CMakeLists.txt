@@ -1,11 +1,10 @@
 add_library(papilio_app STATIC
-  src/bus_factory.cpp
+  src/backends.cpp
   src/check.cpp
   src/config.cpp
+  src/hardware.cpp
   src/plot.cpp
-  src/modbus_settings.cpp
   src/run.cpp
-  src/sim_world.cpp
   src/stop_signals.cpp
   src/telemetry.cpp
   src/trace.cpp)
@@ -19,7 +18,6 @@ target_link_libraries(papilio PRIVATE papilio_app CLI11::CLI11)
 target_link_libraries(papilio PRIVATE papilio_modbus_emulator)  # `papilio emulate modbus`
 # The Pololu Maestro (docs/maestro.md): its [[bus]] keys and the factory branch in the library; in the
 # binary, `papilio emulate maestro` and `papilio devices` (which also asks hidapi for MCP2221As).
-target_sources(papilio_app PRIVATE src/maestro_settings.cpp)
 target_link_libraries(papilio_app PUBLIC papilio_maestro)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(DEVICES_HIDAPI REQUIRED IMPORTED_TARGET hidapi-hidraw)
@@ -56,5 +54,4 @@ if(TARGET papilio_gpiod_system)
 endif()
 
 # The PCA9685 servo backend (MCP2221A over hidapi, or /dev/i2c-N): its [[bus]] keys and the factory branch.
-target_sources(papilio_app PRIVATE src/pca9685_settings.cpp)
 target_link_libraries(papilio_app PUBLIC papilio_pca9685)

@@ -8,6 +8,7 @@ target_link_libraries(papilio_maestro_protocol PRIVATE fmt::fmt)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 add_library(papilio_maestro STATIC
+  src/backend.cpp
   src/bus_config.cpp
   src/libusb_seam.cpp
   src/maestro_servo_bus.cpp

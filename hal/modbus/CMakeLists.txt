@@ -3,6 +3,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 
 add_library(papilio_modbus STATIC
+  src/backend.cpp
   src/bus_config.cpp
   src/errors.cpp
   src/modbus_servo_bus.cpp)

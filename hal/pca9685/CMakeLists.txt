@@ -4,6 +4,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HIDAPI_HIDRAW REQUIRED IMPORTED_TARGET hidapi-hidraw)
 
 add_library(papilio_pca9685 STATIC
+  src/backend.cpp
   src/bus_config.cpp
   src/hidapi_port.cpp
   src/i2c_dev_transport.cpp

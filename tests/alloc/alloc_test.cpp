@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "papilio/app/config.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
@@ -165,7 +165,7 @@ struct World {
     model = std::make_unique<flight::FlightModel>(s.flight);
     model->set_manual_speed(s.manual_speed);
     model->set_tempo(s.tempo);
-    for (const auto& b : s.buses) buses.push_back(std::make_unique<sim::SimServoBus>(clock, b.sim, &relay));
+    for (const auto& b : s.buses) buses.push_back(std::make_unique<sim::SimServoBus>(clock, *b.config_as<sim::SimBusParams>(), &relay));
     control::Sculpture sc;
     sc.flight = model.get();
     sc.joints = s.joints;
@@ -181,7 +181,7 @@ struct World {
   // run() would, so the sim servos see every period.
   bool run(std::int64_t n) {
     const bool more = loop->run(n, nullptr);
-    clock.sleep_until(loop->loop_time_ns() + std::llround(s.loop.period_s * 1e9));
+    clock.sleep_until(loop->loop_time_ns() + std::llround(s.period_s() * 1e9));
     return more;
   }
 };
@@ -291,11 +291,11 @@ TEST_F(SteadyState, AnEstopAndResumeAllocateNothing) {
 namespace papilio {
 namespace {
 
-// The wiring of `papilio run --fast` itself: app::SimWorld, whose simulated hardware follows the
+// The wiring of `papilio run --fast` itself: app::Hardware, whose simulated hardware follows the
 // loop's nominal time through an observer, as run's driver does.
 class Advancing final : public control::TickObserver {
  public:
-  Advancing(app::SimWorld& w, const control::ControlLoop*& loop, std::int64_t period) : w_(w), loop_(loop), period_(period) {}
+  Advancing(app::Hardware& w, const control::ControlLoop*& loop, std::int64_t period) : w_(w), loop_(loop), period_(period) {}
   void on_tick(const control::TickSample& s) override {
     w_.advance_to(loop_->loop_elapsed_ns() + period_);
     ++ticks;
@@ -304,20 +304,20 @@ class Advancing final : public control::TickObserver {
   long ticks = 0, running = 0;
 
  private:
-  app::SimWorld& w_;
+  app::Hardware& w_;
   const control::ControlLoop*& loop_;
   std::int64_t period_;
 };
 
-TEST(SimWorldSteadyState, ThousandsOfTicksAllocateNothing) {
+TEST(HardwareSteadyState, ThousandsOfTicksAllocateNothing) {
   const app::Settings s = app::load_settings(std::string(PAPILIO_SOURCE_DIR) + "/config/sim.toml");
   flight::FlightModel model(s.flight);
   model.set_manual_speed(s.manual_speed);
   model.set_tempo(s.tempo);
-  app::SimWorld world(s, true);
+  app::Hardware world(s, true);
   control::ControlLoop loop(world.sculpture(model), s.safety, s.limiter);
   const control::ControlLoop* lp = &loop;
-  Advancing obs(world, lp, std::llround(s.loop.period_s * 1e9));
+  Advancing obs(world, lp, std::llround(s.period_s() * 1e9));
   std::string error;
   ASSERT_TRUE(loop.start(error)) << error;
   for (int k = 0; k < 5000 && loop.sample().state != control::SafetyState::running; ++k) loop.run(1, &obs);

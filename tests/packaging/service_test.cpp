@@ -24,7 +24,7 @@
 #include "../support/process.hpp"
 #include "papilio/app/config.hpp"
 #include "papilio/app/service.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/app/status.hpp"
 #include "papilio/control/loop.hpp"
 #include "../support/paths.hpp"
@@ -83,7 +83,7 @@ TEST(Watchdog, PetsAtHalfThePeriodAndNeverWithoutAWatchdog) {
 // simulated hardware moved on after every tick, and the newest pulse kept for the watchdog.
 struct Rig {
   Settings s;
-  std::unique_ptr<SimWorld> world;
+  std::unique_ptr<Hardware> world;
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<control::ControlLoop> loop;
   LoopPulse pulse;
@@ -92,7 +92,7 @@ struct Rig {
    public:
     explicit Driver(Rig& rig) : rig_(rig) {}
     void on_tick(const control::TickSample& x) override {
-      const auto period = static_cast<std::int64_t>(std::llround(rig_.s.loop.period_s * 1e9));
+      const auto period = static_cast<std::int64_t>(std::llround(rig_.s.period_s() * 1e9));
       rig_.world->advance_to(rig_.loop->loop_elapsed_ns() + period);
       rig_.pulse = {x.tick, x.lateness_ns};
       if (next) next->on_tick(x);
@@ -105,7 +105,7 @@ struct Rig {
 
   Rig() : s(load_settings(kSim)) {
     s.flight.wing_triangles = 64;  // not about the aerodynamics
-    world = std::make_unique<SimWorld>(s, true);
+    world = std::make_unique<Hardware>(s, true);
     model = std::make_unique<flight::FlightModel>(s.flight);
     loop = std::make_unique<control::ControlLoop>(world->sculpture(*model), s.safety, s.limiter);
     std::string error;
@@ -149,7 +149,7 @@ TEST(ServiceMonitor, PetsFromTheLoopsPulseAndWritesTheStatusFile) {
   TempDir dir;
   const auto file = dir / "status.toml";
   RecordingNotifier n(3600LL * 1000 * kMs);  // one pet due in this test: the first
-  ServiceMonitor monitor(*rig.loop, rig.s, n, file, nullptr);
+  ServiceMonitor monitor(*rig.loop, rig.s, n, file);
   rig.driver.next = &monitor;
 
   monitor.on_poll();  // before the first tick: nothing to pet, nothing to write

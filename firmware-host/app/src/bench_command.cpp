@@ -29,26 +29,6 @@ constexpr int kExitUsage = 2;
 // After a move the joint is held this long, so the servo settles and its feedback shows where it is.
 constexpr double kSettleS = 0.3;
 
-std::atomic<BenchRig*> g_rig{nullptr};
-void on_estop_signal(int) {
-  if (auto* r = g_rig.load()) r->request_estop();
-}
-void on_reset_signal(int) {
-  if (auto* r = g_rig.load()) r->request_reset();
-}
-
-// The signals of `papilio run`: SIGINT/SIGTERM stop (here: hold, then let go), SIGUSR1 latches the
-// e-stop, SIGUSR2 resets it. SIGHUP (the terminal went away) stops too.
-void install_signals() {
-  catch_stop_signals({SIGHUP});
-  struct sigaction sa {};
-  sigemptyset(&sa.sa_mask);
-  sa.sa_handler = on_estop_signal;
-  sigaction(SIGUSR1, &sa, nullptr);
-  sa.sa_handler = on_reset_signal;
-  sigaction(SIGUSR2, &sa, nullptr);
-}
-
 struct BenchArgs {
   std::string config;
   bool fast = false;
@@ -240,8 +220,7 @@ int cmd_jog(const Settings& s, const BenchArgs& a) {
     }
     target = *now + *a.by;
   }
-  g_rig.store(rig.get());
-  install_signals();
+  const SignalRoute<BenchRig> signals(*rig, {SIGHUP});  // as in a run; SIGHUP (no terminal) stops too
   std::string error;
   if (!rig->move(*j, target, a.force, error)) {
     return refused("jog", error, *rig);
@@ -250,7 +229,6 @@ int cmd_jog(const Settings& s, const BenchArgs& a) {
               rig->degrees(*j, target), a.force ? ", --force: past the configured limits allowed" : "");
   std::fflush(stdout);
   const int r = carry_out(*rig, *j, "jog");
-  g_rig.store(nullptr);
   return r;
 }
 
@@ -268,8 +246,7 @@ int cmd_sweep(const Settings& s, const BenchArgs& a) {
     std::fprintf(stderr, "papilio bench sweep: %s\n", error.c_str());
     return kExitUsage;
   }
-  g_rig.store(rig.get());
-  install_signals();
+  const SignalRoute<BenchRig> signals(*rig, {SIGHUP});  // as in a run; SIGHUP (no terminal) stops too
   double period = a.period_s;
   if (!rig->sweep(*j, *from, *to, period, a.cycles, a.force, error)) {
     return refused("sweep", error, *rig);
@@ -280,7 +257,6 @@ int cmd_sweep(const Settings& s, const BenchArgs& a) {
               period > a.period_s + 1e-9 ? " (lengthened: the joint's limits allow no faster)" : "");
   std::fflush(stdout);
   const int r = carry_out(*rig, *j, "sweep");
-  g_rig.store(nullptr);
   return r;
 }
 
@@ -294,8 +270,7 @@ int cmd_pose(const Settings& s, const BenchArgs& a) {
     else if (a.pose == "rest") deg.push_back(control::home_degrees(js, s.flight.maneuver));
     else deg.push_back(control::park_degrees(js, s.flight.maneuver));
   }
-  g_rig.store(rig.get());
-  install_signals();
+  const SignalRoute<BenchRig> signals(*rig, {SIGHUP});  // as in a run; SIGHUP (no terminal) stops too
   std::string error;
   if (!rig->move_all(deg, error)) {
     return refused("pose", error, *rig);
@@ -306,7 +281,6 @@ int cmd_pose(const Settings& s, const BenchArgs& a) {
                                  : "park pose (where papilio run's controlled stop leaves it)");
   std::fflush(stdout);
   const int r = carry_out(*rig, std::nullopt, "pose " + a.pose);
-  g_rig.store(nullptr);
   return r;
 }
 
@@ -383,10 +357,8 @@ int cmd_interactive(const Settings& s, const BenchArgs& a) {
   int code = 0;
   auto rig = open_rig(s, a.fast, code);
   if (!rig) return code;
-  g_rig.store(rig.get());
-  install_signals();
+  const SignalRoute<BenchRig> signals(*rig, {SIGHUP});  // as in a run; SIGHUP (no terminal) stops too
   const int r = run_bench_interactive(*rig, stop_requested());
-  g_rig.store(nullptr);
   return r;
 }
 

@@ -92,7 +92,7 @@ class Tool {
   Tool(BenchRig& rig, const std::atomic<bool>& stop) : rig_(rig), stop_(stop), goal_(rig.joint_count()) {}
 
   int run() {
-    const long redraw = std::max(1L, std::lround(kRedrawS / rig_.settings().loop.period_s));
+    const long redraw = std::max(1L, std::lround(kRedrawS / rig_.settings().period_s()));
     Screen screen;
     for (long n = 0;; ++n) {
       for (int ch = getch(); ch != ERR; ch = getch()) key(ch);

@@ -20,11 +20,11 @@ constexpr double kAgreeUs = 25.0;
 }  // namespace
 
 BenchRig::BenchRig(const Settings& settings, bool lockstep) : s_(settings) {
-  world_ = std::make_unique<SimWorld>(s_, lockstep);
+  world_ = std::make_unique<Hardware>(s_, lockstep);
   model_ = std::make_unique<flight::FlightModel>(s_.flight);
   hw_ = world_->sculpture(*model_);
   cal_ = s_.calibration;
-  period_s_ = s_.loop.period_s;
+  period_s_ = s_.period_s();
   period_ns_ = static_cast<std::int64_t>(std::llround(period_s_ * 1e9));
   const std::size_t n = s_.joints.size();
   for (const control::JointSpec& j : s_.joints) guards_.emplace_back(j, period_s_);
@@ -267,15 +267,10 @@ bool BenchRig::start(std::string& error) {
       return false;
     }
   }
-  // Never more frames than a bus takes (as papilio run and check refuse them).
-  for (std::size_t b = 0; b < hw_.buses.size(); ++b) {
-    const double most = hw_.buses[b]->capabilities().max_update_hz;
-    if (1.0 / period_s_ > most + 1e-9) {
-      error = fmt::format("{}: [loop] period_s = {:g} s asks bus \"{}\" for {:g} frames/s, more than the {:.1f} it can "
-                          "take. Fix: raise period_s to at least {:.4g} s",
-                          s_.file, period_s_, s_.buses[b].name, 1.0 / period_s_, most, 1.0 / most);
-      return false;
-    }
+  // Never more frames than a bus takes (the check papilio run and check apply).
+  if (const auto e = loop_rate_error(s_)) {
+    error = e->what();
+    return false;
   }
   // Whatever a previous program left on, the bench starts with the power off.
   if (hw_.power_relay) hw_.power_relay->write(false);

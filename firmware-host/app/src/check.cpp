@@ -4,10 +4,8 @@
 
 #include <cmath>
 #include <cstdio>
-#include <optional>
 
 #include "papilio/control/limiter.hpp"
-#include "papilio/hal/modbus/bus_config.hpp"
 
 namespace papilio::app {
 
@@ -38,29 +36,21 @@ bool print_check(const Settings& s) {
               s.altitude_band_m[0], s.altitude_band_m[1]);
   for (std::size_t i = 0; i < k.size(); ++i)
     std::printf("  %2zu  (%6.2f, %6.2f, %5.2f) m\n", i + 1, k[i].x(), k[i].y(), k[i].z());
-  std::printf("loop       period %g ms (%g Hz, %d model steps a tick)\n", s.loop.period_s * 1e3,
-              1.0 / s.loop.period_s, static_cast<int>(s.loop.period_s / f.dt_s + 0.5));
+  std::printf("loop       period %g ms (%g Hz, %d model steps a tick)\n", s.period_s() * 1e3,
+              1.0 / s.period_s(), static_cast<int>(s.period_s() / f.dt_s + 0.5));
   bool ok = true;
   for (const BusSettings& b : s.buses) {
-    // A Modbus bus's rate follows from its line rate and frame sizes (hal/modbus, wire_budget).
-    const auto budget = b.modbus ? std::optional(hal::modbus::wire_budget(*b.modbus)) : std::nullopt;
-    const double max_hz = budget ? budget->max_update_hz : b.sim.max_update_hz;
+    // Each backend knows its rate (a Modbus bus's follows from its line rate and frame sizes) and
+    // what to say of its link.
+    const double max_hz = b.config->frame_rate_bound_hz();
     std::printf("bus        \"%s\": %s, %d channels, up to %g frames/s\n", b.name.c_str(), b.type.c_str(),
                 b.channels, max_hz);
-    if (budget) {
-      std::printf("           %s%s\n", hal::modbus::describe(*b.modbus).c_str(),
-                  b.modbus->watchdog_s > 0 ? fmt::format(", watchdog {:g} ms", b.modbus->watchdog_s * 1e3).c_str() : "");
-      for (const auto& d : b.modbus->drivers)
-        std::printf("           unit %d: %d channels, profile %s\n", d.unit_id, d.channels, d.profile.name.c_str());
-      std::printf("           %s → %g frames/s\n", budget->explain.c_str(), budget->computed_hz);
-    }
-    if (1.0 / s.loop.period_s > max_hz + 1e-9) {
-      std::fprintf(stderr,
-                   "%s: [loop] period_s = %g s asks bus \"%s\" for %g frames/s, more than its %g. Fix: raise "
-                   "period_s to at least %g s\n",
-                   s.file.c_str(), s.loop.period_s, b.name.c_str(), 1.0 / s.loop.period_s, max_hz, 1.0 / max_hz);
-      ok = false;
-    }
+    for (const std::string& line : b.config->describe()) std::printf("           %s\n", line.c_str());
+  }
+  // load_settings refuses such a loop already; settings made otherwise get the same check.
+  if (const auto e = loop_rate_error(s)) {
+    std::fprintf(stderr, "papilio check: config error: %s\n", e->what());
+    ok = false;
   }
   if (!s.joints.empty()) {
     const control::MotionLimiter limiter(s.joints, m, s.limiter);

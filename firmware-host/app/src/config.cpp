@@ -13,252 +13,6 @@ using flight::Vec3;
 
 namespace {
 
-std::string location(const std::string& file, int line) {
-  return line > 0 ? fmt::format("{}:{}", file, line) : file;
-}
-
-std::string type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    default: return "a date or time";
-  }
-}
-
-std::string show(double v) { return fmt::format("{:g}", v); }
-
-std::string with_unit(double v, std::string_view unit) {
-  return unit.empty() ? show(v) : fmt::format("{} {}", show(v), unit);
-}
-
-std::size_t edit_distance(std::string_view a, std::string_view b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diag = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diag = up;
-    }
-  }
-  return row[b.size()];
-}
-
-}  // namespace
-
-ConfigError::ConfigError(std::string file, int line, std::string key, const std::string& message)
-    : std::runtime_error(fmt::format("{}: {}", location(file, line), message)),
-      file_(std::move(file)),
-      line_(line),
-      key_(std::move(key)) {}
-
-std::string closest_match(std::string_view word, const std::vector<std::string>& candidates) {
-  std::string best;
-  std::size_t best_d = std::max<std::size_t>(2, word.size() / 3) + 1;
-  for (const auto& c : candidates) {
-    const std::size_t d = edit_distance(word, c);
-    if (d < best_d) best_d = d, best = c;
-  }
-  return best;
-}
-
-ConfigSection::ConfigSection(std::string file, std::string name, const toml::table* table, int line)
-    : file_(std::move(file)), name_(std::move(name)), table_(table), line_(line) {}
-
-bool ConfigSection::has(std::string_view key) const { return table_ && table_->contains(key); }
-
-int ConfigSection::line_of(std::string_view key) const {
-  if (table_) {
-    if (const toml::node* n = table_->get(key)) return static_cast<int>(n->source().begin.line);
-  }
-  return line_;
-}
-
-const toml::node* ConfigSection::find(std::string_view key) {
-  used_.emplace(key);
-  return table_ ? table_->get(key) : nullptr;
-}
-
-void ConfigSection::fail(std::string_view key, const std::string& message) const {
-  const std::string full = key.empty() ? name_ : name_.empty() ? std::string(key) : fmt::format("{}.{}", name_, key);
-  throw ConfigError(file_, line_of(key), full,
-                    key.empty() ? fmt::format("[{}] {}", name_, message)
-                                : fmt::format("[{}] {}: {}", name_, key, message));
-}
-
-namespace {
-double number_of(const ConfigSection& s, std::string_view key, const toml::node& n, std::string_view what) {
-  if (auto d = n.value_exact<double>()) return *d;
-  if (auto i = n.value_exact<int64_t>()) return static_cast<double>(*i);
-  s.fail(key, fmt::format("must be {}, but it is {}. Fix: write a number, e.g. {} = 1.5", what,
-                          type_name(n), key));
-}
-}  // namespace
-
-double ConfigSection::get_double(std::string_view key, double fallback, double min, double max,
-                                 std::string_view unit) {
-  return get_optional_double(key, min, max, unit).value_or(fallback);
-}
-
-std::optional<double> ConfigSection::get_optional_double(std::string_view key, double min, double max,
-                                                         std::string_view unit) {
-  const toml::node* n = find(key);
-  if (!n) return std::nullopt;
-  const double v = number_of(*this, key, *n, "a number");
-  if (!std::isfinite(v) || v < min || v > max)
-    fail(key, fmt::format("{} is out of range. Fix: use a value from {} to {}", with_unit(v, unit),
-                          show(min), with_unit(max, unit)));
-  return v;
-}
-
-long long ConfigSection::get_int(std::string_view key, long long fallback, long long min, long long max) {
-  const toml::node* n = find(key);
-  if (!n) return fallback;
-  const auto v = n->value_exact<int64_t>();
-  if (!v)
-    fail(key, fmt::format("must be a whole number, but it is {}. Fix: write e.g. {} = {}", type_name(*n),
-                          key, fallback));
-  if (*v < min || *v > max)
-    fail(key, fmt::format("{} is out of range. Fix: use a whole number from {} to {}", *v, min, max));
-  return *v;
-}
-
-bool ConfigSection::get_bool(std::string_view key, bool fallback) {
-  const toml::node* n = find(key);
-  if (!n) return fallback;
-  const auto v = n->value_exact<bool>();
-  if (!v)
-    fail(key, fmt::format("must be true or false, but it is {}. Fix: write {} = {}", type_name(*n), key,
-                          fallback ? "true" : "false"));
-  return *v;
-}
-
-std::string ConfigSection::get_string(std::string_view key, std::string_view fallback) {
-  const toml::node* n = find(key);
-  if (!n) return std::string(fallback);
-  const auto v = n->value_exact<std::string>();
-  if (!v) fail(key, fmt::format("must be a string in quotes, but it is {}", type_name(*n)));
-  return *v;
-}
-
-std::string ConfigSection::get_choice(std::string_view key, std::string_view fallback,
-                                      const std::vector<std::string_view>& choices) {
-  const toml::node* n = find(key);
-  std::string options;
-  for (const auto c : choices) options += fmt::format("{}\"{}\"", options.empty() ? "" : ", ", c);
-  if (!n) return std::string(fallback);
-  const auto v = n->value_exact<std::string>();
-  if (!v) fail(key, fmt::format("must be one of {}, but it is {}", options, type_name(*n)));
-  if (std::find(choices.begin(), choices.end(), *v) == choices.end())
-    fail(key, fmt::format("\"{}\" is not known. Fix: use one of {}", *v, options));
-  return *v;
-}
-
-namespace {
-Vec3 vec3_of(const ConfigSection& s, std::string_view key, const toml::node& n, double min, double max,
-             std::string_view unit) {
-  const toml::array* a = n.as_array();
-  if (!a || a->size() != 3)
-    s.fail(key, fmt::format("must be three numbers [x, y, z]{}. Fix: write e.g. {} = [0.0, 0.0, 1.5]",
-                            unit.empty() ? "" : fmt::format(" in {}", unit), key));
-  Vec3 v;
-  for (int i = 0; i < 3; ++i) {
-    v[i] = number_of(s, key, *a->get(static_cast<std::size_t>(i)), "three numbers [x, y, z]");
-    if (!std::isfinite(v[i]) || v[i] < min || v[i] > max)
-      s.fail(key, fmt::format("component {} = {} is out of range. Fix: keep each of x, y, z from {} to {}",
-                              "xyz"[i], show(v[i]), show(min), with_unit(max, unit)));
-  }
-  return v;
-}
-}  // namespace
-
-Vec3 ConfigSection::get_vec3(std::string_view key, const Vec3& fallback, double min, double max,
-                             std::string_view unit) {
-  const toml::node* n = find(key);
-  return n ? vec3_of(*this, key, *n, min, max, unit) : fallback;
-}
-
-std::optional<std::vector<Vec3>> ConfigSection::get_vec3_list(std::string_view key, double min, double max,
-                                                              std::size_t min_count, std::string_view unit) {
-  const toml::node* n = find(key);
-  if (!n) return std::nullopt;
-  const toml::array* a = n->as_array();
-  if (!a)
-    fail(key, fmt::format("must be a list of points [[x, y, z], ...], but it is {}", type_name(*n)));
-  if (a->size() < min_count)
-    fail(key, fmt::format("needs at least {} point{}, but has {}", min_count, min_count == 1 ? "" : "s",
-                          a->size()));
-  std::vector<Vec3> out;
-  for (const toml::node& item : *a) out.push_back(vec3_of(*this, key, item, min, max, unit));
-  return out;
-}
-
-std::array<double, 2> ConfigSection::get_range(std::string_view key, std::array<double, 2> fallback,
-                                               double min, double max, std::string_view unit) {
-  const toml::node* n = find(key);
-  if (!n) return fallback;
-  const toml::array* a = n->as_array();
-  if (!a || a->size() != 2)
-    fail(key, fmt::format("must be two numbers [low, high]. Fix: write e.g. {} = [{}, {}]", key,
-                          show(fallback[0]), show(fallback[1])));
-  std::array<double, 2> r{number_of(*this, key, *a->get(0), "two numbers [low, high]"),
-                          number_of(*this, key, *a->get(1), "two numbers [low, high]")};
-  if (!(r[0] < r[1]))
-    fail(key, fmt::format("low ({}) must be below high ({}). Fix: swap them", show(r[0]), show(r[1])));
-  if (r[0] < min || r[1] > max)
-    fail(key, fmt::format("[{}, {}] is out of range. Fix: keep both from {} to {}", show(r[0]), show(r[1]),
-                          show(min), with_unit(max, unit)));
-  return r;
-}
-
-std::optional<ConfigSection> ConfigSection::section(std::string_view key) {
-  const toml::node* n = find(key);
-  if (!n) return std::nullopt;
-  const toml::table* t = n->as_table();
-  if (!t) fail(key, fmt::format("must be a table [{}.{}], but it is {}", name_, key, type_name(*n)));
-  return ConfigSection(file_, name_.empty() ? std::string(key) : fmt::format("{}.{}", name_, key), t,
-                       static_cast<int>(n->source().begin.line));
-}
-
-std::vector<ConfigSection> ConfigSection::section_array(std::string_view key) {
-  std::vector<ConfigSection> out;
-  const toml::node* n = find(key);
-  if (!n) return out;
-  const toml::array* a = n->as_array();
-  if (!a || !a->is_array_of_tables())
-    fail(key, fmt::format("must be an array of tables: write each one as [[{}]]", key));
-  int i = 0;
-  for (const toml::node& item : *a)
-    out.emplace_back(file_, fmt::format("{} #{}", key, ++i), item.as_table(),
-                     static_cast<int>(item.source().begin.line));
-  return out;
-}
-
-void ConfigSection::finish() const {
-  if (!table_) return;
-  std::vector<std::string> known(used_.begin(), used_.end());
-  for (const auto& [k, node] : *table_) {
-    const std::string key(k.str());
-    if (used_.count(key)) continue;
-    const std::string near = closest_match(key, known);
-    const std::string hint = near.empty() ? "remove it" : fmt::format("did you mean \"{}\"?", near);
-    const std::string where = name_.empty() ? "" : fmt::format(" in [{}]", name_);
-    throw ConfigError(file_, static_cast<int>(node.source().begin.line),
-                      name_.empty() ? key : fmt::format("{}.{}", name_, key),
-                      node.is_table() && name_.empty()
-                          ? fmt::format("unknown section [{}]. Fix: {}", key, hint)
-                          : fmt::format("unknown key \"{}\"{}. Fix: {}", key, where, hint));
-  }
-}
-
-namespace {
-
 void read_maneuver(ConfigSection& m, Settings& s) {
   flight::ManeuverParams& p = s.flight.maneuver;
   p.u_max_mps = m.get_double("u_max_mps", p.u_max_mps, 0.05, 50.0, "m/s");
@@ -381,7 +135,8 @@ bool valid_name(const std::string& n) {
   return std::all_of(n.begin(), n.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; });
 }
 
-void read_buses(ConfigSection& top, Settings& s) {
+void read_buses(ConfigSection& top, Settings& s, const hal::BusBackendRegistry& backends) {
+  const std::vector<std::string_view> types = backends.types();
   for (ConfigSection& b : top.section_array("bus")) {
     BusSettings bus;
     bus.line = b.line();
@@ -392,40 +147,16 @@ void read_buses(ConfigSection& top, Settings& s) {
     b.rename(fmt::format("bus \"{}\"", bus.name));
     for (const auto& other : s.buses)
       if (other.name == bus.name) b.fail("name", fmt::format("\"{}\" is used by two buses. Fix: rename one", bus.name));
-    bus.type = b.get_choice("type", "", {"sim", "modbus-tcp", "modbus-rtu", "pca9685-mcp2221", "pca9685-i2c",
-                                     "maestro-usb", "maestro-serial"});
-    if (bus.type.empty())
-      b.fail("type", "is missing. Fix: type = \"sim\" (a simulated servo board), \"modbus-tcp\", \"modbus-rtu\", "
-                     "\"pca9685-mcp2221\", \"pca9685-i2c\", \"maestro-usb\" or \"maestro-serial\"");
-    if (bus.type.rfind("maestro-", 0) == 0) {
-      read_maestro_bus(b, bus);  // maestro_settings.cpp
-      b.finish();
-      s.buses.push_back(bus);
-      continue;
+    bus.type = b.get_choice("type", "", types);
+    if (bus.type.empty()) {
+      std::string list;
+      for (std::size_t i = 0; i < types.size(); ++i)
+        list += fmt::format("{}\"{}\"", i == 0 ? "" : i + 1 == types.size() ? " or " : ", ", types[i]);
+      b.fail("type", fmt::format("is missing. Fix: type = {} (docs/config.md, [[bus]])", list));
     }
-    if (bus.type.rfind("pca9685-", 0) == 0) {
-      read_pca9685_bus(b, bus);  // pca9685_settings.cpp
-      b.finish();
-      s.buses.push_back(bus);
-      continue;
-    }
-    if (bus.type != "sim") {
-      read_modbus_bus(b, bus);
-      b.finish();
-      s.buses.push_back(bus);
-      continue;
-    }
-    bus.channels = static_cast<int>(b.get_int("channels", 16, 1, hal::kMaxChannels));
-    sim::ServoPlantParams& pl = bus.sim.plant;
-    bus.sim.channels = bus.channels;
-    pl.slew_us_per_s = b.get_double("slew_us_per_s", pl.slew_us_per_s, 1.0, 1e6, "µs/s");
-    pl.accel_us_per_s2 = b.get_double("accel_us_per_s2", pl.accel_us_per_s2, 1.0, 1e9, "µs/s²");
-    pl.lag_s = b.get_double("lag_s", pl.lag_s, 0.0, 1.0, "s");
-    pl.deadband_us = b.get_double("deadband_us", pl.deadband_us, 0.0, 100.0, "µs");
-    pl.min_us = b.get_double("min_us", pl.min_us, 100.0, 3000.0, "µs");
-    pl.max_us = b.get_double("max_us", pl.max_us, 100.0, 3000.0, "µs");
-    if (pl.max_us <= pl.min_us) b.fail("max_us", "must be above min_us. Fix: swap them");
-    bus.sim.max_update_hz = b.get_double("max_update_hz", bus.sim.max_update_hz, 1.0, 10000.0, "Hz");
+    bus.backend = backends.find(bus.type);
+    bus.config = bus.backend->read(b, bus.name, bus.type);  // beside the backend, in hal/<backend>/ or sim/
+    bus.channels = bus.config->channel_count();
     b.finish();
     s.buses.push_back(bus);
   }
@@ -547,7 +278,24 @@ std::vector<control::Calibration> load_calibration(const std::string& path,
   return out;
 }
 
-Settings load_settings(const std::string& path) {
+std::optional<ConfigError> loop_rate_error(const Settings& s) {
+  const double asked = 1.0 / s.period_s();
+  for (const BusSettings& b : s.buses) {
+    const double most = b.config->frame_rate_bound_hz();
+    if (asked > most + 1e-9) {
+      // Without a [loop] section the loop runs at the default period: point at the bus instead.
+      const bool set = s.loop.period_line > 0;
+      return ConfigError(s.file, set ? s.loop.period_line : b.line, "loop.period_s",
+                         fmt::format("[loop] period_s = {:g} s{} asks bus \"{}\" for {:g} frames/s, more than the {:.1f} "
+                                     "it can take. Fix: {} period_s to at least {:.4g} s",
+                                     s.period_s(), set ? "" : " (the default)", b.name, asked, most,
+                                     set ? "raise" : "add a [loop] section with", 1.0 / most));
+    }
+  }
+  return std::nullopt;
+}
+
+Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends) {
   toml::table root;
   try {
     root = toml::parse_file(path);
@@ -569,7 +317,9 @@ Settings load_settings(const std::string& path) {
   if (auto t = top.section("target")) read_target(*t, s);
   auto loop = top.section("loop");
   if (loop) {
-    s.loop.period_s = loop->get_double("period_s", s.loop.period_s, 1e-4, 1.0, "s");
+    s.loop.period_line = loop->line();
+    if (loop->has("period_s")) s.loop.period_line = loop->line_of("period_s");
+    s.safety.period_s = loop->get_double("period_s", s.safety.period_s, 1e-4, 1.0, "s");
     s.loop.status_interval_s = loop->get_double("status_interval_s", s.loop.status_interval_s, 0.01, 3600.0, "s");
     s.loop.realtime = loop->get_bool("realtime", s.loop.realtime);
     s.loop.rt_priority = static_cast<int>(loop->get_int("rt_priority", s.loop.rt_priority, 1, 99));
@@ -577,12 +327,12 @@ Settings load_settings(const std::string& path) {
     loop->finish();
   }
   // The loop runs whole model steps per tick, so the trace is the same at any pace.
-  const double substeps = s.loop.period_s / s.flight.dt_s;
+  const double substeps = s.period_s() / s.flight.dt_s;
   if (substeps < 0.5 || std::abs(substeps - std::round(substeps)) > 1e-6) {
     const std::string msg = fmt::format(
         "{:g} s is not a whole number of model steps ([flight] step_s = {:g} s). Fix: use a multiple of the "
         "step, e.g. period_s = {:g}",
-        s.loop.period_s, s.flight.dt_s, std::max(1.0, std::round(substeps)) * s.flight.dt_s);
+        s.period_s(), s.flight.dt_s, std::max(1.0, std::round(substeps)) * s.flight.dt_s);
     if (loop) loop->fail("period_s", msg);
     top.fail("loop", msg);
   }
@@ -592,12 +342,12 @@ Settings load_settings(const std::string& path) {
     t->finish();
   }
   if (auto f = top.section("safety")) read_safety(*f, s);
-  s.safety.period_s = s.loop.period_s;
   s.gpio.file = path;
   if (auto g = top.section("gpio")) read_gpio(*g, s);  // gpio_settings.cpp
-  read_buses(top, s);
+  read_buses(top, s, backends);
   read_joints(top, s);
   top.finish();
+  if (auto e = loop_rate_error(s)) throw *e;
 
   // The calibration lives in its own file beside the config, written only by papilio bench.
   namespace fs = std::filesystem;

@@ -48,8 +48,8 @@ bool build_options(const ModbusArgs& a, sim::ModbusEmulatorOptions& o, std::stri
       return false;
     }
     for (const BusSettings& b : s.buses)
-      if (b.modbus && (a.bus.empty() || b.name == a.bus)) {
-        from_config = *b.modbus;
+      if (b.config_as<mb::BusConfig>() && (a.bus.empty() || b.name == a.bus)) {
+        from_config = *b.config_as<mb::BusConfig>();
         break;
       }
     if (!from_config) {

@@ -40,10 +40,10 @@ int run_maestro(const MaestroArgs& a) {
       std::fprintf(stderr, "papilio emulate maestro: config error: %s\n", e.what());
       return 2;
     }
-    const BusSettings* found = nullptr;
+    const mm::BusConfig* found = nullptr;
     for (const BusSettings& b : s.buses)
-      if (b.maestro && (a.bus.empty() || b.name == a.bus)) {
-        found = &b;
+      if (b.config_as<mm::BusConfig>() && (a.bus.empty() || b.name == a.bus)) {
+        found = b.config_as<mm::BusConfig>();
         break;
       }
     if (!found) {
@@ -51,9 +51,9 @@ int run_maestro(const MaestroArgs& a) {
                    a.config.c_str(), a.bus.empty() ? "" : fmt::format(" named \"{}\"", a.bus).c_str());
       return 2;
     }
-    if (found->maestro->model) model = std::string(mm::info(*found->maestro->model).key);
-    if (found->maestro->device_number >= 0) o.device.device_number = found->maestro->device_number;
-    timeout_ms = found->maestro->serial_timeout_s * 1e3;
+    if (found->model) model = std::string(mm::info(*found->model).key);
+    if (found->device_number >= 0) o.device.device_number = found->device_number;
+    timeout_ms = found->serial_timeout_s * 1e3;
   }
   if (a.serial_timeout_ms >= 0.0) timeout_ms = a.serial_timeout_ms;
   if (a.device_number >= 0) o.device.device_number = a.device_number;

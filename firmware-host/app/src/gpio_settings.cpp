@@ -53,7 +53,6 @@ void read_gpio(ConfigSection& g, Settings& s) {
   GpioSettings& gs = s.gpio;
   gs.file = s.file;
   gs.backend = g.get_choice("backend", gs.backend, {"sim", "gpiod", "none"});
-  s.gpio_backend = gs.backend;
   const bool gpiod = gs.backend == "gpiod";
   const std::string chip = g.get_string("chip", "");
   gs.consumer = g.get_string("consumer", gs.consumer);

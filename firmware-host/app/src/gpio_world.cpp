@@ -126,12 +126,11 @@ std::vector<control::TriggerSpec> behaviours(const GpioSettings& g) {
 }  // namespace
 
 GpioDriver::GpioDriver(control::ControlLoop& loop, GpioWorld& gpio, flight::FlightModel& model, const Settings& s,
-                       std::optional<double> base_speed, control::TickObserver* next)
+                       std::optional<double> base_speed)
     : loop_(loop),
       gpio_(gpio),
       model_(model),
       behaviour_(behaviours(s.gpio), s.gpio.rest, s.altitude_band_m, base_speed),
-      next_(next),
       fired_(s.gpio.triggers.size(), false) {}
 
 void GpioDriver::on_tick(const control::TickSample& sample) {
@@ -166,7 +165,6 @@ void GpioDriver::on_tick(const control::TickSample& sample) {
       led_written_ = true;
     }
   }
-  if (next_) next_->on_tick(sample);
 }
 
 }  // namespace papilio::app

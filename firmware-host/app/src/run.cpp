@@ -16,8 +16,9 @@
 
 #include "papilio/app/plot.hpp"
 #include "papilio/app/service.hpp"
+#include "papilio/app/stop_signals.hpp"
 #include "papilio/app/gpio_world.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/app/telemetry.hpp"
 #include "papilio/app/trace.hpp"
 #include "papilio/control/loop.hpp"
@@ -26,51 +27,22 @@ namespace papilio::app {
 
 namespace {
 
-std::atomic<control::ControlLoop*> g_loop{nullptr};
-
-void on_stop_signal(int) {
-  if (auto* l = g_loop.load()) l->request_stop();
-}
-void on_estop_signal(int) {
-  if (auto* l = g_loop.load()) l->request_estop();
-}
-void on_reset_signal(int) {
-  if (auto* l = g_loop.load()) l->request_reset();
-}
-
-void install_signals() {
-  struct sigaction sa {};
-  sigemptyset(&sa.sa_mask);
-  sa.sa_handler = on_stop_signal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-  sa.sa_handler = on_estop_signal;
-  sigaction(SIGUSR1, &sa, nullptr);
-  sa.sa_handler = on_reset_signal;
-  sigaction(SIGUSR2, &sa, nullptr);
-}
-
-// Applies scheduled events on the loop's thread, between ticks, so lockstep runs stay deterministic;
-// ends the run at its duration; hands every sample on to telemetry.
+// Applies scheduled events on the loop's thread, between ticks, so lockstep runs stay deterministic,
+// and ends the run at its duration. The first of a run's tick observers.
 class RunDriver final : public control::TickObserver {
  public:
-  RunDriver(control::ControlLoop& loop, SimWorld& world, const Settings& s, std::vector<SimEvent> events,
-            std::optional<double> duration, control::TickObserver* next)
-      : loop_(loop), world_(world), settings_(s), events_(std::move(events)), duration_(duration), next_(next) {
+  RunDriver(control::ControlLoop& loop, Hardware& world, const Settings& s, std::vector<SimEvent> events,
+            std::optional<double> duration)
+      : loop_(loop), world_(world), settings_(s), events_(std::move(events)), duration_(duration) {
     std::stable_sort(events_.begin(), events_.end(), [](const SimEvent& a, const SimEvent& b) { return a.t_s < b.t_s; });
   }
 
   void on_tick(const control::TickSample& s) override {
     // The next tick's nominal time, for the simulated hardware.
-    world_.advance_to(loop_.loop_elapsed_ns() + static_cast<std::int64_t>(std::llround(settings_.loop.period_s * 1e9)));
+    world_.advance_to(loop_.loop_elapsed_ns() + static_cast<std::int64_t>(std::llround(settings_.period_s() * 1e9)));
     while (next_event_ < events_.size() && events_[next_event_].t_s <= s.t_s + 1e-9) apply(events_[next_event_++]);
     if (duration_ && s.t_s + 1e-9 >= *duration_) loop_.request_stop();
-    if (gpio_) gpio_->on_tick(s);  // reset input, status LED, triggers (gpio_world.cpp)
-    if (next_) next_->on_tick(s);
   }
-
-  /// The GPIO observer, seen after the events and before `next`.
-  void set_gpio(control::TickObserver* gpio) { gpio_ = gpio; }
 
  private:
   int joint_index(const std::string& name) const {
@@ -118,13 +90,11 @@ class RunDriver final : public control::TickObserver {
   }
 
   control::ControlLoop& loop_;
-  SimWorld& world_;
+  Hardware& world_;
   const Settings& settings_;
   std::vector<SimEvent> events_;
   std::size_t next_event_ = 0;
-  control::TickObserver* gpio_ = nullptr;
   std::optional<double> duration_;
-  control::TickObserver* next_;
 };
 
 // Real-time scheduling and locked memory, where the system allows them.
@@ -145,7 +115,7 @@ void ask_for_realtime(const LoopSettings& l) {
 std::string us(std::int64_t ns) { return fmt::format("{:.1f}", static_cast<double>(ns) * 1e-3); }
 
 void print_summary(const Settings& s, const control::ControlLoop& loop, const Telemetry& tel, double wall_s,
-                   const TraceWriter* trace, SimWorld& world) {
+                   const TraceWriter* trace, Hardware& world) {
   const RunStats& st = tel.stats();
   const auto& sample = loop.sample();
   const double sim_s = sample.t_s;
@@ -228,7 +198,7 @@ std::optional<SimEvent> parse_sim_event(const std::string& text, std::string& er
 
 int run_flight(const Settings& settings_in, const RunOptions& opt) {
   Settings settings = settings_in;
-  if (opt.period_s) settings.loop.period_s = settings.safety.period_s = *opt.period_s;
+  if (opt.period_s) settings.safety.period_s = *opt.period_s;
   for (const SimEvent& e : opt.events) {
     const auto name = e.action.substr(e.action.find(':') + 1);
     if ((e.action.rfind("freeze:", 0) == 0 || e.action.rfind("dead:", 0) == 0) &&
@@ -250,24 +220,19 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   flight::FlightModel model(settings.flight);
   model.set_manual_speed(opt.speed ? opt.speed : settings.manual_speed);
   model.set_tempo(opt.tempo.value_or(settings.tempo));
-  std::unique_ptr<SimWorld> world_ptr;
+  std::unique_ptr<Hardware> world_ptr;
   try {
-    world_ptr = std::make_unique<SimWorld>(settings, opt.fast);
+    world_ptr = std::make_unique<Hardware>(settings, opt.fast);
   } catch (const std::exception& e) {
     spdlog::error("papilio run: {}", e.what());
     return 1;
   }
-  SimWorld& world = *world_ptr;
-  // The loop never asks a bus for more frames than it can take (papilio check shows the rates).
-  for (std::size_t b = 0; b < world.bus_count(); ++b) {
-    const double most = world.bus(b).capabilities().max_update_hz;
-    if (1.0 / settings.loop.period_s > most + 1e-9) {
-      spdlog::error("papilio run: {}: [loop] period_s = {:g} s asks bus \"{}\" for {:g} frames/s, more than the {:.1f} "
-                    "it can take. Fix: raise period_s to at least {:.4g} s",
-                    settings.file, settings.loop.period_s, settings.buses[b].name, 1.0 / settings.loop.period_s, most,
-                    1.0 / most);
-      return 2;
-    }
+  Hardware& world = *world_ptr;
+  // The loop never asks a bus for more frames than it can take (papilio check shows the rates); the
+  // config passed this check, --period-ms may not.
+  if (const auto e = loop_rate_error(settings)) {
+    spdlog::error("papilio run: {}", e->what());
+    return 2;
   }
   control::ControlLoop loop(world.sculpture(model), settings.safety, settings.limiter);
 
@@ -292,7 +257,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   std::printf("papilio run: %s, %d wing triangles, seed %llu, %zu joints on %zu bus%s, %g Hz loop, %s%s\n",
               std::string(flight::species_info(fp.species).name).c_str(), model.wings().triangle_count(),
               static_cast<unsigned long long>(fp.seed), settings.joints.size(), settings.buses.size(),
-              settings.buses.size() == 1 ? "" : "es", 1.0 / settings.loop.period_s,
+              settings.buses.size() == 1 ? "" : "es", 1.0 / settings.period_s(),
               opt.fast ? "lockstep (--fast)" : "real time", speed ? fmt::format(", manual speed {:g}", *speed).c_str() : "");
   if (!world.gpio().banner().empty()) std::printf("  gpio       %s\n", world.gpio().banner().c_str());
   std::fflush(stdout);
@@ -306,19 +271,20 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   Telemetry telemetry(settings, trace.get(), opt.fast, opt.status && !opt.latency_test);
   // Under systemd: READY=1, the watchdog petted while the loop ticks, the status file.
   SystemdNotifier notifier;
-  ServiceMonitor service(loop, settings, notifier, service_status_path(), &telemetry);
+  ServiceMonitor service(loop, settings, notifier, service_status_path());
   telemetry.set_hook(&service);
-  RunDriver driver(loop, world, settings, opt.events, opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s,
-                   &service);
-  GpioDriver gpio_driver(loop, world.gpio(), model, settings, speed, nullptr);
-  driver.set_gpio(&gpio_driver);
+  RunDriver driver(loop, world, settings, opt.events, opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s);
+  GpioDriver gpio_driver(loop, world.gpio(), model, settings, speed);  // reset input, status LED, triggers
+  // In this order after each tick: the events and the duration, the GPIO, the service, telemetry.
+  control::TickObservers observers{&driver, &gpio_driver, &service, &telemetry};
   telemetry.start();
-  g_loop.store(&loop);
-  install_signals();
+  // SIGINT and SIGTERM park the sculpture, SIGUSR1 latches the e-stop, SIGUSR2 is the reset.
+  std::optional<SignalRoute<control::ControlLoop>> signals;
+  signals.emplace(loop);
   service.ready();
   const auto wall_start = std::chrono::steady_clock::now();
-  loop.run(-1, &driver);
-  g_loop.store(nullptr);
+  loop.run(-1, &observers);
+  signals.reset();
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   telemetry.finish();
   service.finish();
@@ -336,7 +302,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     const auto& l = loop.lateness();
     std::printf("latency test: %llu wake-ups at %g Hz over %.1f s; lateness p50 %s µs, p99 %s µs, p99.9 %s µs, max %s "
                 "µs; %lld overruns\n",
-                static_cast<unsigned long long>(l.count()), 1.0 / settings.loop.period_s, wall_s,
+                static_cast<unsigned long long>(l.count()), 1.0 / settings.period_s(), wall_s,
                 us(l.percentile(0.5)).c_str(), us(l.percentile(0.99)).c_str(), us(l.percentile(0.999)).c_str(),
                 us(l.max()).c_str(), static_cast<long long>(loop.overruns()));
     return code;

@@ -82,18 +82,17 @@ bool Watchdog::poll(const LoopPulse& pulse, std::int64_t now_ns) {
 }
 
 ServiceMonitor::ServiceMonitor(const control::ControlLoop& loop, const Settings& settings, ServiceNotifier& notifier,
-                               std::optional<std::filesystem::path> status_path, control::TickObserver* next)
+                               std::optional<std::filesystem::path> status_path)
     : loop_(loop),
       notifier_(notifier),
       watchdog_(notifier, notifier.watchdog_period_ns(),
                 static_cast<std::int64_t>(std::llround(loop.params().stall_s * 1e9))),
       path_(std::move(status_path)),
-      next_(next),
-      snapshot_every_ticks_(std::max<std::int64_t>(1, std::llround(1.0 / settings.loop.period_s))) {
+      snapshot_every_ticks_(std::max<std::int64_t>(1, std::llround(1.0 / settings.period_s()))) {
   info_.pid = static_cast<long>(getpid());
   info_.version = PAPILIO_VERSION;
   info_.config = settings.file;
-  info_.period_s = settings.loop.period_s;
+  info_.period_s = settings.period_s();
   info_.started_unix = static_cast<std::int64_t>(std::time(nullptr));
   for (const auto& b : settings.buses) {
     info_.bus_names.push_back(b.name);
@@ -125,7 +124,6 @@ void ServiceMonitor::on_tick(const control::TickSample& s) {
   tick_.store(s.tick, std::memory_order_release);
   // A snapshot on the first tick, then once a second of loop time.
   if (s.tick % snapshot_every_ticks_ == 0) snapshots_.publish(snapshot(s));
-  if (next_) next_->on_tick(s);
 }
 
 void ServiceMonitor::on_poll() {

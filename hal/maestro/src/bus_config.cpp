@@ -6,6 +6,8 @@
 
 namespace papilio::hal::maestro {
 
+double BusConfig::frame_rate_bound_hz() const { return frame_budget(*this).max_update_hz; }
+
 FrameBudget frame_budget(const BusConfig& c) {
   FrameBudget b;
   const bool multiple = c.model && info(*c.model).has_set_multiple;

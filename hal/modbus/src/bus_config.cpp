@@ -33,6 +33,18 @@ int BusConfig::total_channels() const {
   return n;
 }
 
+double BusConfig::frame_rate_bound_hz() const { return wire_budget(*this).max_update_hz; }
+
+std::vector<std::string> BusConfig::describe() const {
+  const WireBudget budget = wire_budget(*this);
+  std::vector<std::string> lines{
+      modbus::describe(*this) + (watchdog_s > 0 ? fmt::format(", watchdog {:g} ms", watchdog_s * 1e3) : "")};
+  for (const Driver& d : drivers)
+    lines.push_back(fmt::format("unit {}: {} channels, profile {}", d.unit_id, d.channels, d.profile.name));
+  lines.push_back(fmt::format("{} → {:g} frames/s", budget.explain, budget.computed_hz));
+  return lines;
+}
+
 double rtu_frame_gap_s(const RtuSettings& rtu) {
   // Modbus over Serial Line V1.02, 2.5.1.1: t3.5 is 3.5 character times, and "for baud rates
   // greater than 19200 Bps, fixed values for the 2 timers should be used: ... 1.750ms for t3.5".

@@ -19,7 +19,7 @@
 #include "papilio/app/config.hpp"
 #include "papilio/app/gpio_world.hpp"
 #include "papilio/app/run.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
 
@@ -154,17 +154,17 @@ void lines_outputs_busy_debounce(const SimChip& sim) {
 // The sculpture of `papilio run --fast`, GPIO on the chip through the config, as run wires it.
 struct Run : papilio::control::TickObserver {
   papilio::app::Settings s;
-  std::unique_ptr<papilio::app::SimWorld> world;
+  std::unique_ptr<papilio::app::Hardware> world;
   std::unique_ptr<papilio::flight::FlightModel> model;
   std::unique_ptr<papilio::control::ControlLoop> loop;
   std::unique_ptr<papilio::app::GpioDriver> driver;
   std::int64_t period_ns;
   explicit Run(const std::string& config) : s(papilio::app::load_settings(config)) {
-    period_ns = std::llround(s.loop.period_s * 1e9);
-    world = std::make_unique<papilio::app::SimWorld>(s, true);
+    period_ns = std::llround(s.period_s() * 1e9);
+    world = std::make_unique<papilio::app::Hardware>(s, true);
     model = std::make_unique<papilio::flight::FlightModel>(s.flight);
     loop = std::make_unique<papilio::control::ControlLoop>(world->sculpture(*model), s.safety, s.limiter);
-    driver = std::make_unique<papilio::app::GpioDriver>(*loop, world->gpio(), *model, s, std::nullopt, nullptr);
+    driver = std::make_unique<papilio::app::GpioDriver>(*loop, world->gpio(), *model, s, std::nullopt);
     std::string error;
     check(loop->start(error), "the loop starts " + error);
   }

@@ -220,7 +220,12 @@ TEST(ModbusCheck, ShowsEachBusRateAndRefusesAFasterLoop) {
   Child bad({kBin, "check", "--config", cfg.string()}, dir.path(), "bad");
   ASSERT_TRUE(bad.wait_exit(30s));
   EXPECT_EQ(bad.exit_code(), 2);
-  EXPECT_NE(bad.err().find("asks bus \"servos\" for 100 frames/s, more than its 62.2"), std::string::npos) << bad.err();
+  // A config error, with the line of period_s, before anything else is printed.
+  EXPECT_NE(bad.err().find("config error: " + cfg.string() + ":"), std::string::npos) << bad.err();
+  EXPECT_NE(bad.err().find("[loop] period_s = 0.01 s asks bus \"servos\" for 100 frames/s, more than the 62.2 it can take"),
+            std::string::npos)
+      << bad.err();
+  EXPECT_EQ(bad.out().find(": ok"), std::string::npos) << bad.out();
 }
 
 }  // namespace

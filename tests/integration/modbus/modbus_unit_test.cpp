@@ -144,7 +144,10 @@ std::string load_error(const TempDir& dir, const std::string& text) {
 
 TEST(ModbusConfig, DriversProfilesAndTimingAreRead) {
   TempDir dir;
-  const auto s = load(dir, R"([[bus]]
+  // 57600 baud 8N2 carries 34 frames/s of these two boards: a loop at 25 Hz.
+  const auto s = load(dir, R"([loop]
+period_s = 0.04
+[[bus]]
 name = "wings"
 type = "modbus-rtu"
 device = "/dev/ttyAMA0"
@@ -168,8 +171,8 @@ feedback = false
   ASSERT_EQ(s.buses.size(), 1u);
   const auto& b = s.buses[0];
   EXPECT_EQ(b.channels, 10);
-  ASSERT_TRUE(b.modbus);
-  const mb::BusConfig& c = *b.modbus;
+  ASSERT_TRUE(b.config_as<mb::BusConfig>());
+  const mb::BusConfig& c = *b.config_as<mb::BusConfig>();
   EXPECT_EQ(c.transport, mb::Transport::rtu);
   EXPECT_EQ(c.rtu.device, "/dev/ttyAMA0");
   EXPECT_EQ(c.rtu.baud, 57600);
@@ -230,9 +233,9 @@ TEST(ModbusConfig, ShippedExamplesLoadWithTenJoints) {
     const auto s = papilio::app::load_settings(papilio::testing::modbus::kSource + "/config/" + name);
     EXPECT_EQ(s.joints.size(), 10u) << name;
     ASSERT_EQ(s.buses.size(), 1u);
-    ASSERT_TRUE(s.buses[0].modbus) << name;
+    ASSERT_TRUE(s.buses[0].config_as<mb::BusConfig>()) << name;
     // The example's loop never asks its bus for more than the bus sustains (papilio check).
-    EXPECT_LE(1.0 / s.loop.period_s, mb::wire_budget(*s.buses[0].modbus).max_update_hz) << name;
+    EXPECT_LE(1.0 / s.period_s(), mb::wire_budget(*s.buses[0].config_as<mb::BusConfig>()).max_update_hz) << name;
   }
 }
 

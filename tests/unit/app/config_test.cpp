@@ -5,6 +5,8 @@
 
 #include "../../support/process.hpp"
 #include "papilio/app/config.hpp"
+#include "papilio/app/hardware.hpp"
+#include "papilio/sim/sim_servo_bus.hpp"
 #include "../../support/paths.hpp"
 
 namespace {
@@ -46,7 +48,7 @@ TEST(Config, EmptyFileTakesTheBuiltInDefaults) {
   const auto s = load_settings((dir / "e.toml").string());
   EXPECT_EQ(s.flight.wing_triangles, 2096);
   EXPECT_DOUBLE_EQ(s.flight.maneuver.u_max_mps, 3.0);
-  EXPECT_DOUBLE_EQ(s.loop.period_s, 0.01);
+  EXPECT_DOUBLE_EQ(s.period_s(), 0.01);
 }
 
 TEST(Config, UnknownKeyNamesLineAndSuggests) {
@@ -133,6 +135,96 @@ TEST(Config, LoopPeriodMustBeWholeModelSteps) {
 TEST(Config, PointTargetAndKeypointsAreExclusive) {
   const auto e = error_of("[target]\npoint_m = [0, 0, 1]\nkeypoints_m = [[0, 0, 1]]\n");
   EXPECT_EQ(e.key(), "target.point_m");
+}
+
+// The loop-rate check that check, run and the bench share: a config error at [loop] period_s (or at
+// the bus, when the loop runs at the default period), with the rate and the fix.
+TEST(Config, ALoopFasterThanABusSustainsIsAConfigErrorAtItsLine) {
+  const std::string bus = "[[bus]]\nname = \"servos\"\ntype = \"sim\"\nmax_update_hz = 50\n";
+  const ConfigError set = error_of("[loop]\nperiod_s = 0.01\n" + bus);
+  EXPECT_EQ(set.line(), 2);
+  EXPECT_EQ(set.key(), "loop.period_s");
+  EXPECT_NE(std::string(set.what()).find(":2: [loop] period_s = 0.01 s asks bus \"servos\" for 100 frames/s, more "
+                                         "than the 50.0 it can take. Fix: raise period_s to at least 0.02 s"),
+            std::string::npos)
+      << set.what();
+  const ConfigError absent = error_of("# the default loop\n" + bus);
+  EXPECT_EQ(absent.line(), 2) << "the [[bus]]'s line";
+  EXPECT_NE(std::string(absent.what()).find("period_s = 0.01 s (the default) asks bus \"servos\""), std::string::npos)
+      << absent.what();
+  EXPECT_NE(std::string(absent.what()).find("Fix: add a [loop] section with period_s"), std::string::npos)
+      << absent.what();
+  // At the bus's own rate the loop is allowed.
+  TempDir dir;
+  std::ofstream(dir / "ok.toml") << "[loop]\nperiod_s = 0.02\n" << bus;
+  EXPECT_NO_THROW(load_settings((dir / "ok.toml").string()));
+}
+
+// A backend is one registry entry: its type, its own keys, its factory. This one is registered in
+// a registry of its own, beside "sim", and a config names it like any other.
+struct FakeBusConfig final : papilio::hal::BusBackendConfig {
+  int channels = 0;
+  double rate_hz = 0;
+  int channel_count() const override { return channels; }
+  double frame_rate_bound_hz() const override { return rate_hz; }
+  std::vector<std::string> describe() const override { return {"a fake link"}; }
+};
+int g_fake_buses_made = 0;
+
+TEST(BusBackendRegistry, AFakeBackendIsOneRegistrationAndItsKeysAreItsOwn) {
+  namespace hal = papilio::hal;
+  hal::BusBackendRegistry r;
+  papilio::sim::register_backend(r);
+  r.add({"fake", "a fake bus for this test", "",
+         [](papilio::configfile::ConfigSection& s, const std::string&, std::string_view) -> std::shared_ptr<const hal::BusBackendConfig> {
+           auto c = std::make_shared<FakeBusConfig>();
+           c->channels = static_cast<int>(s.get_int("lanes", 4, 1, hal::kMaxChannels));
+           c->rate_hz = s.get_double("rate_hz", 200.0, 1.0, 1000.0, "Hz");
+           return c;
+         },
+         [](const hal::BusBackendConfig& c, const hal::BusContext& ctx) -> std::unique_ptr<hal::ServoBus> {
+           ++g_fake_buses_made;  // a sim bus stands in for the device
+           papilio::sim::SimBusParams p;
+           p.channels = c.channel_count();
+           return std::make_unique<papilio::sim::SimServoBus>(ctx.sim_time, p, ctx.sim_relay);
+         }});
+  EXPECT_THROW(papilio::sim::register_backend(r), std::logic_error) << "a type registered twice";
+  EXPECT_EQ(r.types(), (std::vector<std::string_view>{"sim", "fake"}));
+
+  TempDir dir;
+  const auto path = dir / "fake.toml";
+  std::ofstream(path) << "[[bus]]\nname = \"wall\"\ntype = \"fake\"\nlanes = 6\nrate_hz = 120\n"
+                      << "[[joint]]\nname = \"flap\"\nangle = \"gamma\"\nbus = \"wall\"\nchannel = 5\n";
+  const auto s = load_settings(path.string(), r);
+  ASSERT_EQ(s.buses.size(), 1u);
+  EXPECT_EQ(s.buses[0].channels, 6);
+  EXPECT_EQ(s.buses[0].backend, r.find("fake"));
+  ASSERT_TRUE(s.buses[0].config_as<FakeBusConfig>());
+  EXPECT_DOUBLE_EQ(s.buses[0].config_as<FakeBusConfig>()->rate_hz, 120.0);
+  EXPECT_EQ(s.buses[0].config_as<papilio::sim::SimBusParams>(), nullptr);
+  papilio::app::Hardware hw(s, true);
+  EXPECT_EQ(g_fake_buses_made, 1);
+  EXPECT_EQ(hw.bus(0).capabilities().channels, 6);
+
+  // Its keys are its own: another backend's are refused, with the file, line and a fix.
+  std::ofstream(path) << "[[bus]]\nname = \"wall\"\ntype = \"fake\"\nchannels = 6\n";
+  try {
+    load_settings(path.string(), r);
+    ADD_FAILURE() << "a sim key on a fake bus loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.line(), 4);
+    EXPECT_NE(std::string(e.what()).find("unknown key \"channels\" in [bus \"wall\"]"), std::string::npos) << e.what();
+  }
+  // A type this program has not registered lists those it has.
+  std::ofstream(path) << "[[bus]]\nname = \"wall\"\ntype = \"modbus-tcp\"\n";
+  try {
+    load_settings(path.string(), r);
+    ADD_FAILURE() << "an unregistered type loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("\"modbus-tcp\" is not known. Fix: use one of \"sim\", \"fake\""),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

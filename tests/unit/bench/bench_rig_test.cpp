@@ -50,7 +50,7 @@ TEST(BenchRig, AMoveIsSlowRateLimitedAndEndsExactlyAtTheTarget) {
   const auto pulses = run(r, kFlap);
   ASSERT_GT(pulses.size(), 10u);
   const auto& js = s.joints[kFlap];
-  const double T = s.loop.period_s;
+  const double T = s.period_s();
   double prev = r.rig.degrees(kFlap, start), prev_v = 0.0, peak = 0.0;
   for (std::size_t k = 0; k < pulses.size(); ++k) {
     const double deg = r.rig.degrees(kFlap, pulses[k]);
@@ -212,7 +212,7 @@ TEST(BenchRig, ASweepStaysBetweenItsEndsReachesBothAndIsSlowedToTheLimits) {
   EXPECT_EQ(tops, 2) << "two cycles";
   EXPECT_NEAR(pulses.back(), 900.0, 1e-6) << "a sweep ends where it began";
   const double ticks = static_cast<double>(pulses.size() - first);
-  EXPECT_NEAR(ticks * s.loop.period_s, 2 * period, 0.05);
+  EXPECT_NEAR(ticks * s.period_s(), 2 * period, 0.05);
 }
 
 TEST(BenchRig, HoldBrakesWithinTheLimitsAndStopsShortOfTheTarget) {
@@ -223,7 +223,7 @@ TEST(BenchRig, HoldBrakesWithinTheLimitsAndStopsShortOfTheTarget) {
   ASSERT_TRUE(r.rig.move(kFlap, 2400.0, false, error)) << error;
   for (int k = 0; k < 40; ++k) r.rig.tick();
   r.rig.hold();  // Ctrl-C
-  const double T = s.loop.period_s;
+  const double T = s.period_s();
   double prev = r.rig.degrees(kFlap, r.written(kFlap)), prev_v = 0;
   const auto pulses = run(r, kFlap, 1000);
   ASSERT_FALSE(pulses.empty());

@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "papilio/app/config.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/histogram.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/control/spsc_queue.hpp"
@@ -43,12 +43,12 @@ app::Settings default_settings(bool coarse_wing) {
   return s;
 }
 
-// The sculpture of `papilio run --fast`: app::SimWorld in lockstep (the loop on a virtual clock),
+// The sculpture of `papilio run --fast`: app::Hardware in lockstep (the loop on a virtual clock),
 // and after every tick the simulated hardware moved on to the next tick's nominal time, as run's
 // driver does, before the test's own observer sees the sample.
 struct Rig {
   app::Settings s;
-  std::unique_ptr<app::SimWorld> world;
+  std::unique_ptr<app::Hardware> world;
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<ControlLoop> loop;
   std::int64_t period_ns = 0;
@@ -67,8 +67,8 @@ struct Rig {
   } driver{*this};
 
   explicit Rig(app::Settings settings) : s(std::move(settings)) {
-    period_ns = std::llround(s.loop.period_s * 1e9);
-    world = std::make_unique<app::SimWorld>(s, true);
+    period_ns = std::llround(s.period_s() * 1e9);
+    world = std::make_unique<app::Hardware>(s, true);
     model = std::make_unique<flight::FlightModel>(s.flight);
     model->set_manual_speed(s.manual_speed);
     model->set_tempo(s.tempo);
@@ -118,7 +118,7 @@ struct Transition {
 // mode changes, power in e-stop, tracking, and the phase coupling of the flapping joints.
 class Checker final : public TickObserver {
  public:
-  explicit Checker(const app::Settings& s, double settle_s = 2.0) : joints_(s.joints), T_(s.loop.period_s), settle_s_(settle_s) {
+  explicit Checker(const app::Settings& s, double settle_s = 2.0) : joints_(s.joints), T_(s.period_s()), settle_s_(settle_s) {
     const flight::Maneuver m(s.flight.maneuver);
     const int flap = m.source_of(Angle::gamma);
     const std::size_t n = joints_.size();
@@ -359,7 +359,7 @@ TickSample synthetic_sample(const app::Settings& s, std::int64_t k, double phase
                             std::size_t shifted) {
   TickSample x;
   x.tick = k + 1;
-  x.t_s = static_cast<double>(k) * s.loop.period_s;
+  x.t_s = static_cast<double>(k) * s.period_s();
   x.state = SafetyState::running;
   x.power = true;
   x.tempo_scale = 0.1;
@@ -402,7 +402,7 @@ TEST(LoopTestChecker, MeasuresTheDecouplingOfOneJointInDegrees) {
 
 TEST(LoopTestChecker, CountsLimitViolations) {
   const app::Settings s = default_settings(true);
-  const double T = s.loop.period_s;
+  const double T = s.period_s();
   auto run = [&](const std::function<double(std::int64_t)>& flap) {
     Checker check(s, 0.0);
     for (std::int64_t k = 0; k < 100; ++k) {
@@ -443,14 +443,14 @@ TEST(ControlLoop, DefaultSculptureFliesItsPathWithEveryServoTracking) {
     last_arrivals = a;
     last_keypoint = rig->model->path().index();
   };
-  const auto ticks = static_cast<std::int64_t>(std::llround(60.0 / rig->s.loop.period_s));
+  const auto ticks = static_cast<std::int64_t>(std::llround(60.0 / rig->s.period_s()));
   EXPECT_TRUE(rig->run(ticks, &check));
   const std::size_t n = rig->s.joints.size();
   ASSERT_EQ(n, 10u);
 
   EXPECT_EQ(rig->loop->supervisor().state(), SafetyState::running);
   EXPECT_TRUE(check.saw(SafetyState::homing, SafetyState::running));
-  EXPECT_NEAR(rig->loop->sample().t_s, 60.0 - rig->s.loop.period_s, 1e-9);
+  EXPECT_NEAR(rig->loop->sample().t_s, 60.0 - rig->s.period_s(), 1e-9);
   EXPECT_EQ(rig->world->virtual_clock()->now_ns(), rig->loop->loop_time_ns()) << "lockstep: the loop slept to each deadline";
   EXPECT_EQ(rig->loop->overruns(), 0);
   check.expect_clean("default sculpture");
@@ -679,7 +679,7 @@ TEST(ControlLoop, TheStopRampContinuesTheRunningMotion) {
   ASSERT_TRUE(rig->run_until([](const TickSample& x) { return x.state == SafetyState::running; }, 2000));
   rig->run(700);
   const std::size_t n = rig->s.joints.size();
-  const double T = rig->s.loop.period_s;
+  const double T = rig->s.period_s();
   std::vector<double> x0(n), x1(n);
   rig->run(1);
   for (std::size_t j = 0; j < n; ++j) x0[j] = rig->loop->sample().cmd_deg[j];
@@ -713,7 +713,7 @@ TEST(ControlLoop, ADeadBusEndsInAControlledStopForBusLost) {
   rig->bus(0).set_dead(true);
   const double dead_at = rig->loop->sample().t_s;
   // Within its tolerance the loop carries on.
-  rig->run(static_cast<std::int64_t>(0.2 / rig->s.loop.period_s), &check);
+  rig->run(static_cast<std::int64_t>(0.2 / rig->s.period_s()), &check);
   EXPECT_EQ(rig->loop->sample().state, SafetyState::running);
   EXPECT_FALSE(std::isfinite(rig->loop->sample().fb_deg[1])) << "no feedback from a dead bus";
   ASSERT_TRUE(rig->run_until([](const TickSample& x) { return x.state != SafetyState::running; }, 100, &check));
@@ -722,7 +722,7 @@ TEST(ControlLoop, ADeadBusEndsInAControlledStopForBusLost) {
   EXPECT_EQ(rig->loop->supervisor().reason(), StopReason::bus_lost);
   EXPECT_EQ(rig->loop->lost_bus(), 0);
   EXPECT_GT(x.t_s - dead_at, rig->s.safety.bus_timeout_s - 1e-9);
-  EXPECT_LT(x.t_s - dead_at, rig->s.safety.bus_timeout_s + 4 * rig->s.loop.period_s);
+  EXPECT_LT(x.t_s - dead_at, rig->s.safety.bus_timeout_s + 4 * rig->s.period_s());
   EXPECT_FALSE(rig->run(5000, &check));
   EXPECT_EQ(rig->loop->sample().state, SafetyState::parked);
   EXPECT_EQ(rig->loop->supervisor().reason(), StopReason::bus_lost);
@@ -772,7 +772,7 @@ TEST(ControlLoop, ABusThatComesBackInTimeIsNotLost) {
   ASSERT_TRUE(rig->start());
   ASSERT_TRUE(rig->run_until([](const TickSample& x) { return x.state == SafetyState::running; }, 2000));
   rig->bus(0).set_dead(true);
-  rig->run(static_cast<std::int64_t>(0.15 / rig->s.loop.period_s));
+  rig->run(static_cast<std::int64_t>(0.15 / rig->s.period_s()));
   rig->bus(0).set_dead(false);
   rig->run(200);
   EXPECT_EQ(rig->loop->sample().state, SafetyState::running);
@@ -835,7 +835,7 @@ app::Settings random_settings(std::mt19937_64& rng, int n, Scenario& sc) {
   s.flight.path.keypoints = kps;
   s.flight.start_position_m = kps.front() + flight::Vec3(0.3, -0.2, 0.0);
   const double periods[] = {0.005, 0.01, 0.01, 0.02};
-  s.loop.period_s = s.safety.period_s = periods[rng() % 4];
+  s.safety.period_s = periods[rng() % 4];
   for (std::size_t j = 0; j < s.joints.size(); ++j) {
     JointSpec& js = s.joints[j];
     js.offset_deg = u(rng) < 0.5 ? 0.0 : -5 + 10 * u(rng);
@@ -868,7 +868,7 @@ app::Settings random_settings(std::mt19937_64& rng, int n, Scenario& sc) {
 
 std::string describe(const app::Settings& s, const Scenario& sc, int n) {
   std::ostringstream o;
-  o << "config " << n << ": period " << s.loop.period_s << " s, speed "
+  o << "config " << n << ": period " << s.period_s() << " s, speed "
     << (s.manual_speed ? std::to_string(*s.manual_speed) : std::string("flight")) << ", tempo " << s.tempo << ", flap "
     << s.flight.maneuver.angle[1].amp_pp_deg << "° at " << s.flight.maneuver.angle[1].freq_max_hz
     << " Hz, thorax " << (s.flight.maneuver.angle[0].follows == Angle::gamma ? "follows the flap" : "on its own")
@@ -946,7 +946,7 @@ ConfigResult run_random_config(std::mt19937_64& rng, int n) {
   };
   r.started = rig->start();
   if (!r.started) return r;
-  const auto max_ticks = static_cast<std::int64_t>((sc.duration_s + 30) / s.loop.period_s);
+  const auto max_ticks = static_cast<std::int64_t>((sc.duration_s + 30) / s.period_s());
   r.ended = !rig->run(max_ticks, &check);
   const TickSample& last = rig->loop->sample();
   r.parked = last.state == SafetyState::parked;

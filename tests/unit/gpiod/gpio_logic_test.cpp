@@ -294,7 +294,7 @@ TEST(GpioConfig, ReadsEveryLineAndTrigger) {
   const app::Settings s = load(sim_with_gpio(kGpiod), dir);
   const app::GpioSettings& g = s.gpio;
   EXPECT_EQ(g.backend, "gpiod");
-  EXPECT_EQ(s.gpio_backend, "gpiod");
+  EXPECT_EQ(s.gpio.backend, "gpiod");
   ASSERT_TRUE(g.estop && g.power_relay && g.status_led && g.reset);
   EXPECT_EQ(g.estop->chip, "pinctrl-bcm2711") << "[gpio] chip is every line's default";
   EXPECT_EQ(g.estop->line, "GPIO17");

@@ -1,5 +1,5 @@
 // The GPIO wiring of `papilio run` (issue 7), in lockstep: the libgpiod backend over the fake seam
-// registered as this program's libgpiod, inside app::SimWorld and the GPIO observer exactly as run
+// registered as this program's libgpiod, inside app::Hardware and the GPIO observer exactly as run
 // wires them. E-stop latency in ticks, the relay's pin, the reset sequence through a reset button,
 // the status LED's pin, trigger behaviours; the start-up refusals; and the binary's sim events.
 #include <gtest/gtest.h>
@@ -13,7 +13,7 @@
 #include "fake_seam.hpp"
 #include "papilio/app/config.hpp"
 #include "papilio/app/gpio_world.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
 #include "../../support/paths.hpp"
@@ -106,10 +106,10 @@ void wait_level(hal::DigitalIn* in, bool level) {
   FAIL() << "the reader thread never delivered the edge";
 }
 
-// SimWorld in lockstep with the GPIO observer, as run wires them.
+// Hardware in lockstep with the GPIO observer, as run wires them.
 struct Rig : control::TickObserver {
   app::Settings s;
-  std::unique_ptr<app::SimWorld> world;
+  std::unique_ptr<app::Hardware> world;
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<control::ControlLoop> loop;
   std::unique_ptr<app::GpioDriver> driver;
@@ -117,11 +117,11 @@ struct Rig : control::TickObserver {
   int led_writes = 0;
 
   explicit Rig(app::Settings settings) : s(std::move(settings)) {
-    period_ns = std::llround(s.loop.period_s * 1e9);
-    world = std::make_unique<app::SimWorld>(s, true);
+    period_ns = std::llround(s.period_s() * 1e9);
+    world = std::make_unique<app::Hardware>(s, true);
     model = std::make_unique<flight::FlightModel>(s.flight);
     loop = std::make_unique<control::ControlLoop>(world->sculpture(*model), s.safety, s.limiter);
-    driver = std::make_unique<app::GpioDriver>(*loop, world->gpio(), *model, s, std::nullopt, nullptr);
+    driver = std::make_unique<app::GpioDriver>(*loop, world->gpio(), *model, s, std::nullopt);
     std::string error;
     EXPECT_TRUE(loop->start(error)) << error;
   }
@@ -221,7 +221,7 @@ TEST(GpioRun, APirPressWakesTheRestingButterfly) {
 
 std::string construction_error(const app::Settings& s) {
   try {
-    app::SimWorld world(s, true);
+    app::Hardware world(s, true);
   } catch (const std::exception& e) {
     return e.what();
   }

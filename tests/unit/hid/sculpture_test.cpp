@@ -8,7 +8,7 @@
 
 #include "fake_mcp2221.hpp"
 #include "papilio/app/config.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/pca9685/pca9685_servo_bus.hpp"
 
@@ -22,12 +22,12 @@ using testing::hid::FakeMcp2221;
 struct Sculpture {
   std::shared_ptr<FakeMcp2221> dev = std::make_shared<FakeMcp2221>();
   Settings settings = load_settings(PAPILIO_SOURCE_DIR "/config/pca9685-mcp2221.toml");
-  std::unique_ptr<SimWorld> world;
+  std::unique_ptr<Hardware> world;
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<control::ControlLoop> loop;
   Sculpture() {
     hal::pca9685::set_hid_port_factory([d = dev] { return std::make_unique<FakeHidPort>(d); });
-    world = std::make_unique<SimWorld>(settings, false);  // real time, as for any hardware bus
+    world = std::make_unique<Hardware>(settings, false);  // real time, as for any hardware bus
     model = std::make_unique<flight::FlightModel>(settings.flight);
     loop = std::make_unique<control::ControlLoop>(world->sculpture(*model), settings.safety, settings.limiter);
   }

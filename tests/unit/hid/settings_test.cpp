@@ -45,23 +45,26 @@ class Config {
 
 TEST(Pca9685Settings, TheKeysReachTheBackend) {
   Config c("[[bus]]\nname = \"servos\"\ntype = \"pca9685-mcp2221\"\naddress = 0x41\nchannels = 12\npwm_hz = 200\n"
-           "oscillator_hz = 25600000\nserial = \"0001234\"\ni2c_hz = 100000\nretries = 4");
+           "oscillator_hz = 25600000\nserial = \"0001234\"\ni2c_hz = 200000\nretries = 4");
   const Settings s = load_settings(c.path());
   ASSERT_EQ(s.buses.size(), 1u);
   const BusSettings& b = s.buses[0];
-  ASSERT_TRUE(b.pca9685);
+  const auto* pc = b.config_as<hal::pca9685::BusConfig>();
+  ASSERT_TRUE(pc) << "the pca9685 backend read it";
   EXPECT_EQ(b.channels, 12);
-  EXPECT_EQ(b.pca9685->link, hal::pca9685::Link::mcp2221);
-  EXPECT_EQ(b.pca9685->address, 0x41);
-  EXPECT_EQ(b.pca9685->prescale(), 30);  // round(25.6 MHz / (4096 x 200)) - 1
-  EXPECT_EQ(b.pca9685->mcp2221.serial, "0001234");
-  EXPECT_EQ(b.pca9685->mcp2221.i2c_hz, 100000.0);
-  EXPECT_EQ(b.pca9685->mcp2221.retries, 4);
-  EXPECT_NEAR(b.sim.max_update_hz, hal::pca9685::max_update_hz(*b.pca9685), 1e-9) << "what papilio check shows";
+  EXPECT_EQ(pc->link, hal::pca9685::Link::mcp2221);
+  EXPECT_EQ(pc->address, 0x41);
+  EXPECT_EQ(pc->prescale(), 30);  // round(25.6 MHz / (4096 x 200)) - 1
+  EXPECT_EQ(pc->mcp2221.serial, "0001234");
+  EXPECT_EQ(pc->mcp2221.i2c_hz, 200000.0);
+  EXPECT_EQ(pc->mcp2221.retries, 4);
+  EXPECT_NEAR(b.config->frame_rate_bound_hz(), hal::pca9685::max_update_hz(*pc), 1e-9) << "what papilio check shows";
   Config i("[[bus]]\nname = \"servos\"\ntype = \"pca9685-i2c\"\ndevice = \"/dev/i2c-3\"\nbus_hz = 400000");
   const Settings t = load_settings(i.path());
-  EXPECT_EQ(t.buses[0].pca9685->link, hal::pca9685::Link::i2c_dev);
-  EXPECT_EQ(t.buses[0].pca9685->i2c_dev.device, "/dev/i2c-3");
+  const auto* ti = t.buses[0].config_as<hal::pca9685::BusConfig>();
+  ASSERT_TRUE(ti);
+  EXPECT_EQ(ti->link, hal::pca9685::Link::i2c_dev);
+  EXPECT_EQ(ti->i2c_dev.device, "/dev/i2c-3");
 }
 
 TEST(Pca9685Settings, BadInputNamesTheFileTheLineTheKeyAndAFix) {

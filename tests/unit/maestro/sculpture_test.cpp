@@ -8,7 +8,7 @@
 
 #include "fake_usb.hpp"
 #include "papilio/app/config.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/maestro/maestro_servo_bus.hpp"
 
@@ -22,7 +22,7 @@ using testing::maestro::FakeUsb;
 struct Sculpture {
   FakeUsb usb;
   Settings settings = load_settings(PAPILIO_SOURCE_DIR "/config/maestro-usb.toml");
-  std::unique_ptr<SimWorld> world;
+  std::unique_ptr<Hardware> world;
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<control::ControlLoop> loop;
   Sculpture() {
@@ -31,7 +31,7 @@ struct Sculpture {
     settings.safety.stall_s = 2.0;
     settings.safety.max_consecutive_overruns = 100000;
     mm::set_usb_seam_factory([this] { return usb.seam(); });
-    world = std::make_unique<SimWorld>(settings, false);  // real time, as for any hardware bus
+    world = std::make_unique<Hardware>(settings, false);  // real time, as for any hardware bus
     model = std::make_unique<flight::FlightModel>(settings.flight);
     loop = std::make_unique<control::ControlLoop>(world->sculpture(*model), settings.safety, settings.limiter);
   }

@@ -39,15 +39,15 @@ std::string error_of(const std::string& text) {
 TEST(MaestroSettings, TheExamplesLoad) {
   const auto usb = load_settings(PAPILIO_SOURCE_DIR "/config/maestro-usb.toml");
   ASSERT_EQ(usb.buses.size(), 1u);
-  ASSERT_TRUE(usb.buses[0].maestro);
-  const mm::BusConfig& u = *usb.buses[0].maestro;
+  ASSERT_TRUE(usb.buses[0].config_as<mm::BusConfig>());
+  const mm::BusConfig& u = *usb.buses[0].config_as<mm::BusConfig>();
   EXPECT_EQ(u.link, mm::Link::usb);
   EXPECT_EQ(u.model, mm::Model::mini12);
   EXPECT_EQ(u.channels, 10);
   EXPECT_DOUBLE_EQ(u.serial_timeout_s, 0.5);
-  EXPECT_DOUBLE_EQ(usb.buses[0].sim.max_update_hz, 50.0);  // the rate `papilio check` shows
+  EXPECT_DOUBLE_EQ(usb.buses[0].config->frame_rate_bound_hz(), 50.0);  // the rate `papilio check` shows
   const auto ser = load_settings(PAPILIO_SOURCE_DIR "/config/maestro-serial.toml");
-  const mm::BusConfig& s = *ser.buses[0].maestro;
+  const mm::BusConfig& s = *ser.buses[0].config_as<mm::BusConfig>();
   EXPECT_EQ(s.link, mm::Link::serial);
   EXPECT_EQ(s.device, "/dev/ttyACM0");
   EXPECT_EQ(s.device_number, -1);  // compact protocol

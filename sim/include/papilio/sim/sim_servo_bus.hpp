@@ -3,6 +3,7 @@
 // loop's clock, powered only while enabled and while the power relay is closed.
 #include <array>
 
+#include "papilio/hal/bus_backend.hpp"
 #include "papilio/hal/clock.hpp"
 #include "papilio/hal/digital_io.hpp"
 #include "papilio/hal/servo_bus.hpp"
@@ -10,12 +11,21 @@
 
 namespace papilio::sim {
 
-struct SimBusParams {
+/// A [[bus]] of type "sim": the simulated board's channels, its servos and its frame rate.
+struct SimBusParams final : hal::BusBackendConfig {
   int channels = 16;
   ServoPlantParams plant{};
   double max_update_hz = 333.0;  ///< a digital hobby servo's frame rate
   double start_us = 1500.0;      ///< where every horn sits at power-up
+
+  // hal::BusBackendConfig
+  int channel_count() const override { return channels; }
+  double frame_rate_bound_hz() const override { return max_update_hz; }
 };
+
+/// Registers the [[bus]] type "sim", whose keys (channels and the servo plant) are read in
+/// sim_backend.cpp.
+void register_backend(hal::BusBackendRegistry& registry);
 
 class SimServoBus final : public hal::ServoBus {
  public:

@@ -18,7 +18,7 @@
 
 #include "papilio/app/bench_files.hpp"
 #include "papilio/app/config.hpp"
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 #include "papilio/control/limiter.hpp"
 #include "papilio/control/supervisor.hpp"
 #include "papilio/flight/model.hpp"
@@ -106,7 +106,7 @@ class BenchRig {
   void save_state();
   const std::string& state_path() const { return state_path_; }
   const Settings& settings() const { return s_; }
-  SimWorld& world() { return *world_; }
+  Hardware& world() { return *world_; }
 
  private:
   enum class Plan { hold, ramp, sweep };
@@ -123,7 +123,7 @@ class BenchRig {
   void preroll_sim();
 
   Settings s_;  // first: the world keeps a reference to it
-  std::unique_ptr<SimWorld> world_;
+  std::unique_ptr<Hardware> world_;
   std::unique_ptr<flight::FlightModel> model_;  // only to describe the sculpture; never flown
   control::Sculpture hw_;
   std::vector<control::Calibration> cal_;

@@ -5,11 +5,11 @@
 #include <string>
 #include <vector>
 
+#include "papilio/configfile/section.hpp"
 #include "papilio/control/triggers.hpp"
 
 namespace papilio::app {
 
-class ConfigSection;
 struct Settings;
 
 /// One line: a [gpio.<role>] table or a [[gpio.trigger]].
@@ -38,8 +38,8 @@ struct GpioSettings {
   std::string file;             ///< the config file, for messages
 };
 
-/// Reads [gpio] into s.gpio (and s.gpio_backend). Throws ConfigError naming the file, line, key and
+/// Reads [gpio] into s.gpio. Throws ConfigError naming the file, line, key and
 /// a fix. Called by load_settings after [target] and [flight].
-void read_gpio(ConfigSection& section, Settings& s);
+void read_gpio(configfile::ConfigSection& section, Settings& s);
 
 }  // namespace papilio::app

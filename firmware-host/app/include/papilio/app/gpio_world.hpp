@@ -68,13 +68,12 @@ class GpioWorld {
 };
 
 /// Between ticks, on the loop's thread: a reset input's press resets a latched e-stop, the status
-/// LED shows the state's pattern, and trigger presses steer the butterfly while it runs. Then hands
-/// the sample on to `next`.
+/// LED shows the state's pattern, and trigger presses steer the butterfly while it runs.
 class GpioDriver final : public control::TickObserver {
  public:
   /// `base_speed`: the run's manual speed (--speed), which the butterfly returns to once awake.
   GpioDriver(control::ControlLoop& loop, GpioWorld& gpio, flight::FlightModel& model, const Settings& settings,
-             std::optional<double> base_speed, control::TickObserver* next);
+             std::optional<double> base_speed);
 
   void on_tick(const control::TickSample& sample) override;
 
@@ -89,7 +88,6 @@ class GpioDriver final : public control::TickObserver {
   GpioWorld& gpio_;
   flight::FlightModel& model_;
   control::VisitorBehaviour behaviour_;
-  control::TickObserver* next_;
   std::vector<bool> fired_;
   control::LedState led_state_ = control::LedState::idle;
   bool led_on_ = false;

@@ -83,9 +83,9 @@ class Watchdog {
 /// status file, so the tick never waits on a socket or a disk.
 class ServiceMonitor final : public control::TickObserver, public TelemetryHook {
  public:
-  /// `status_path` nullopt: no status file. `next` sees every sample after this.
+  /// `status_path` nullopt: no status file.
   ServiceMonitor(const control::ControlLoop& loop, const Settings& settings, ServiceNotifier& notifier,
-                 std::optional<std::filesystem::path> status_path, control::TickObserver* next);
+                 std::optional<std::filesystem::path> status_path);
   ~ServiceMonitor() override;
 
   /// Loop thread: publishes the pulse, and a snapshot once a second of loop time.
@@ -104,7 +104,6 @@ class ServiceMonitor final : public control::TickObserver, public TelemetryHook 
   ServiceNotifier& notifier_;
   Watchdog watchdog_;
   std::optional<std::filesystem::path> path_;
-  control::TickObserver* next_;
   StatusInfo info_;
   std::int64_t snapshot_every_ticks_;
   std::atomic<std::int64_t> tick_{-1}, lateness_ns_{0};

@@ -4,6 +4,7 @@
 // nothing and never blocks: buses take frames without waiting on the wire.
 #include <array>
 #include <atomic>
+#include <initializer_list>
 #include <cstdint>
 #include <vector>
 
@@ -71,6 +72,21 @@ class TickObserver {
   virtual ~TickObserver() = default;
   /// Called after each tick.
   virtual void on_tick(const TickSample& sample) = 0;
+};
+
+/// The observers of a run, each called in turn after every tick: the list is fixed before the loop
+/// starts, so a tick never allocates for it. Null entries (an observer a run does without) are
+/// skipped.
+class TickObservers final : public TickObserver {
+ public:
+  TickObservers(std::initializer_list<TickObserver*> observers) : observers_(observers) {}
+  void on_tick(const TickSample& sample) override {
+    for (TickObserver* o : observers_)
+      if (o) o->on_tick(sample);
+  }
+
+ private:
+  std::vector<TickObserver*> observers_;
 };
 
 class ControlLoop {

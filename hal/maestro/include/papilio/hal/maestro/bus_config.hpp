@@ -6,13 +6,14 @@
 #include <optional>
 #include <string>
 
+#include "papilio/hal/bus_backend.hpp"
 #include "papilio/hal/maestro/protocol.hpp"
 
 namespace papilio::hal::maestro {
 
 enum class Link { usb, serial };
 
-struct BusConfig {
+struct BusConfig final : BusBackendConfig {
   std::string name;                 ///< the [[bus]] name, for logs
   Link link = Link::usb;
   std::optional<Model> model;       ///< USB: checked against the device when set; serial: required
@@ -37,6 +38,11 @@ struct BusConfig {
   double reconnect_max_s = 2.0;     ///< ... up to here
   double servo_period_s = 0.02;     ///< the Maestro's pulse period: new targets faster are wasted
   double max_update_hz = 0.0;       ///< a cap from config; 0: the computed rate
+
+  // BusBackendConfig
+  int channel_count() const override { return channels; }
+  /// frame_budget()'s rate.
+  double frame_rate_bound_hz() const override;
 };
 
 /// What one frame costs on the link, and the update rate that follows.

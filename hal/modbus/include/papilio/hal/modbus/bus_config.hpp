@@ -11,6 +11,8 @@
 #include <string_view>
 #include <vector>
 
+#include "papilio/hal/bus_backend.hpp"
+
 namespace papilio::hal::modbus {
 
 enum class Transport { tcp, rtu };
@@ -89,7 +91,7 @@ struct RtuSettings {
   int bits_per_char() const { return 1 + data_bits + (parity == 'N' ? 0 : 1) + stop_bits; }
 };
 
-struct BusConfig {
+struct BusConfig final : BusBackendConfig {
   std::string name;  ///< the [[bus]] name, for logs
   Transport transport = Transport::tcp;
   TcpSettings tcp;
@@ -111,6 +113,13 @@ struct BusConfig {
 
   int total_channels() const;
   double settle() const { return settle_s > 0.0 ? settle_s : response_timeout_s; }
+
+  // BusBackendConfig
+  int channel_count() const override { return total_channels(); }
+  /// wire_budget()'s rate.
+  double frame_rate_bound_hz() const override;
+  /// The link and watchdog, each unit with its channels and profile, and how the rate follows.
+  std::vector<std::string> describe() const override;
 };
 
 /// What one frame costs on the wire, and the update rate that follows.

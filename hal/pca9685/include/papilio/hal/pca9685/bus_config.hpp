@@ -7,13 +7,14 @@
 
 #include "papilio/hal/pca9685/i2c_dev_transport.hpp"
 #include "papilio/hal/pca9685/mcp2221_transport.hpp"
+#include "papilio/hal/bus_backend.hpp"
 #include "papilio/hal/pca9685/protocol.hpp"
 
 namespace papilio::hal::pca9685 {
 
 enum class Link { mcp2221, i2c_dev };
 
-struct BusConfig {
+struct BusConfig final : BusBackendConfig {
   std::string name;                ///< the [[bus]] name, for logs
   Link link = Link::mcp2221;
   Mcp2221Settings mcp2221;         ///< link mcp2221
@@ -29,6 +30,11 @@ struct BusConfig {
   int prescale() const { return prescale_for(oscillator_hz, pwm_hz); }
   /// The frame rate the prescale really gives (within one prescale step of pwm_hz).
   double actual_pwm_hz() const { return pwm_hz_for(oscillator_hz, prescale()); }
+
+  // BusBackendConfig
+  int channel_count() const override { return channels; }
+  /// pca9685::max_update_hz()'s rate.
+  double frame_rate_bound_hz() const override;
 };
 
 /// The transport for `config`'s link (through the port factories, so tests can fake them).

@@ -1,7 +1,9 @@
 #pragma once
-// The hardware of a sculpture, built from a config: a clock, the e-stop button and the servo power
-// relay (simulated), and one servo bus per [[bus]]: a simulated board, or a real backend through
-// make_hardware_bus. The CLI, the tests and the benchmarks all build their sculpture through this.
+// The assembled hardware of a sculpture, built from a config: the loop's clock, the [gpio] lines
+// (e-stop, power relay, status LED, reset, triggers; simulated, libgpiod or none), and one servo
+// bus per [[bus]], each made by its backend in the registry. The simulated parts (a sim bus, sim
+// GPIO) live on a timeline of their own that follows the loop's nominal one. The CLI, the bench,
+// the tests and the benchmarks all build their sculpture through this.
 #include <memory>
 #include <vector>
 
@@ -15,18 +17,14 @@ namespace papilio::app {
 
 class GpioWorld;  // gpio_world.hpp: the [gpio] lines (simulated, libgpiod or none)
 
-/// A real servo bus for a non-sim [[bus]] (in bus_factory.cpp, beside the backends); null with
-/// `error` set when it cannot be made.
-std::unique_ptr<hal::ServoBus> make_hardware_bus(const BusSettings& bus, const hal::Clock& clock, std::string& error);
-
-class SimWorld {
+class Hardware {
  public:
   /// `lockstep`: the loop runs on a virtual clock; otherwise on CLOCK_MONOTONIC. Throws
-  /// std::runtime_error when a hardware bus cannot be made.
-  SimWorld(const Settings& settings, bool lockstep);
-  ~SimWorld();
-  SimWorld(const SimWorld&) = delete;  // the buses hold references into it
-  SimWorld& operator=(const SimWorld&) = delete;
+  /// std::runtime_error when a bus cannot be made.
+  Hardware(const Settings& settings, bool lockstep);
+  ~Hardware();
+  Hardware(const Hardware&) = delete;  // the buses hold references into it
+  Hardware& operator=(const Hardware&) = delete;
 
   /// The sculpture for `model`, ready for a ControlLoop.
   control::Sculpture sculpture(flight::FlightModel& model) const;
@@ -38,7 +36,7 @@ class SimWorld {
   /// The loop's clock when lockstep, else null.
   sim::VirtualClock* virtual_clock() { return lockstep_clock_; }
   sim::SimDigitalOut& relay() { return relay_; }
-  /// Null with [gpio] backend = "none".
+  /// Null unless [gpio] backend = "sim".
   sim::SimDigitalIn* estop() { return estop_.get(); }
   hal::ServoBus& bus(std::size_t i) { return *buses_.at(i); }
   /// The simulated board behind bus i, or null for a hardware bus.

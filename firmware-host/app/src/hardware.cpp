@@ -1,4 +1,4 @@
-#include "papilio/app/sim_world.hpp"
+#include "papilio/app/hardware.hpp"
 
 #include <stdexcept>
 
@@ -6,7 +6,7 @@
 
 namespace papilio::app {
 
-SimWorld::SimWorld(const Settings& settings, bool lockstep) : settings_(settings) {
+Hardware::Hardware(const Settings& settings, bool lockstep) : settings_(settings) {
   if (lockstep) {
     auto c = std::make_unique<sim::VirtualClock>();
     lockstep_clock_ = c.get();
@@ -14,27 +14,22 @@ SimWorld::SimWorld(const Settings& settings, bool lockstep) : settings_(settings
   } else {
     clock_ = std::make_unique<hal::MonotonicClock>();
   }
-  const bool gpio = settings.gpio_backend == "sim";
+  const bool gpio = settings.gpio.backend == "sim";
   if (gpio) estop_ = std::make_unique<sim::SimDigitalIn>(sim_time_);
   gpio_ = std::make_unique<GpioWorld>(settings.gpio, sim_time_, estop_.get(), gpio ? &relay_ : nullptr);
+  const hal::BusContext context{*clock_, sim_time_, gpio ? &relay_ : nullptr};
   for (const BusSettings& b : settings.buses) {
-    if (b.type == "sim") {
-      auto bus = std::make_unique<sim::SimServoBus>(sim_time_, b.sim, gpio ? &relay_ : nullptr);
-      sim_buses_.push_back(bus.get());
-      buses_.push_back(std::move(bus));
-      continue;
-    }
     std::string error;
-    auto bus = make_hardware_bus(b, *clock_, error);
+    auto bus = hal::BusBackendRegistry::make(*b.backend, *b.config, context, error);
     if (!bus) throw std::runtime_error("bus \"" + b.name + "\": " + error);
-    sim_buses_.push_back(nullptr);
+    sim_buses_.push_back(dynamic_cast<sim::SimServoBus*>(bus.get()));
     buses_.push_back(std::move(bus));
   }
 }
 
-SimWorld::~SimWorld() = default;
+Hardware::~Hardware() = default;
 
-control::Sculpture SimWorld::sculpture(flight::FlightModel& model) const {
+control::Sculpture Hardware::sculpture(flight::FlightModel& model) const {
   control::Sculpture s;
   s.flight = &model;
   s.joints = settings_.joints;

@@ -1,21 +1,27 @@
-// The keys of a Maestro [[bus]] (docs/maestro.md): which Maestro and link, the limits it applies
-// itself, its serial-timeout watchdog and the fault handling. Every error names the file, line,
-// key and a fix.
+// The [[bus]] types "maestro-usb" and "maestro-serial" (docs/maestro.md): the keys of a Maestro
+// [[bus]] (which Maestro and link, the limits it applies itself, its serial-timeout watchdog and
+// the fault handling), read through configfile's bounded getters so every error names the file,
+// line, key and a fix, and the factory of its MaestroServoBus.
+#include "papilio/hal/maestro/backend.hpp"
+
 #include <fmt/format.h>
 
 #include <cmath>
 
-#include "papilio/app/config.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
+#include "papilio/hal/maestro/maestro_servo_bus.hpp"
 
-namespace papilio::app {
+namespace papilio::hal::maestro {
 
+namespace {
+
+using configfile::ConfigSection;
 namespace mm = hal::maestro;
 
-void read_maestro_bus(ConfigSection& b, BusSettings& bus) {
+std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::string& bus_name, std::string_view type) {
+  const bool usb = type == "maestro-usb";
   mm::BusConfig c;
-  c.name = bus.name;
-  const bool usb = bus.type == "maestro-usb";
+  c.name = bus_name;
   c.link = usb ? mm::Link::usb : mm::Link::serial;
   const std::string model = b.get_choice("model", "", {"micro6", "mini12", "mini18", "mini24"});
   if (!model.empty()) c.model = mm::model_by_key(model);
@@ -62,10 +68,16 @@ void read_maestro_bus(ConfigSection& b, BusSettings& bus) {
                                             "plus a servo period = {:g} ms). Fix: serial_timeout_ms = {:g}",
                                             c.serial_timeout_s * 1e3, 1 + c.retries, c.retries == 0 ? "y" : "ies",
                                             one_fault * 1e3, std::ceil(one_fault * 2e3 / 50.0) * 50.0));
-  bus.channels = c.channels;
-  // `papilio check` and the rate check read a non-Modbus bus's frame rate from here.
-  bus.sim.max_update_hz = mm::frame_budget(c).max_update_hz;
-  bus.maestro = std::make_shared<const mm::BusConfig>(std::move(c));
+  return std::make_shared<const mm::BusConfig>(std::move(c));
 }
 
-}  // namespace papilio::app
+}  // namespace
+
+void register_backends(BusBackendRegistry& registry) {
+  // Real time only ("Maestro"): its serial timeout counts wall-clock time.
+  const auto make = make_bus_from<MaestroServoBus, mm::BusConfig>;
+  registry.add({"maestro-usb", "a Pololu Maestro on its native USB interface (libusb)", "Maestro", read_bus, make});
+  registry.add({"maestro-serial", "a Pololu Maestro on its serial command port or a UART", "Maestro", read_bus, make});
+}
+
+}  // namespace papilio::hal::maestro

@@ -1,16 +1,21 @@
-// The keys of a Modbus [[bus]] (docs/modbus.md): the transport, the timing, and the drivers with
-// their register-map profiles. Every error names the file, line, key and a fix.
+// The [[bus]] types "modbus-tcp" and "modbus-rtu" (docs/modbus.md): the keys of a Modbus [[bus]]
+// (the transport, the timing, and the drivers with their register-map profiles), read through
+// configfile's bounded getters so every error names the file, line, key and a fix, and the
+// factory of its ModbusServoBus.
+#include "papilio/hal/modbus/backend.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
 #include <set>
 
-#include "papilio/app/config.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
+#include "papilio/hal/modbus/modbus_servo_bus.hpp"
 
-namespace papilio::app {
+namespace papilio::hal::modbus {
 
+using configfile::ConfigSection;
 namespace mb = hal::modbus;
 
 namespace {
@@ -104,12 +109,10 @@ mb::Driver read_driver(ConfigSection& s, bool rtu) {
   return d;
 }
 
-}  // namespace
-
-void read_modbus_bus(ConfigSection& b, BusSettings& bus) {
+std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::string& bus_name, std::string_view type) {
+  const bool rtu = type == "modbus-rtu";
   mb::BusConfig c;
-  c.name = bus.name;
-  const bool rtu = bus.type == "modbus-rtu";
+  c.name = bus_name;
   c.transport = rtu ? mb::Transport::rtu : mb::Transport::tcp;
   if (rtu) {
     c.rtu.device = b.get_string("device", "");
@@ -178,7 +181,7 @@ void read_modbus_bus(ConfigSection& b, BusSettings& bus) {
     std::set<int> units;
     int i = 0;
     for (ConfigSection& t : tables) {
-      t.rename(fmt::format("bus \"{}\" driver #{}", bus.name, ++i));
+      t.rename(fmt::format("bus \"{}\" driver #{}", bus_name, ++i));
       mb::Driver d = read_driver(t, rtu);
       if (!units.insert(d.unit_id).second)
         t.fail("unit_id", fmt::format("{} is on this bus twice. Fix: give each board its own address", d.unit_id));
@@ -191,8 +194,16 @@ void read_modbus_bus(ConfigSection& b, BusSettings& bus) {
     b.fail("driver", fmt::format("has {} channels over its drivers, more than a bus carries ({}). Fix: split them "
                                  "over two [[bus]] tables",
                                  total, hal::kMaxChannels));
-  bus.channels = total;
-  bus.modbus = std::make_shared<const mb::BusConfig>(std::move(c));
+  return std::make_shared<const mb::BusConfig>(std::move(c));
 }
 
-}  // namespace papilio::app
+}  // namespace
+
+void register_backends(BusBackendRegistry& registry) {
+  const auto make = make_bus_from<ModbusServoBus, mb::BusConfig>;
+  registry.add({"modbus-tcp", "Modbus TCP servo boards (libmodbus), one or more unit ids on a link", "Modbus",
+                read_bus, make});
+  registry.add({"modbus-rtu", "Modbus RTU servo boards on an RS-485 line (libmodbus)", "Modbus", read_bus, make});
+}
+
+}  // namespace papilio::hal::modbus

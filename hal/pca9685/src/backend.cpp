@@ -1,19 +1,25 @@
-// The keys of a PCA9685 [[bus]] (docs/pca9685.md): the board (address, channels, PWM frame rate,
-// oscillator) and its I2C link, an MCP2221A through hidapi ("pca9685-mcp2221") or a kernel
-// /dev/i2c-N ("pca9685-i2c"). Every error names the file, line, key and a fix.
+// The [[bus]] types "pca9685-mcp2221" and "pca9685-i2c" (docs/pca9685.md): the keys of a PCA9685
+// [[bus]] (the board's address, channels, PWM frame rate and oscillator, and its I2C link, an
+// MCP2221A through hidapi or a kernel /dev/i2c-N), read through configfile's bounded getters so
+// every error names the file, line, key and a fix, and the factory of its Pca9685ServoBus.
+#include "papilio/hal/pca9685/backend.hpp"
+
 #include <fmt/format.h>
 
-#include "papilio/app/config.hpp"
 #include "papilio/hal/pca9685/bus_config.hpp"
+#include "papilio/hal/pca9685/pca9685_servo_bus.hpp"
 
-namespace papilio::app {
+namespace papilio::hal::pca9685 {
 
+namespace {
+
+using configfile::ConfigSection;
 namespace pc = hal::pca9685;
 
-void read_pca9685_bus(ConfigSection& s, BusSettings& bus) {
+std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& s, const std::string& bus_name, std::string_view type) {
+  const bool hid = type == "pca9685-mcp2221";
   auto c = std::make_shared<pc::BusConfig>();
-  c->name = bus.name;
-  const bool hid = bus.type == "pca9685-mcp2221";
+  c->name = bus_name;
   c->link = hid ? pc::Link::mcp2221 : pc::Link::i2c_dev;
   // 7-bit addresses 0x40..0x7F are the PCA9685's (A5..A0 jumpers); 0x70 is its LED All Call.
   c->address = static_cast<std::uint8_t>(s.get_int("address", pc::kDefaultAddress, 0x40, 0x7F));
@@ -57,10 +63,16 @@ void read_pca9685_bus(ConfigSection& s, BusSettings& bus) {
     d.bus_hz = s.get_double("bus_hz", d.bus_hz, 10e3, 1e6, "Hz");
     d.retries = static_cast<int>(s.get_int("retries", d.retries, 0, 10));
   }
-  bus.channels = c->channels;
-  // `papilio check` and the loop-rate check read the rate from here, as for a simulated bus.
-  bus.sim.max_update_hz = pc::max_update_hz(*c);
-  bus.pca9685 = std::move(c);
+  return c;
 }
 
-}  // namespace papilio::app
+}  // namespace
+
+void register_backends(BusBackendRegistry& registry) {
+  const auto make = make_bus_from<Pca9685ServoBus, pc::BusConfig>;
+  registry.add({"pca9685-mcp2221", "a PCA9685 servo board on an MCP2221A USB-to-I2C bridge (hidapi)", "PCA9685",
+                read_bus, make});
+  registry.add({"pca9685-i2c", "a PCA9685 servo board on a kernel I2C adapter (/dev/i2c-N)", "PCA9685", read_bus, make});
+}
+
+}  // namespace papilio::hal::pca9685
