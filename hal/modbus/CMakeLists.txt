@@ -1,4 +1,4 @@
-# The Modbus RTU/TCP servo backend, over libmodbus (DESIGN.md: no hand-written Modbus framing or CRC).
+# The Modbus RTU/TCP servo backend, over libmodbus (docs/contracts.md: no hand-written Modbus framing or CRC).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 

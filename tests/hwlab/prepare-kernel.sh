@@ -9,7 +9,7 @@
 # Everything lives in the cache (PAPILIO_CACHE_DIR, else $XDG_CACHE_HOME/papilio, else
 # ~/.cache/papilio), outside the checkout, so a fresh clone reuses it. A second run only reads
 # apt's package lists. Concurrent runs are safe: one prepares under a lock, the others wait and
-# reuse its result. Facts used here: /work/shared/HWLAB.md, "What the Debian kernels have".
+# reuse its result. Facts used here: docs/hwlab.md, "What the Debian kernels have".
 # Usage: prepare-kernel.sh [--record FILE]   (also writes the folder's path to FILE, which lets the
 #                                            suites of one ctest run skip apt: run-suite.sh)
 set -euo pipefail

@@ -3,7 +3,7 @@
 // descriptors ask for every control request (FUNCTIONFS_ALL_CTRL_RECIP, so the Maestro's
 // device-recipient vendor requests reach us), bound to dummy_udc.0. Each request goes to the
 // device model of sim/ (MaestroDevice), stepped in real time; a request the model refuses is
-// stalled by doing its ep0 transfer in the wrong direction (HWLAB.md). The host side (libusb,
+// stalled by doing its ep0 transfer in the wrong direction (docs/hwlab.md). The host side (libusb,
 // papilio's backend) sees a real USB device through the real kernel drivers.
 //
 //   maestro_gadget [--model micro6|mini12|mini18|mini24] [--serial S] [--udc dummy_udc.0]
