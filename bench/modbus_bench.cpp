@@ -7,6 +7,10 @@
 //
 // The machine may be shared: besides Google Benchmark's runs (one after the other), the ratio is
 // measured in interleaved rounds and the median reported, which a busy neighbour disturbs less.
+// Each Google Benchmark run lasts 2 s unless --benchmark_min_time says otherwise (a loopback rate
+// needs that long to settle); --rounds=N (default 10, 0 for none) and --round_ms=M (default 300)
+// set the interleaved rounds. The smoke test (bench/CMakeLists.txt) runs it briefly:
+//   build/bin/modbus_bench --benchmark_min_time=0.05 --rounds=2 --round_ms=50
 #include <benchmark/benchmark.h>
 #include <modbus/modbus.h>
 #include <pthread.h>
@@ -16,6 +20,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <string>
@@ -169,7 +174,7 @@ void BM_BareLibmodbus(benchmark::State& state) {
   modbus_close(ctx);
   modbus_free(ctx);
 }
-BENCHMARK(BM_BareLibmodbus)->Arg(0)->Arg(1)->MinTime(2.0)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BareLibmodbus)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 // The whole papilio stack: write() into the latest-frame mailbox as a control loop would, the bus
 // thread sending each frame it takes. The producer hands over the next frame as soon as the bus
@@ -207,7 +212,7 @@ void BM_PapilioModbusServoBus(benchmark::State& state) {
   bus.close();
   unpin();
 }
-BENCHMARK(BM_PapilioModbusServoBus)->Arg(0)->Arg(1)->MinTime(2.0)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PapilioModbusServoBus)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
@@ -217,15 +222,25 @@ namespace {
 // stack, back to back, each round giving a ratio; the median of the rounds is reported.
 struct Interleaved {
   double median_ratio = 0.0, bare_hz = 0.0, papilio_hz = 0.0;
+  std::string error;  ///< set when the run could not start
 };
 
-Interleaved interleave(bool feedback, int rounds) {
+Interleaved interleave(bool feedback, int rounds, int round_ms) {
+  const auto round = std::chrono::milliseconds(round_ms);
   modbus_t* ctx = modbus_new_tcp("127.0.0.1", board().emulator.port());
   modbus_set_slave(ctx, 1);
-  if (modbus_connect(ctx) != 0) return {};
+  if (modbus_connect(ctx) != 0) {
+    modbus_free(ctx);
+    return {0, 0, 0, "cannot connect to the emulator"};
+  }
   pin_to(kHostCpu);
   mb::ModbusServoBus bus(bus_config(feedback));
-  if (bus.open() != papilio::hal::Status::ok) return {};
+  if (bus.open() != papilio::hal::Status::ok) {
+    unpin();
+    modbus_close(ctx);
+    modbus_free(ctx);
+    return {0, 0, 0, bus.open_error()};
+  }
   bus.set_enabled(true);
   std::vector<double> ratios, bare, stack;
   std::uint16_t regs[kChannels] = {}, in[2 + kChannels];
@@ -237,7 +252,7 @@ Interleaved interleave(bool feedback, int rounds) {
     std::uint64_t n = 0;
     auto companion = std::make_unique<Companion>();
     auto t0 = clk::now();
-    while (clk::now() - t0 < std::chrono::milliseconds(300)) {
+    while (clk::now() - t0 < round) {
       regs[0] = static_cast<std::uint16_t>(1000 + n % 1000);
       modbus_write_registers(ctx, 0, kChannels, regs);
       if (feedback) modbus_read_input_registers(ctx, 0, 2 + kChannels, in);
@@ -247,7 +262,7 @@ Interleaved interleave(bool feedback, int rounds) {
     companion.reset();
     const std::uint64_t ok0 = bus.health().frames_ok;
     t0 = clk::now();
-    while (clk::now() - t0 < std::chrono::milliseconds(300)) {
+    while (clk::now() - t0 < round) {
       f.pulse_us[0] = 1000.0 + static_cast<double>(n++ % 1000);
       while (bus.frame_pending()) sched_yield();
       bus.write(f);
@@ -265,16 +280,62 @@ Interleaved interleave(bool feedback, int rounds) {
     std::sort(v.begin(), v.end());
     return v.empty() ? 0.0 : v[v.size() / 2];
   };
-  return {median(ratios), median(bare), median(stack)};
+  return {median(ratios), median(bare), median(stack), {}};
+}
+
+struct Options {
+  int rounds = 10, round_ms = 300;
+  bool listing = false;  ///< --benchmark_list_tests: names only, no runs
+};
+
+// Takes this program's own flags out of argv (Google Benchmark rejects flags it does not know) and
+// gives its runs 2 s each unless --benchmark_min_time is there. False, with a message, on a bad one.
+bool parse_flags(int& argc, char** argv, std::vector<char*>& args, Options& o) {
+  static char default_min_time[] = "--benchmark_min_time=2";
+  bool min_time = false;
+  auto number = [](const std::string& text, int lo, int hi, int& out) {
+    char* end = nullptr;
+    const long v = std::strtol(text.c_str(), &end, 10);
+    if (text.empty() || *end != '\0' || v < lo || v > hi) return false;
+    out = static_cast<int>(v);
+    return true;
+  };
+  args.assign(argv, argv + 1);
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a.rfind("--rounds=", 0) == 0) {
+      if (!number(a.substr(9), 0, 1000, o.rounds)) {
+        std::fprintf(stderr, "modbus_bench: %s: want a whole number of rounds, 0 to 1000\n", argv[i]);
+        return false;
+      }
+    } else if (a.rfind("--round_ms=", 0) == 0) {
+      if (!number(a.substr(11), 1, 60000, o.round_ms)) {
+        std::fprintf(stderr, "modbus_bench: %s: want milliseconds, 1 to 60000\n", argv[i]);
+        return false;
+      }
+    } else {
+      min_time = min_time || a.rfind("--benchmark_min_time", 0) == 0;
+      o.listing = o.listing || a == "--benchmark_list_tests" || a == "--benchmark_list_tests=true";
+      args.push_back(argv[i]);
+    }
+  }
+  if (!min_time) args.insert(args.begin() + 1, default_min_time);
+  argc = static_cast<int>(args.size());
+  args.push_back(nullptr);
+  return true;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  Options opt;
+  std::vector<char*> args;
+  if (!parse_flags(argc, argv, args, opt)) return 1;
+  benchmark::Initialize(&argc, args.data());
+  if (benchmark::ReportUnrecognizedArguments(argc, args.data())) return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
+  if (opt.listing) return 0;
   auto& r = results();
   std::printf("\nModbus TCP loopback, one board of %d channels (papilio's emulator):\n", kChannels);
   for (const auto& [stack, bare] : {std::pair<std::string, std::string>{"papilio", "bare"}, {"papilio+fb", "bare+fb"}}) {
@@ -284,11 +345,19 @@ int main(int argc, char** argv) {
                 stack.c_str(), r[stack].frames_per_s, r[bare].frames_per_s,
                 r[stack].frames_per_s / r[bare].frames_per_s, r[stack].bytes_per_frame, r[bare].bytes_per_frame);
   }
+  int code = 0;
   for (const bool fb : {false, true}) {
-    const Interleaved i = interleave(fb, 10);
-    std::printf("  interleaved, 10 rounds of 0.3 s each%s: papilio %.0f frames/s, bare %.0f frames/s, median ratio "
+    if (opt.rounds == 0) break;
+    const Interleaved i = interleave(fb, opt.rounds, opt.round_ms);
+    if (!i.error.empty()) {
+      std::fprintf(stderr, "modbus_bench: interleaved rounds%s: %s\n", fb ? " (with feedback)" : "", i.error.c_str());
+      code = 1;
+      continue;
+    }
+    std::printf("  interleaved, %d rounds of %g s each%s: papilio %.0f frames/s, bare %.0f frames/s, median ratio "
                 "%.3f\n",
-                fb ? " (with feedback)" : "", i.papilio_hz, i.bare_hz, i.median_ratio);
+                opt.rounds, opt.round_ms * 1e-3, fb ? " (with feedback)" : "", i.papilio_hz, i.bare_hz,
+                i.median_ratio);
   }
   const mb::WireBudget rtu = [] {
     mb::BusConfig c = bus_config(true);
@@ -298,5 +367,5 @@ int main(int argc, char** argv) {
   std::printf("  RTU at 115200 baud 8E1, same frame: %d bytes a tick, %.2f ms, %.1f frames/s (computed)\n",
               rtu.request_bytes + rtu.response_bytes, rtu.seconds_per_frame * 1e3, rtu.computed_hz);
   std::fflush(stdout);
-  return 0;
+  return code;
 }
