@@ -2,30 +2,24 @@
 # Fetches libgpiod >= 2 for the v2 GPIO seam and the hardware lab's v2 smoke test, without
 # installing anything: Debian 12 ships libgpiod 1.6.3, bookworm-backports has libgpiod-dev 2.1.3
 # with static libgpiod.a and libgpiodcxx.a (installing it would replace the 1.6.3 that the v1
-# backend builds against). The packages come from the bookworm-backports source of the system's
-# own apt configuration (its mirror, proxy and keys), copied into a private apt configuration (its
-# own sources list, package lists and archive cache in the cache folder), so the system's apt
-# sources and state stay as they are; apt downloads them, and they are unpacked into
+# backend builds against). apt downloads them through a private apt configuration (its own
+# sources list, package lists and archive cache in the cache folder), so the system's apt sources
+# and state stay as they are, and they are unpacked into
 #   ${PAPILIO_CACHE_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/papilio}/libgpiod2/
 # whose path is printed. cmake/Libgpiod2.cmake turns that folder into papilio::gpiod2.
-# With no bookworm-backports in apt's sources it fails, printing the entry to add, built from the
-# mirror apt uses for bookworm (scripts/install-deps.sh adds it).
-#   scripts/fetch-libgpiod2.sh                  fetch (once: later runs print the folder)
-#   scripts/fetch-libgpiod2.sh --need-source    for scripts/install-deps.sh: exit 0 when the fetch
-#       needs nothing more from apt's sources; 3 when they lack the backports suite, printing the
-#       file to add (first line) and its text (the rest); 1 with the reason when neither can be said
-# Environment: PAPILIO_LIBGPIOD2_SUITE (default bookworm-backports); PAPILIO_DEBIAN_MIRROR (no
+# The private sources list takes the suite from the system's own apt sources, so the packages come
+# through its mirror, proxy and keys: its bookworm-backports entries as they are; or, when it has
+# none (Debian 12's default sources have none), one derived from its Debian bookworm entry: the
+# same URIs and options (Signed-By, Trusted, ...), suite bookworm-backports, component main. That
+# entry goes in the private list only: /etc/apt is never written. With no Debian bookworm entry to
+# derive from either, it fails, saying what to add.
+#   scripts/fetch-libgpiod2.sh      fetch (once: later runs print the folder)
+# Environment: PAPILIO_LIBGPIOD2_SUITE (default bookworm-backports; another suite is derived from
+# the entry of the release it belongs to, or of this system's release); PAPILIO_DEBIAN_MIRROR (no
 # default): a Debian mirror to take the suite from instead of apt's sources; APT_CONFIG (apt's own).
 set -euo pipefail
 
 die() { echo "fetch-libgpiod2: error: $*" >&2; exit 1; }
-
-mode=fetch
-case "${1:-}" in
-  "") ;;
-  --need-source) mode=need-source ;;
-  *) die "unknown argument '$1' (usage: scripts/fetch-libgpiod2.sh [--need-source])" ;;
-esac
 
 cache="${PAPILIO_CACHE_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/papilio}"
 out="$cache/libgpiod2"
@@ -42,13 +36,28 @@ sources_for() {
     awk -F'|' -v s="$1" -v a="$arch" '$2 == s && $3 == "deb" && $4 == "main" && $5 == a && !seen[$1]++ { print $1 }'
 }
 
-# entry FILE:N SUITE: that entry as written, for SUITE alone: a one-line entry with its suite
-# replaced, or a stanza (comments dropped) with Types: deb and Suites: SUITE.
+# debian_sources_for RELEASE: those of sources_for RELEASE that are Debian's, by the Origin of the
+# Release file apt has for them (after an apt update): Origin Debian first, then those it has no
+# Release file or no Origin for yet. Another archive's release of the same name is left out (on
+# Raspberry Pi OS, archive.raspberrypi.com serves a bookworm too, with no backports).
+debian_sources_for() {
+  awk -F'|' -v s="$1" '
+    NR == FNR { if ($2 == s) origin[$1] = $3; next }
+    !($1 in origin) || origin[$1] == "" { later[++n] = $1; next }
+    origin[$1] == "Debian" { print $1 }
+    END { for (i = 1; i <= n; i++) print later[i] }' \
+    <(apt-get indextargets --format '$(SOURCESENTRY)|$(RELEASE)|$(ORIGIN)' 2>/dev/null || true) \
+    <(sources_for "$1")
+}
+
+# entry FILE:N SUITE [COMPONENT]: that entry as written (its URIs and options), for SUITE alone and,
+# given COMPONENT, that component alone: a one-line entry with its suite (and components) replaced,
+# or a stanza (comments dropped) with Types: deb, Suites: SUITE (and Components: COMPONENT).
 entry() {
   local file=${1%:*} n=${1##*:}
   case $file in
     *.sources)
-      awk -v n="$n" -v s="$2" '
+      awk -v n="$n" -v s="$2" -v c="${3:-}" '
         BEGIN { RS = ""; FS = "\n" }
         { text = ""; fields = 0; skip = 0
           for (i = 1; i <= NF; i++) {
@@ -58,103 +67,45 @@ entry() {
             skip = 0
             if (tolower(line) ~ /^types:/) { line = "Types: deb"; skip = 1 }
             else if (tolower(line) ~ /^suites:/) { line = "Suites: " s; skip = 1 }
+            else if (c != "" && tolower(line) ~ /^components:/) { line = "Components: " c; skip = 1 }
             fields++; text = text line "\n"
           }
           if (fields && ++k == n) { printf "%s", text; exit }  # apt counts stanzas, not comments
         }' "$file" ;;
     *)
-      sed -n "${n}p" "$file" |
-        sed -E "s/^(deb[[:space:]]+(\[[^]]*\][[:space:]]+)?[^[:space:]]+[[:space:]]+)[^[:space:]]+/\1$2/" ;;
+      local head='^([[:space:]]*deb[[:space:]]+(\[[^]]*\][[:space:]]+)?[^[:space:]]+[[:space:]]+)'
+      if [ -n "${3:-}" ]; then
+        sed -n "${n}p" "$file" | sed -nE "s/$head[^[:space:]]+.*/\1$2 $3/p"
+      else
+        sed -n "${n}p" "$file" | sed -nE "s/$head[^[:space:]]+/\1$2/p"
+      fi ;;
   esac
 }
 
-# one_line STANZA: the same entry as one line (empty when a field spans lines, e.g. an inline key).
-one_line() {
-  awk '
-    /^[ \t]/ { multi = 1 }
-    { key = tolower($1); sub(/:$/, "", key); $1 = ""; sub(/^ +/, ""); v[key] = $0 }
-    END {
-      if (multi || v["uris"] == "") exit
-      split(v["uris"], uri, " ")
-      opts = ""
-      if (v["signed-by"] != "") opts = opts " signed-by=" v["signed-by"]
-      if (v["architectures"] != "") { a = v["architectures"]; gsub(/ +/, ",", a); opts = opts " arch=" a }
-      if (v["trusted"] != "") opts = opts " trusted=" v["trusted"]
-      printf "deb %s%s %s %s\n", opts == "" ? "" : "[" substr(opts, 2) "] ", uri[1], v["suites"], v["components"]
-    }' <<<"$1"
-}
-
-# The entry to add when apt's sources lack $suite, from the one serving the release it belongs to
-# (bookworm for bookworm-backports; else this system's release). Sets base, fix_from, fix_file and
-# fix_text, or returns 1.
-make_fix() {
-  local release dir src
+# The entry to derive $suite from, when apt's sources have none: the first Debian entry of the
+# release it belongs to (bookworm for bookworm-backports; else this system's release). Sets base and
+# base_src, or returns 1.
+find_base() {
+  local release
   release="$(. /etc/os-release 2>/dev/null && echo "${VERSION_CODENAME:-}")" || release=""
   for base in "${suite%-backports}" "$release"; do
     [ -n "$base" ] && [ "$base" != "$suite" ] || continue
-    src="$(sources_for "$base" | head -1)"
-    [ -n "$src" ] && break
+    base_src="$(debian_sources_for "$base" | head -1)"
+    [ -n "$base_src" ] && return 0
   done
-  [ -n "${src:-}" ] || return 1
-  eval "$(apt-config shell dir Dir::Etc::sourceparts/d)"
-  case ${src%:*} in
-    *.sources) fix_from="${src%:*}, stanza ${src##*:}" ;;
-    *) fix_from="${src%:*}, line ${src##*:}" ;;
-  esac
-  fix_text="$(entry "$src" "$suite")"
-  case ${src%:*} in
-    *.sources) fix_file="${dir%/}/$suite.sources" ;;
-    *) fix_file="${dir%/}/$suite.list" ;;
-  esac
-  [ -n "$fix_text" ]
+  return 1
 }
 
-# The fix when apt's sources have no Debian entry to build one from either.
-no_base_fix() {
+# No entry for $suite and no Debian entry to derive one from: the fix.
+no_source() {
   local dir
   eval "$(apt-config shell dir Dir::Etc::sourceparts/d)"
-  echo "Nor is there a Debian source for its release to build one from. Fix: add '$suite' with component main, from your Debian mirror, to apt's sources, e.g. the line 'deb [signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] <your Debian mirror> $suite main' in ${dir%/}/$suite.list; or set PAPILIO_DEBIAN_MIRROR to the mirror"
+  die "apt's sources have no $suite (apt-get indextargets lists no '$suite main $arch' packages), where libgpiod >= 2 comes from, nor a Debian entry of its release to derive it from. Fix: add '$suite' with component main, from your Debian mirror, to apt's sources, e.g. the line 'deb [signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] <your Debian mirror> $suite main' in ${dir%/}/$suite.list; or set PAPILIO_DEBIAN_MIRROR to the mirror"
 }
 
-no_source() {
-  local msg="apt's sources have no $suite (apt-get indextargets lists no '$suite main $arch' packages), where libgpiod >= 2 comes from."
-  make_fix || die "$msg $(no_base_fix)"
-  {
-    echo "fetch-libgpiod2: error: $msg"
-    echo "Fix: add it to apt's sources, from the mirror apt already uses for ${base} (${fix_from}): as root, write"
-    echo "  $fix_file containing"
-    sed 's/^/    /' <<<"$fix_text"
-    if [[ $fix_file == *.sources ]] && line="$(one_line "$fix_text")" && [ -n "$line" ]; then
-      echo "  or the one line"
-      echo "    $line"
-      echo "  in ${fix_file%.sources}.list"
-    fi
-    if [[ $suite == *-backports ]]; then
-      echo "  (scripts/install-deps.sh does this). Nothing is installed from backports unless asked for; this"
-      echo "  script only downloads libgpiod-dev from it, through package lists of its own."
-    else
-      echo "  and pin it below 500 in /etc/apt/preferences.d/ so nothing upgrades from it; or, to leave apt's"
-      echo "  sources alone, set PAPILIO_DEBIAN_MIRROR to the mirror."
-    fi
-  } >&2
-  exit 1
-}
-
-# Fetched already: nothing to do.
-if [ -f "$out/READY" ]; then
-  [ "$mode" = need-source ] || echo "$out"
-  exit 0
-fi
+[ -f "$out/READY" ] && { echo "$out"; exit 0; }
 [ -n "$mirror" ] ||
   apt-get indextargets --no-release-info >/dev/null || die "apt-get indextargets failed (above): apt's configuration is broken"
-
-if [ "$mode" = need-source ]; then
-  if [ -n "$mirror" ] || [ -n "$(sources_for "$suite")" ]; then exit 0; fi
-  [[ $suite == *-backports ]] || no_source  # another release in apt's sources is the user's call
-  make_fix || die "apt's sources have no $suite. $(no_base_fix)"
-  printf '%s\n%s\n' "$fix_file" "$fix_text"
-  exit 3
-fi
 
 mkdir -p "$cache"
 exec 9>"$cache/libgpiod2.lock"
@@ -163,7 +114,7 @@ flock 9                       # one fetch at a time; the others reuse its result
 
 sources=()
 [ -n "$mirror" ] || mapfile -t sources < <(sources_for "$suite")
-[ -n "$mirror" ] || [ ${#sources[@]} -gt 0 ] || no_source
+[ -n "$mirror" ] || [ ${#sources[@]} -gt 0 ] || find_base || no_source
 apt_dir="$cache/apt-$suite"
 rm -rf "$apt_dir/sources.list.d"
 mkdir -p "$apt_dir"/{lists/partial,archives/partial,sources.list.d,preferences.d}
@@ -172,13 +123,22 @@ if [ -n "$mirror" ]; then
   from="$mirror (PAPILIO_DEBIAN_MIRROR)"
   echo "deb [arch=$arch signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] $mirror $suite main" \
     >"$apt_dir/sources.list.d/$suite.list"
-else
+elif [ ${#sources[@]} -gt 0 ]; then
   from="${sources[*]}"
   for i in "${!sources[@]}"; do
     case ${sources[i]%:*} in *.sources) ext=sources ;; *) ext=list ;; esac
     entry "${sources[i]}" "$suite" >"$apt_dir/sources.list.d/$i-$suite.$ext"
     [ -s "$apt_dir/sources.list.d/$i-$suite.$ext" ] || die "cannot read the entry ${sources[i]} of apt's sources"
   done
+else
+  case ${base_src%:*} in *.sources) ext=sources what="stanza" ;; *) ext=list what="line" ;; esac
+  file="$apt_dir/sources.list.d/$suite.$ext"
+  entry "$base_src" "$suite" main >"$file"
+  [ -s "$file" ] || die "cannot read the $base entry ${base_src} of apt's sources"
+  uris="$(apt-get indextargets --no-release-info --format '$(SOURCESENTRY)|$(RELEASE)|$(SITE)' |
+          awk -F'|' -v e="$base_src" -v r="$base" '$1 == e && $2 == r && !seen[$3]++ { printf "%s%s", n++ ? " " : "", $3 }')"
+  from="$suite derived from ${base_src%:*} ($what ${base_src##*:})"
+  echo "fetch-libgpiod2: apt's sources have no $suite: deriving it from the $base entry in ${base_src%:*} ($what ${base_src##*:}: ${uris:-?}), in $file only" >&2
 fi
 # Only the sources and preferences are private: apt.conf and apt.conf.d (a proxy, a mirror's
 # credentials in auth.conf.d) and the trusted keys stay the system's.

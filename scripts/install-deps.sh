@@ -52,44 +52,18 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+[ ${#missing[@]} -eq 0 ] && exit 0
 
-# Root for what follows: apt-get install, dpkg --add-architecture, a file in apt's sources.
-root() {
-  if [ "$(id -u)" -eq 0 ]; then
-    "$@"
-  elif command -v sudo >/dev/null; then
-    sudo "$@"
-  else
-    echo "papilio: need root or sudo for: $*" >&2
-    exit 1
-  fi
-}
-
-if [ ${#missing[@]} -gt 0 ]; then
-  echo "papilio: installing ${missing[*]}"
-  export DEBIAN_FRONTEND=noninteractive
-  if [ "${1:-}" = arm64 ] && ! dpkg --print-foreign-architectures | grep -qx arm64; then
-    echo "papilio: adding the arm64 architecture to dpkg (multiarch) for the cross build"
-    root dpkg --add-architecture arm64
-  fi
-  root apt-get update -qq
-  root apt-get install -y -qq --no-install-recommends "${missing[@]}"
+echo "papilio: installing ${missing[*]}"
+sudo=()
+if [ "$(id -u)" -ne 0 ]; then
+  command -v sudo >/dev/null || { echo "papilio: need root or sudo to install ${missing[*]}" >&2; exit 1; }
+  sudo=(sudo)
 fi
-
-# libgpiod >= 2 (the v2 GPIO seam and the lab's v2 tests) is downloaded at configure time, never
-# installed, by scripts/fetch-libgpiod2.sh, from the bookworm-backports source of apt's own
-# configuration, so it comes through this machine's mirror and proxy. When apt's sources lack that
-# suite, it is added here, from the mirror apt already uses for bookworm (the fetch script builds
-# the entry; nothing is done once it has fetched). Adding it installs nothing and changes no
-# installed package: apt gives backports priority 100, below the release's 500.
-rc=0
-fix="$("$(dirname "$0")/fetch-libgpiod2.sh" --need-source)" || rc=$?
-case $rc in
-  0) ;;
-  3)
-    file="${fix%%$'\n'*}"
-    echo "papilio: adding bookworm-backports to apt's sources ($file), for libgpiod >= 2 (scripts/fetch-libgpiod2.sh)"
-    printf '%s\n' "${fix#*$'\n'}" | root tee "$file" >/dev/null
-    ;;
-  *) echo "papilio: warning: libgpiod >= 2 cannot be fetched (above), so the tests of the v2 GPIO seam will fail" >&2 ;;
-esac
+export DEBIAN_FRONTEND=noninteractive
+if [ "${1:-}" = arm64 ] && ! dpkg --print-foreign-architectures | grep -qx arm64; then
+  echo "papilio: adding the arm64 architecture to dpkg (multiarch) for the cross build"
+  "${sudo[@]}" dpkg --add-architecture arm64
+fi
+"${sudo[@]}" apt-get update -qq
+"${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
