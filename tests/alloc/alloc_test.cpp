@@ -1,4 +1,4 @@
-// DESIGN.md, "One tick": the steady-state tick allocates no memory. This binary replaces the global
+// docs/contracts.md, "The tick allocates nothing and never blocks": the steady-state tick allocates no memory. This binary replaces the global
 // operator new/delete with counting versions (malloc/free underneath), builds the default sculpture
 // from config/sim.toml in lockstep, runs it past start-up, and then counts the allocations of
 // 10,000 ticks through ControlLoop::run (1,000 under qemu-user and the sanitizers,

@@ -100,7 +100,7 @@ TEST(Cli, TraceHeaderMatchesTheContract) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string text = read_file(trace);
   const std::string header = first_line(text);
-  // DESIGN.md, "Trace CSV": these come first, in this order ...
+  // docs/contracts.md, "Trace CSV": these come first, in this order ...
   const std::string contract =
       "t_s,target_x_m,target_y_m,target_z_m,pos_x_m,pos_y_m,pos_z_m,vel_x_mps,vel_y_mps,vel_z_mps,"
       "speed_mps,beta_deg,gamma_deg,zeta_deg,psi_deg,phi_deg";

@@ -1,4 +1,4 @@
-// MODEL.md §5.8: with the defaults, the butterfly reaches every keypoint of the default path and
+// docs/model.md §5.8: with the defaults, the butterfly reaches every keypoint of the default path and
 // stays inside its altitude band for ten simulated minutes. Under qemu-user and the sanitizers the
 // flights are shorter (support/slow_builds.hpp): the same checks over a share of the time.
 #include <gtest/gtest.h>

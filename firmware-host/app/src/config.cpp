@@ -111,7 +111,7 @@ void read_target(ConfigSection& t, Settings& s) {
   p.start_position_m = t.get_vec3("start_m", p.path.keypoints.front(), -1e4, 1e4, "m");
   p.start_heading_deg = t.get_double("start_heading_deg", p.start_heading_deg, -360.0, 360.0, "deg");
   s.altitude_band_m = t.get_range("altitude_band_m", s.altitude_band_m, -1e4, 1e4, "m");
-  // Keypoints farther apart than the sensory range leave the butterfly unattracted (MODEL.md §6).
+  // Keypoints farther apart than the sensory range leave the butterfly unattracted (docs/model.md §6).
   const auto& k = p.path.keypoints;
   for (std::size_t i = 0; i + 1 < k.size() + (p.path.loop && k.size() > 2 ? 1 : 0); ++i) {
     const Vec3& a = k[i];

@@ -1,4 +1,4 @@
-// The `papilio` command: run, check and plot (DESIGN.md, "The papilio command").
+// The `papilio` command: run, check and plot (docs/contracts.md, "The papilio command").
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -24,7 +24,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Exit codes of DESIGN.md: 0 success, 1 runtime failure, 2 usage or config error.
+// Exit codes of docs/contracts.md: 0 success, 1 runtime failure, 2 usage or config error.
 constexpr int kExitRuntime = 1;
 constexpr int kExitUsage = 2;
 

@@ -8,7 +8,7 @@ namespace papilio::flight {
 namespace {
 
 // The paper's fits, α in degrees. The first C_l coefficient is -9.5953e-4, not the printed
-// -0.0095953 (MODEL.md §3, Decision (lift)).
+// -0.0095953 (docs/model.md §3, Decision (lift)).
 constexpr double kCd3 = -7.9518e-6, kCd2 = 1.1527e-3, kCd1 = 6.3148e-3, kCd0 = 0.51127;
 constexpr double kCl2 = -9.5953e-4, kCl1 = 0.090635, kCl0 = -0.34182;
 

@@ -61,7 +61,7 @@ WingPose left_wing_pose(double psi, double gamma, double zeta, double psi_dot, d
 Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) const {
   const AngleSet& a = state_.angles;
   const AngleSet& r = state_.rates;
-  // Fore-wings have flap, feather and sweep; hind-wings flap only (MODEL.md §2).
+  // Fore-wings have flap, feather and sweep; hind-wings flap only (docs/model.md §2).
   const double psi = a[Angle::psi], gamma = a[Angle::gamma], zeta = a[Angle::zeta];
   const double dpsi = r[Angle::psi], dgamma = r[Angle::gamma], dzeta = r[Angle::zeta];
   const WingPose fore_l = left_wing_pose(psi, gamma, zeta, dpsi, dgamma, dzeta);

@@ -1,5 +1,5 @@
 // Unit tests of the motion limiter (tempo/amplitude shaping per accumulator), the per-joint guard
-// and the coordinated ramps (DESIGN.md, "One tick": "It must never exceed a soft limit").
+// and the coordinated ramps (docs/contracts.md, "One tick": the limiter "must never exceed a soft limit").
 #include <gtest/gtest.h>
 
 #include <algorithm>

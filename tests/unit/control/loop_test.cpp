@@ -1,4 +1,4 @@
-// The control loop end to end in lockstep (DESIGN.md, "One tick" and "Safety states"), wired as
+// The control loop end to end in lockstep (docs/contracts.md, "One tick" and "Safety states"), wired as
 // `papilio run` wires it: a sim servo bus per [[bus]], a sim e-stop input and a sim power relay.
 // Property tests over random configs check every tick's commands against the joints' limits and
 // the phase coupling of the joints on the flapping accumulator. Also the loop's plumbing: the SPSC

@@ -1,4 +1,4 @@
-// Unit tests of the safety supervisor (DESIGN.md, "Safety states"): idle → homing → running →
+// Unit tests of the safety supervisor (docs/contracts.md, "Safety states"): idle → homing → running →
 // stopping → parked, a latched e-stop that wins over everything, and faults that stop the sculpture.
 #include <gtest/gtest.h>
 

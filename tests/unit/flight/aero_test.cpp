@@ -1,4 +1,4 @@
-// Unit tests of the quasi-steady aerodynamics (MODEL.md §3; §5 items 4 and 7).
+// Unit tests of the quasi-steady aerodynamics (docs/model.md §3; §5 items 4 and 7).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,7 +13,7 @@ namespace {
 
 constexpr double kRho = 1.225;
 
-// The fits of MODEL.md §3 written out by hand, α in degrees, with the corrected first C_l term.
+// The fits of docs/model.md §3 written out by hand, α in degrees, with the corrected first C_l term.
 double cl_paper(double a) { return -9.5953e-4 * a * a + 0.090635 * a - 0.34182; }
 double cd_paper(double a) { return -7.9518e-6 * a * a * a + 1.1527e-3 * a * a + 6.3148e-3 * a + 0.51127; }
 
@@ -26,7 +26,7 @@ void expect_vec_near(const Vec3& got, const Vec3& want, double tol, const char* 
 // ---------------------------------------------------------------------------------------------
 // Coefficient models (§5.4)
 
-// MODEL.md §3: the paper's C_d and corrected C_l polynomials, tabulated by hand.
+// docs/model.md §3: the paper's C_d and corrected C_l polynomials, tabulated by hand.
 TEST(Coefficients, PaperFitsMatchTabulatedValues) {
   struct Row {
     double deg, cl, cd;
@@ -50,7 +50,7 @@ TEST(Coefficients, PaperFitsMatchTabulatedValues) {
   }
 }
 
-// MODEL.md §3, Decision (lift): zero near 4° and 90°, peak of about 1.8 near 47°.
+// docs/model.md §3, Decision (lift): zero near 4° and 90°, peak of about 1.8 near 47°.
 TEST(Coefficients, CorrectedPaperLiftHasZerosNear4And90AndPeaksNear47) {
   EXPECT_LT(coefficients(LiftModel::paper, deg2rad(3.0)).cl, 0.0);
   EXPECT_GT(coefficients(LiftModel::paper, deg2rad(5.0)).cl, 0.0);
@@ -69,7 +69,7 @@ TEST(Coefficients, CorrectedPaperLiftHasZerosNear4And90AndPeaksNear47) {
   for (double a = 5.0; a <= 90.0; a += 1.0) EXPECT_GT(coefficients(LiftModel::paper, deg2rad(a)).cl, 0.0) << a;
 }
 
-// MODEL.md §3: C_l = 1.8 sin 2α, C_d = 1.9 sin²α + 0.028 (after Dickinson).
+// docs/model.md §3: C_l = 1.8 sin 2α, C_d = 1.9 sin²α + 0.028 (after Dickinson).
 TEST(Coefficients, DickinsonMatchesItsSines) {
   EXPECT_NEAR(coefficients(LiftModel::dickinson, 0.0).cl, 0.0, 1e-15);
   EXPECT_NEAR(coefficients(LiftModel::dickinson, 0.0).cd, 0.028, 1e-15);

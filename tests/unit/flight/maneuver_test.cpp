@@ -1,4 +1,4 @@
-// Unit tests of the five maneuvering angles (MODEL.md §2; §5 items 1-3 and σ of item 4).
+// Unit tests of the five maneuvering angles (docs/model.md §2; §5 items 1-3 and σ of item 4).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -42,7 +42,7 @@ void settle(Maneuver& m, double speed, double tempo, std::uint64_t cycles) {
 // ---------------------------------------------------------------------------------------------
 // σ and the blend
 
-// MODEL.md §2: σ(s) = 1 / (1 + exp(-16 (s - 0.5))).
+// docs/model.md §2: σ(s) = 1 / (1 + exp(-16 (s - 0.5))).
 TEST(Logistic, MatchesTabulatedValues) {
   EXPECT_DOUBLE_EQ(logistic(0.5), 0.5);
   EXPECT_NEAR(logistic(0.0), 1.0 / (1.0 + std::exp(8.0)), 1e-17);
@@ -143,7 +143,7 @@ TEST(AngleNames, ParseEveryAngleAndRejectUnknown) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Table 3 defaults (MODEL.md §2)
+// Table 3 defaults (docs/model.md §2)
 
 TEST(ManeuverParams, DefaultsAreModelMdTable3AsTuned) {
   const ManeuverParams p;
@@ -602,7 +602,7 @@ TEST(ManeuverNoJumps, SlopeContinuousAtConstantSpeedWithMidCycleUpdates) {
 // mid-cycle re-evaluation) arrives while the previous blend is still running, Blended::retarget
 // restarts the smoothstep from zero slope and throws away the level's current rate of change, so
 // the angle's slope jumps. Holding s = 0.39 and then s = 1 from t = 20.007 s, γ's slope went from
-// +18.4 to -0.8 rad/s in one 1 ms step (step 20519) when this was written; MODEL.md §2 requires
+// +18.4 to -0.8 rad/s in one 1 ms step (step 20519) when this was written; docs/model.md §2 requires
 // continuity in slope. Run with --gtest_also_run_disabled_tests to see them fail.
 TEST(ManeuverNoJumps, SlopeContinuousWhenACycleStartsMidBlend) {
   check_slope_continuity(run(ManeuverParams{}, mid_to_full(), 22.0), ManeuverParams{}, 1.0);

@@ -1,4 +1,4 @@
-// Unit tests of the whole flight model: forces, integrator, determinism (MODEL.md §3-§4).
+// Unit tests of the whole flight model: forces, integrator, determinism (docs/model.md §3-§4).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -80,7 +80,7 @@ TEST(FlightModel, CountsStepsAndTime) {
   EXPECT_DOUBLE_EQ(m.state().t_s, 3.0);
 }
 
-// MODEL.md §4: the same seed and inputs give bit-for-bit the same flight.
+// docs/model.md §4: the same seed and inputs give bit-for-bit the same flight.
 TEST(FlightModel, IsBitForBitDeterministic) {
   const FlightParams p;
   FlightModel a(p), b(p);
@@ -197,7 +197,7 @@ TEST(FlightModel, GravityPullsDownAndAirOpposesTheFall) {
 }
 
 TEST(FlightModel, AttractionAloneMovesTheBodyTowardTheTarget) {
-  // MODEL.md §3, Decision (sign): a_pre points from the butterfly to its target.
+  // docs/model.md §3, Decision (sign): a_pre points from the butterfly to its target.
   FlightParams p = quiet();
   p.air_density_kgpm3 = 0.0;
   p.gravity_mps2 = Vec3::Zero();

@@ -1,4 +1,4 @@
-// Unit tests of Perlin's improved noise and the curl noise of the vortex force (MODEL.md §3; §5 item 6).
+// Unit tests of Perlin's improved noise and the curl noise of the vortex force (docs/model.md §3; §5 item 6).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -24,7 +24,7 @@ TEST(Splitmix64, MatchesTheReferenceSequence) {
   EXPECT_EQ(s, 3 * 0x9E3779B97F4A7C15ull);
 }
 
-// MODEL.md §3 (Perlin's improved noise, 2002): gradient noise is zero on every lattice point.
+// docs/model.md §3 (Perlin's improved noise, 2002): gradient noise is zero on every lattice point.
 TEST(ImprovedNoise, IsZeroOnLatticePoints) {
   const ImprovedNoise n(7);
   for (int x = -5; x <= 5; ++x)
@@ -32,7 +32,7 @@ TEST(ImprovedNoise, IsZeroOnLatticePoints) {
       for (int z = -5; z <= 5; ++z) EXPECT_EQ(n.value(Vec3(x, y, z)), 0.0);
 }
 
-// MODEL.md §3 (Perlin 2002): the gradients are the twelve cube-edge vectors, so on a lattice point
+// docs/model.md §3 (Perlin 2002): the gradients are the twelve cube-edge vectors, so on a lattice point
 // the gradient has two components of ±1 and one of 0.
 TEST(ImprovedNoise, LatticeGradientsAreCubeEdgeVectors) {
   const ImprovedNoise n(99);
@@ -141,7 +141,7 @@ Vec3 partial(const CurlNoise& c, const Vec3& p, int axis, double h, double t = 0
   return (c.curl(a, t) - c.curl(b, t)) / (2 * h);
 }
 
-// MODEL.md §3 and §5.6: the curl field is divergence-free.
+// docs/model.md §3 and §5.6: the curl field is divergence-free.
 TEST(CurlNoise, NumericalDivergenceIsNearZero) {
   std::mt19937_64 rng(6);
   for (std::uint64_t seed : {1ull, 2ull, 12345ull}) {

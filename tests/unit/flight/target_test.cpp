@@ -1,4 +1,4 @@
-// Unit tests of target attraction and keypoint paths (MODEL.md §3; §5 items 4 and 5).
+// Unit tests of target attraction and keypoint paths (docs/model.md §3; §5 items 4 and 5).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,7 +11,7 @@
 namespace papilio::flight {
 namespace {
 
-// MODEL.md §3: R(d) = 15/8 d - 10/8 d³ + 3/8 d⁵.
+// docs/model.md §3: R(d) = 15/8 d - 10/8 d³ + 3/8 d⁵.
 TEST(AttractionRamp, MatchesTabulatedValues) {
   EXPECT_EQ(attraction_ramp(0.0), 0.0);
   EXPECT_NEAR(attraction_ramp(1.0), 1.0, 1e-15);
@@ -51,7 +51,7 @@ TEST(PreferredAcceleration, PointsTowardTheTargetWithTheRampedMagnitude) {
     if (d > L) continue;
     ++checked;
     const Vec3 a = preferred_acceleration(p, q, F, m, L);
-    // q - p, not the paper's p - q (MODEL.md §3, Decision (sign)).
+    // q - p, not the paper's p - q (docs/model.md §3, Decision (sign)).
     EXPECT_GT(a.dot(r), 0.0);
     EXPECT_LT(a.cross(r).norm(), 1e-12 * a.norm() * d);
     const double dl = d / L;

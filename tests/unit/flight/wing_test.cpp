@@ -1,4 +1,4 @@
-// Unit tests of the procedural wings (MODEL.md §1).
+// Unit tests of the procedural wings (docs/model.md §1).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -16,7 +16,7 @@ double tri_area(const WingMesh& m, std::size_t t) {
   return 0.5 * std::abs(u.x() * v.y() - u.y() * v.x());
 }
 
-// MODEL.md §1: wing area over all four wings, body mass, and the paper's triangle counts.
+// docs/model.md §1: wing area over all four wings, body mass, and the paper's triangle counts.
 TEST(SpeciesInfo, MatchesThePublishedBodyData) {
   const SpeciesInfo& m = species_info(Species::monarch);
   EXPECT_EQ(m.name, "monarch");

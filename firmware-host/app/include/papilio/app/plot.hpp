@@ -1,5 +1,5 @@
 #pragma once
-// `papilio plot`: one SVG figure of a trace CSV (DESIGN.md, "Trace CSV").
+// `papilio plot`: one SVG figure of a trace CSV (docs/contracts.md, "Trace CSV").
 //
 // The figure has three panels:
 //  - top: the five maneuvering angles over the last `cycles` complete flapping cycles (a cycle

@@ -1,5 +1,5 @@
 #pragma once
-// The trace CSV of DESIGN.md's contract: one row per traced tick, columns named in the header.
+// The trace CSV of docs/contracts.md, "Trace CSV": one row per traced tick, columns named in the header.
 #include <cstdio>
 #include <string>
 #include <vector>

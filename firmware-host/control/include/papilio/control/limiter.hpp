@@ -1,5 +1,5 @@
 #pragma once
-// The motion limiter (DESIGN.md, "One tick"). A servo cannot flap 150° at 11 Hz. The limiter lowers
+// The motion limiter (docs/contracts.md, "One tick"). A servo cannot flap 150° at 11 Hz. The limiter lowers
 // tempo and/or amplitude for every joint of an accumulator at once, at the maneuver's own parameter
 // updates, so phases stay coupled and changes stay blended. A per-joint guard behind it keeps every
 // command inside position, velocity and acceleration limits whatever happens (start-up, ramps).

@@ -1,5 +1,5 @@
 #pragma once
-// The fixed-rate control loop (DESIGN.md, "One tick"): flight model → joint map → motion limiter →
+// The fixed-rate control loop (docs/contracts.md, "One tick"): flight model → joint map → motion limiter →
 // guard → calibration → safety gate → ServoBus::write → telemetry. The steady-state tick allocates
 // nothing and never blocks: buses take frames without waiting on the wire.
 #include <array>

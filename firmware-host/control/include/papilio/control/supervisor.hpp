@@ -1,5 +1,5 @@
 #pragma once
-// The safety supervisor (DESIGN.md, "Safety states"): idle → homing → running → stopping → parked,
+// The safety supervisor (docs/contracts.md, "Safety states"): idle → homing → running → stopping → parked,
 // with a latched e-stop that wins over everything and needs an explicit reset.
 #include <string_view>
 

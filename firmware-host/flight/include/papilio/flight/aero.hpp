@@ -1,5 +1,5 @@
 #pragma once
-// Quasi-steady aerodynamic force on wing triangles (MODEL.md §3, after Ellington 1984).
+// Quasi-steady aerodynamic force on wing triangles (docs/model.md §3, after Ellington 1984).
 #include <Eigen/Core>
 #include <optional>
 #include <string_view>
@@ -11,7 +11,7 @@ namespace papilio::flight {
 
 /// Which coefficient fits to use.
 enum class LiftModel {
-  paper,      ///< the paper's polynomials in α (degrees), with MODEL.md's corrected C_l
+  paper,      ///< the paper's polynomials in α (degrees), with docs/model.md's corrected C_l
   dickinson,  ///< C_l = 1.8 sin 2α, C_d = 1.9 sin²α + 0.028
 };
 std::optional<LiftModel> lift_model_from_name(std::string_view name);

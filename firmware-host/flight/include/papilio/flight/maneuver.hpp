@@ -1,5 +1,5 @@
 #pragma once
-// The five periodic maneuvering angles of MODEL.md §2: phase accumulators, logistic frequency and
+// The five periodic maneuvering angles of docs/model.md §2: phase accumulators, logistic frequency and
 // amplitude of speed, the per-cycle update with its sliding window, and the continuity blend.
 #include <array>
 #include <cstdint>
@@ -21,7 +21,7 @@ struct AngleSet {
   double operator[](Angle a) const { return v[static_cast<int>(a)]; }
 };
 
-/// Table 3 of the paper, one row, as MODEL.md reads it (degrees and Hz as in config).
+/// Table 3 of the paper, one row, as docs/model.md reads it (degrees and Hz as in config).
 struct AngleParams {
   double freq_max_hz = 0.0;   ///< R_f: upper end of the frequency range (own accumulator only)
   double amp_pp_deg = 0.0;    ///< R_A: peak-to-peak range; the cosine amplitude is R_A / 2
@@ -30,7 +30,7 @@ struct AngleParams {
   Angle follows = Angle::gamma;  ///< whose accumulator drives it; itself means its own
 };
 
-/// Everything that shapes the angles; defaults are MODEL.md's.
+/// Everything that shapes the angles; defaults are docs/model.md's.
 struct ManeuverParams {
   std::array<AngleParams, kAngleCount> angle{{
       // β follows the flap with its mean at -A (docs/flight-tuning.md): the body is level at
@@ -51,7 +51,7 @@ struct ManeuverParams {
   double max_update_interval_s = 0.5;  ///< re-evaluate mid-cycle when a cycle lasts longer than this
 };
 
-/// The logistic curve σ of MODEL.md §2, of the normalised speed s (clamped to [0, 1]).
+/// The logistic curve σ of docs/model.md §2, of the normalised speed s (clamped to [0, 1]).
 double logistic(double s, double steepness = 16.0, double midpoint = 0.5);
 
 /// A value that moves from `from` to `to` along a C1 smoothstep, so value and slope stay continuous

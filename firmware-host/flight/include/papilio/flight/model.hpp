@@ -1,5 +1,5 @@
 #pragma once
-// The whole flight model of MODEL.md: maneuvering angles, posed wings, forces, target attraction and
+// The whole flight model of docs/model.md: maneuvering angles, posed wings, forces, target attraction and
 // a semi-implicit Euler integrator at a fixed step. Pure: no I/O, no clock, no threads.
 #include <cstdint>
 #include <optional>

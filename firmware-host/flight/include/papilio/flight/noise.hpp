@@ -24,7 +24,7 @@ class ImprovedNoise {
 /// The curl of three independent noise fields sampled at p / scale: divergence-free by construction.
 class CurlNoise {
  public:
-  /// `scale` is g of MODEL.md (metres per noise unit, per axis); `scroll` moves the field through
+  /// `scale` is g of docs/model.md §3 (metres per noise unit, per axis); `scroll` moves the field through
   /// time in noise units per second (zero: a frozen field).
   CurlNoise(std::uint64_t seed, const Vec3& scale, const Vec3& scroll = Vec3::Zero());
 

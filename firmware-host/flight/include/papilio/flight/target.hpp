@@ -1,5 +1,5 @@
 #pragma once
-// Target attraction (MODEL.md §3): the preferred acceleration toward a point, and keypoint paths.
+// Target attraction (docs/model.md §3): the preferred acceleration toward a point, and keypoint paths.
 #include <optional>
 #include <vector>
 

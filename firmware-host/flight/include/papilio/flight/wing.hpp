@@ -1,5 +1,5 @@
 #pragma once
-// Procedurally generated butterfly wings (MODEL.md §1): a planform outline per species, triangulated
+// Procedurally generated butterfly wings (docs/model.md §1): a planform outline per species, triangulated
 // to a chosen count and scaled so the four wings add up to the species' area.
 #include <Eigen/Core>
 #include <array>
@@ -13,7 +13,7 @@ namespace papilio::flight {
 
 enum class Species { monarch, swallowtail };
 
-/// Published body data of a species (MODEL.md §1).
+/// Published body data of a species (docs/model.md §1).
 struct SpeciesInfo {
   std::string_view name;
   double wing_area_m2;  ///< total over all four wings
