@@ -54,7 +54,7 @@ bench: build
 	build/bin/flight_bench
 	build/bin/control_bench
 	build/bin/modbus_bench
-	bench/latency_vs_cyclictest.sh 10 build/bin/papilio
+	benchmarks/latency_vs_cyclictest.sh 10 build/bin/papilio
 
 clean:
 	rm -rf build build-asan build-arm64

@@ -1,6 +1,6 @@
 # Precompiled headers. Nearly every translation unit here parses the same heavy headers: the
 # standard library, Eigen (the flight model's types are in most interfaces) and toml++ (through
-# config.hpp), and every test GoogleTest as well. Parsing them took 3 to 4 s of a typical 7 to 10 s
+# config/settings.hpp), and every test GoogleTest as well. Parsing them took 3 to 4 s of a typical 7 to 10 s
 # compile, and CI builds the project three times (Release, ASan+UBSan, arm64). So they are compiled
 # once per build, in two carriers, and every target reuses one (REUSE_FROM):
 #   papilio_pch        libraries, programs, the hardware lab's programs, the benchmarks

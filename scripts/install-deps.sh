@@ -11,7 +11,7 @@ packages=(
   libmodbus-dev libusb-1.0-0-dev libhidapi-dev libgpiod-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   # make bench and its smoke test (bench-smoke.latency): cyclictest, the 1 kHz wake-up lateness
-  # that bench/latency_vs_cyclictest.sh sets papilio's loop against.
+  # that benchmarks/latency_vs_cyclictest.sh sets papilio's loop against.
   rt-tests
   # Modbus interop tests: pymodbus 3.0 as a server (it imports serial_asyncio, only a Recommends),
   # mbpoll as a client.

@@ -47,6 +47,7 @@ add_executable(control_tests
   unit/control/limiter_test.cpp
   unit/control/joint_test.cpp
   unit/control/loop_test.cpp
+  unit/control/safety_io_test.cpp
   unit/sim/sim_test.cpp)
 target_link_libraries(control_tests PRIVATE papilio_app papilio_control papilio_sim GTest::gtest_main)
 target_compile_definitions(control_tests PRIVATE PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -81,7 +82,7 @@ gtest_discover_tests(modbus_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 add_subdirectory(unit/maestro)
 
 # The MCP2221A + PCA9685 (device models, the pca9685 backend and its transports): its own folder.
-add_subdirectory(unit/hid)
+add_subdirectory(unit/pca9685)
 
 # The libgpiod backend behind its seam, and the GPIO wiring of papilio run: its own folder.
 add_subdirectory(unit/gpiod)

@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
-#include "papilio/app/config.hpp"
-#include "papilio/app/hardware.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"

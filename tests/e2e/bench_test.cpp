@@ -10,8 +10,8 @@
 #include "../integration/modbus/modbus_support.hpp"
 #include "../support/process.hpp"
 #include "../unit/bench/bench_support.hpp"
-#include "papilio/app/bench_files.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/bench/files.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "../support/paths.hpp"
 
 namespace {

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <set>
 
-#include "papilio/app/config.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/flight/model.hpp"
 #include "../support/slow_builds.hpp"
 #include "../support/paths.hpp"

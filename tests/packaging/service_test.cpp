@@ -1,4 +1,4 @@
-// The service side of papilio run (firmware-host/app/src/service.cpp, status.cpp): the watchdog's
+// The service side of papilio run (firmware-host/app/src/run/service.cpp, status.cpp): the watchdog's
 // decision, alone and in the loop (a stalled tick stops the pets), the status file and `papilio
 // status`, the journal's level prefixes, and the whole of it end to end: a real `papilio run` that
 // talks sd_notify to a socket of the test's, as systemd would, and `papilio status` reading it.
@@ -22,10 +22,10 @@
 
 #include "../integration/modbus/modbus_support.hpp"
 #include "../support/process.hpp"
-#include "papilio/app/config.hpp"
-#include "papilio/app/service.hpp"
-#include "papilio/app/hardware.hpp"
-#include "papilio/app/status.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/run/service.hpp"
+#include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/status.hpp"
 #include "papilio/control/loop.hpp"
 #include "../support/paths.hpp"
 

@@ -9,12 +9,12 @@
 #include <filesystem>
 #include <string>
 
-#include "papilio/app/check.hpp"
+#include "papilio/app/config/check.hpp"
 #include "papilio/app/commands.hpp"
-#include "papilio/app/config.hpp"
-#include "papilio/app/plot.hpp"
-#include "papilio/app/run.hpp"
-#include "papilio/app/service.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/tools/plot.hpp"
+#include "papilio/app/run/run.hpp"
+#include "papilio/app/run/service.hpp"
 
 #ifndef PAPILIO_VERSION
 #define PAPILIO_VERSION "0.0.0"

@@ -55,32 +55,16 @@ long ControlLoop::guard_clips() const {
 }
 
 bool ControlLoop::start(std::string& error) {
-  for (std::size_t b = 0; b < s_.buses.size(); ++b) {
-    const hal::Status st = s_.buses[b]->open();
-    if (st != hal::Status::ok) {
-      error = std::string("cannot open bus ") + s_.buses[b]->name() + ": " + std::string(hal::to_string(st));
-      return false;
-    }
-  }
+  if (!io_.open(p_.period_s, error)) return false;  // the buses, at this rate, with power off
   start_ns_ = s_.clock->now_ns();
   loop_ns_ = start_ns_;
   period_ns_ = static_cast<std::int64_t>(std::llround(p_.period_s * 1e9));
   deadline_ns_ = start_ns_;
   last_tick_ns_ = start_ns_;
-  set_power(false);
   read_feedback();
   supervisor_.start();
   begin_homing();
   return true;
-}
-
-void ControlLoop::set_power(bool on) {
-  if (on == power_) return;
-  power_ = on;
-  // Cutting power drops the relay first; granting it closes the relay last.
-  if (!on && s_.power_relay) s_.power_relay->write(false);
-  for (hal::ServoBus* b : s_.buses) b->set_enabled(on);
-  if (on && s_.power_relay) s_.power_relay->write(true);
 }
 
 void ControlLoop::begin_homing() {
@@ -202,7 +186,7 @@ void ControlLoop::fill_sample() {
   sample_.state = supervisor_.state();
   sample_.estops = supervisor_.estops();
   sample_.refused_resets = supervisor_.refused_resets();
-  sample_.power = power_;
+  sample_.power = io_.power();
   sample_.target = f.path().target();
   sample_.position = fs.position_m;
   sample_.velocity = fs.velocity_mps;
@@ -225,22 +209,11 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
   if (static_cast<double>(sample_.lateness_ns) * 1e-9 > p_.stall_s) stalled_ = true;
 
   SupervisorInputs in;
-  if (s_.estop) {
-    hal::EdgeEvent ev;
-    while (s_.estop->poll_edge(ev))
-      if (ev.edge == hal::Edge::rising) in.estop_edge = true;
-    bool held = true;  // an e-stop line that cannot be read counts as pressed
-    if (s_.estop->read(held) != hal::Status::ok) held = true;
-    in.estop_asserted = held;
-  }
-  if (estop_requested_.exchange(false)) in.estop_edge = true;
-  in.reset = reset_requested_.exchange(false);
+  io_.sample(in);  // the e-stop and the reset, read in the tick
   in.stop_requested = stop_requested_.load();
-  for (std::size_t b = 0; b < s_.buses.size(); ++b) {
-    if (static_cast<double>(s_.buses[b]->health().failing_for_ns) * 1e-9 > p_.bus_timeout_s) {
-      in.bus_lost = true;
-      if (lost_bus_ < 0) lost_bus_ = static_cast<int>(b);
-    }
+  if (const int b = io_.failing_bus(p_.bus_timeout_s); b >= 0) {
+    in.bus_lost = true;
+    if (lost_bus_ < 0) lost_bus_ = b;
   }
   in.loop_stalled = stalled_;
   // A servo that stops following (stalled, unplugged, frozen feedback) is a fault while moving.
@@ -265,7 +238,7 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
 
   SafetyState st = supervisor_.update(in);
   if (supervisor_.changed()) {
-    if (st == SafetyState::estop) set_power(false);  // at once, before anything else this tick
+    if (st == SafetyState::estop) io_.set_power(false);  // at once, before anything else this tick
     if (st == SafetyState::idle && p_.restart_after_reset && !in.stop_requested) {
       supervisor_.start();
       st = supervisor_.state();
@@ -276,7 +249,7 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
       begin_stopping();
     }
   }
-  set_power(supervisor_.power_allowed());
+  io_.set_power(supervisor_.power_allowed());
 
   if (st == SafetyState::running) {
     flight::FlightModel& f = *s_.flight;
@@ -291,6 +264,7 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
   write_buses();
   read_feedback();
   fill_sample();
+  io_.show(sample_.state, supervisor_.reason(), sample_.t_s);
   ++sample_.tick;
   sample_.work_ns = s_.clock->now_ns() - now;
   work_.record(sample_.work_ns);

@@ -16,10 +16,10 @@
 #include <string>
 #include <thread>
 
-#include "papilio/app/config.hpp"
-#include "papilio/app/gpio_world.hpp"
-#include "papilio/app/run.hpp"
-#include "papilio/app/hardware.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/hardware/gpio_world.hpp"
+#include "papilio/app/run/run.hpp"
+#include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
 
@@ -157,14 +157,14 @@ struct Run : papilio::control::TickObserver {
   std::unique_ptr<papilio::app::Hardware> world;
   std::unique_ptr<papilio::flight::FlightModel> model;
   std::unique_ptr<papilio::control::ControlLoop> loop;
-  std::unique_ptr<papilio::app::GpioDriver> driver;
+  std::unique_ptr<papilio::app::TriggerDriver> driver;
   std::int64_t period_ns;
   explicit Run(const std::string& config) : s(papilio::app::load_settings(config)) {
     period_ns = std::llround(s.period_s() * 1e9);
     world = std::make_unique<papilio::app::Hardware>(s, true);
     model = std::make_unique<papilio::flight::FlightModel>(s.flight);
     loop = std::make_unique<papilio::control::ControlLoop>(world->sculpture(*model), s.safety, s.limiter);
-    driver = std::make_unique<papilio::app::GpioDriver>(*loop, world->gpio(), *model, s, std::nullopt);
+    driver = std::make_unique<papilio::app::TriggerDriver>(world->gpio(), *model, s, std::nullopt);
     std::string error;
     check(loop->start(error), "the loop starts " + error);
   }

@@ -8,7 +8,7 @@
 #include <regex>
 
 #include "modbus_support.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/control/joint.hpp"
 
 namespace {

@@ -9,7 +9,7 @@
 #include <thread>
 
 #include "modbus_support.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
 #include "papilio/hal/latest_mailbox.hpp"

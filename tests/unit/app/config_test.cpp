@@ -4,8 +4,8 @@
 #include <fstream>
 
 #include "../../support/process.hpp"
-#include "papilio/app/config.hpp"
-#include "papilio/app/hardware.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/hardware/hardware.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "../../support/paths.hpp"
 

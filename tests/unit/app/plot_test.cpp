@@ -1,4 +1,4 @@
-#include "papilio/app/plot.hpp"
+#include "papilio/app/tools/plot.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

@@ -3,7 +3,7 @@
 // telemetry dropped the samples in between.
 #include <gtest/gtest.h>
 
-#include "papilio/app/telemetry.hpp"
+#include "papilio/app/run/telemetry.hpp"
 
 namespace papilio::app {
 namespace {

@@ -13,9 +13,9 @@
 
 #include "../../support/process.hpp"
 #include "bench_support.hpp"
-#include "papilio/app/atomic_file.hpp"
-#include "papilio/app/bench_files.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/files/atomic_file.hpp"
+#include "papilio/app/bench/files.hpp"
+#include "papilio/app/config/settings.hpp"
 
 namespace {
 

@@ -8,8 +8,8 @@
 
 #include "../../support/process.hpp"
 #include "bench_support.hpp"
-#include "papilio/app/bench_files.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/bench/files.hpp"
+#include "papilio/app/config/settings.hpp"
 
 namespace {
 

@@ -7,7 +7,7 @@
 
 #include "../../support/process.hpp"
 #include "bench_support.hpp"
-#include "papilio/app/bench_rig.hpp"
+#include "papilio/app/bench/rig.hpp"
 
 namespace {
 

@@ -6,8 +6,8 @@
 #include <string>
 
 #include "../../support/process.hpp"
-#include "papilio/app/bench_files.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/bench/files.hpp"
+#include "papilio/app/config/settings.hpp"
 
 namespace papilio::testing {
 

@@ -18,8 +18,8 @@
 #include <thread>
 #include <vector>
 
-#include "papilio/app/config.hpp"
-#include "papilio/app/hardware.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/histogram.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/control/spsc_queue.hpp"

@@ -5,7 +5,7 @@
 #include <fstream>
 
 #include "../../support/process.hpp"
-#include "papilio/app/config.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/control/status_led.hpp"
 #include "papilio/control/triggers.hpp"
 #include "papilio/flight/model.hpp"

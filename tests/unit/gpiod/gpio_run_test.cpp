@@ -11,9 +11,9 @@
 #include "../../support/process.hpp"
 #include "../../support/trace.hpp"
 #include "fake_seam.hpp"
-#include "papilio/app/config.hpp"
-#include "papilio/app/gpio_world.hpp"
-#include "papilio/app/hardware.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/hardware/gpio_world.hpp"
+#include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
 #include "../../support/paths.hpp"
@@ -112,7 +112,7 @@ struct Rig : control::TickObserver {
   std::unique_ptr<app::Hardware> world;
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<control::ControlLoop> loop;
-  std::unique_ptr<app::GpioDriver> driver;
+  std::unique_ptr<app::TriggerDriver> driver;
   std::int64_t period_ns;
   int led_writes = 0;
 
@@ -121,7 +121,7 @@ struct Rig : control::TickObserver {
     world = std::make_unique<app::Hardware>(s, true);
     model = std::make_unique<flight::FlightModel>(s.flight);
     loop = std::make_unique<control::ControlLoop>(world->sculpture(*model), s.safety, s.limiter);
-    driver = std::make_unique<app::GpioDriver>(*loop, world->gpio(), *model, s, std::nullopt);
+    driver = std::make_unique<app::TriggerDriver>(world->gpio(), *model, s, std::nullopt);
     std::string error;
     EXPECT_TRUE(loop->start(error)) << error;
   }
@@ -175,7 +175,7 @@ TEST(GpioRun, AResetButtonIsRefusedWhileHeldAndHomesOnceReleased) {
   rig.ticks(2);
   EXPECT_EQ(rig.state(), SafetyState::estop) << "reset while the e-stop is held";
   EXPECT_EQ(rig.loop->supervisor().refused_resets(), 1);
-  EXPECT_EQ(rig.driver->resets(), 1);
+  EXPECT_EQ(rig.loop->safety_io().reset_presses(), 1);
 
   lab.gpio.drive(1, kEstop, false, 0);
   wait_level(rig.gpio().estop(), false);

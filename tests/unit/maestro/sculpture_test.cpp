@@ -7,8 +7,8 @@
 #include <cmath>
 
 #include "fake_usb.hpp"
-#include "papilio/app/config.hpp"
-#include "papilio/app/hardware.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/maestro/maestro_servo_bus.hpp"
 

@@ -1,10 +1,10 @@
-// The keys of a Maestro [[bus]] (maestro_settings.cpp): what they become, and errors that name the
+// The keys of a Maestro [[bus]] (hal/maestro/src/backend.cpp): what they become, and errors that name the
 // file, line, key and a fix.
 #include <gtest/gtest.h>
 
 #include <fstream>
 
-#include "papilio/app/config.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
 #include "process.hpp"
 

@@ -6,11 +6,13 @@
 #include <atomic>
 #include <initializer_list>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "papilio/control/histogram.hpp"
 #include "papilio/control/joint.hpp"
 #include "papilio/control/limiter.hpp"
+#include "papilio/control/safety_io.hpp"
 #include "papilio/control/supervisor.hpp"
 #include "papilio/flight/model.hpp"
 #include "papilio/hal/clock.hpp"
@@ -64,6 +66,9 @@ struct Sculpture {
   hal::Clock* clock = nullptr;
   hal::DigitalIn* estop = nullptr;        ///< optional
   hal::DigitalOut* power_relay = nullptr; ///< optional
+  hal::DigitalIn* reset_button = nullptr; ///< optional: a press resets a latched e-stop
+  hal::DigitalOut* status_led = nullptr;  ///< optional: the safety state's blink pattern
+  std::vector<std::string> bus_names;     ///< the [[bus]] names, for messages (may be empty)
 };
 
 /// Sees every tick's sample, on the loop's thread; must not block or allocate.
@@ -104,12 +109,14 @@ class ControlLoop {
   /// From any thread or a signal handler: stop (park) at the next tick.
   void request_stop() { stop_requested_.store(true); }
   /// From any thread or a signal handler: latch the e-stop at the next tick.
-  void request_estop() { estop_requested_.store(true); }
+  void request_estop() { io_.request_estop(); }
   /// From any thread or a signal handler: reset a latched e-stop (ignored while it is held).
-  void request_reset() { reset_requested_.store(true); }
+  void request_reset() { io_.request_reset(); }
 
   const TickSample& sample() const { return sample_; }
   const SafetySupervisor& supervisor() const { return supervisor_; }
+  /// The buses' opening, servo power, the e-stop and reset inputs and the status LED.
+  const SafetyIo& safety_io() const { return io_; }
   const MotionLimiter& limiter() const { return limiter_; }
   const LatencyHistogram& lateness() const { return lateness_; }
   const LatencyHistogram& work() const { return work_; }
@@ -130,7 +137,6 @@ class ControlLoop {
   void begin_homing();
   void begin_stopping();
   void begin_running();
-  void set_power(bool on);
   void advance_joint_maneuver(double dt);
   void command_joints();
   void write_buses();
@@ -138,6 +144,7 @@ class ControlLoop {
   void fill_sample();
 
   Sculpture s_;
+  SafetyIo io_{s_};  // after s_, whose lines it drives
   LoopParams p_;
   flight::Maneuver joint_maneuver_;
   flight::Maneuver trial_;             // scratch for the time warp
@@ -153,7 +160,7 @@ class ControlLoop {
   std::vector<bool> feedback_ok_;
   TickSample sample_;
   LatencyHistogram lateness_, work_;
-  std::atomic<bool> stop_requested_{false}, estop_requested_{false}, reset_requested_{false};
+  std::atomic<bool> stop_requested_{false};
   std::int64_t start_ns_ = 0;
   std::int64_t loop_ns_ = 0;    // the tick's nominal time
   std::int64_t period_ns_ = 10000000;
@@ -162,7 +169,6 @@ class ControlLoop {
   std::int64_t last_tick_ns_ = 0;
   std::int64_t overruns_ = 0;
   int consecutive_overruns_ = 0;
-  bool power_ = false;
   bool stalled_ = false;
   bool deadline_set_ = false;
   int lost_bus_ = -1;

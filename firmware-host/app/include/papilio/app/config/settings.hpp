@@ -1,0 +1,99 @@
+#pragma once
+// Loading a sculpture config (TOML). Typed getters with bounds, after Klipper's configfile: every
+// error names the file, the line, the [section] and key, what is allowed, and how to fix it.
+#include <array>
+#include <memory>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <toml++/toml.h>
+
+#include "papilio/app/config/gpio_settings.hpp"
+#include "papilio/configfile/section.hpp"
+#include "papilio/hal/bus_backend.hpp"
+#include "papilio/control/joint.hpp"
+#include "papilio/control/limiter.hpp"
+#include "papilio/control/loop.hpp"
+#include "papilio/flight/model.hpp"
+
+namespace papilio::app {
+
+using configfile::closest_match;
+using configfile::ConfigError;
+using configfile::ConfigSection;
+
+/// How the loop reports, and how it asks the kernel for real time. Its period ([loop] period_s) is
+/// the control loop's own parameter: Settings::period_s().
+struct LoopSettings {
+  double status_interval_s = 0.25;  ///< status line refresh, wall-clock seconds
+  bool realtime = true;             ///< ask for SCHED_FIFO (a warning, not a failure, if refused)
+  int rt_priority = 50;
+  bool lock_memory = true;          ///< mlockall (a warning if refused)
+  int period_line = 0;              ///< where period_s (or [loop]) stands in the config, for messages
+};
+
+/// One [[bus]]: its name and type, and what its backend read from the rest of its keys.
+struct BusSettings {
+  std::string name;
+  std::string type;                              ///< a registered type: "sim", "modbus-tcp", ...
+  int channels = 16;                             ///< config->channel_count()
+  const hal::BusBackend* backend = nullptr;      ///< the registry's entry for `type`
+  std::shared_ptr<const hal::BusBackendConfig> config;  ///< what the backend read
+  int line = 0;
+
+  /// The backend's own settings as `T` (e.g. hal::modbus::BusConfig); null for another backend.
+  template <class T>
+  const T* config_as() const {
+    return hal::backend_config_as<T>(config);
+  }
+};
+
+/// The servo-bus backends this program has (backends.cpp: one registration line each).
+const hal::BusBackendRegistry& bus_backends();
+
+/// Trace CSV output.
+struct TraceSettings {
+  std::string path;     ///< empty: no trace unless --trace
+  int every_ticks = 1;  ///< one row every this many ticks
+};
+
+/// Everything a config sets.
+struct Settings {
+  std::string file;  ///< where it came from (empty for the built-in defaults)
+  flight::FlightParams flight;
+  std::optional<double> manual_speed;  ///< [maneuver] speed
+  double tempo = 1.0;                  ///< [maneuver] tempo
+  std::array<double, 2> altitude_band_m{0.5, 3.0};
+  LoopSettings loop;
+  TraceSettings trace;
+  std::vector<control::JointSpec> joints;
+  std::vector<int> joint_lines;     ///< where each [[joint]] starts, for later messages
+  std::vector<BusSettings> buses;
+  std::string calibration_file;     ///< absolute or relative to the working folder
+  bool calibration_found = false;   ///< false: every joint uses the nominal map
+  std::vector<control::Calibration> calibration;  ///< one per joint
+  control::LoopParams safety;       ///< [safety], and [loop] period_s
+  /// One tick, [loop] period_s; the model takes period / step substeps.
+  double period_s() const { return safety.period_s; }
+  control::LimiterParams limiter;
+  GpioSettings gpio;                ///< [gpio]: the lines and trigger behaviours (gpio_settings.cpp)
+};
+
+/// Reads a calibration file for `joints` (one Calibration each; nominal where a joint is absent).
+/// Throws ConfigError naming the file, line and key when it is corrupt.
+std::vector<control::Calibration> load_calibration(const std::string& path,
+                                                   const std::vector<control::JointSpec>& joints);
+
+/// The loop-rate check, the one that check, run and the bench all apply: an error naming [loop]
+/// period_s when the loop would ask a [[bus]] for more frames a second than its backend sustains
+/// (BusBackendConfig::frame_rate_bound_hz); nullopt when every bus keeps up.
+std::optional<ConfigError> loop_rate_error(const Settings& settings);
+
+/// Reads and validates a config file, with the [[bus]] types of `backends`. Throws ConfigError.
+Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends = bus_backends());
+
+}  // namespace papilio::app

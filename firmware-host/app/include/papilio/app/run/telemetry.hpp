@@ -1,0 +1,90 @@
+#pragma once
+// Telemetry off the loop's thread: the loop pushes each tick's sample into a bounded queue; a
+// thread of its own writes the trace, keeps the summary's statistics and prints the status line.
+#include <atomic>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "papilio/app/config/settings.hpp"
+#include "papilio/app/run/trace.hpp"
+#include "papilio/control/loop.hpp"
+#include "papilio/control/spsc_queue.hpp"
+
+namespace papilio::app {
+
+/// What the summary reports, gathered sample by sample.
+struct RunStats {
+  long samples = 0, running_samples = 0, outside_band = 0;
+  double z_min = 1e300, z_max = -1e300, speed_sum = 0, speed_max = 0, distance = 0, flap_sum = 0, stroke_sum = 0;
+  std::vector<long> arrivals;                    ///< per keypoint
+  std::vector<double> err_sq_sum, err_max;       ///< per joint, |cmd - fb| while running
+  std::vector<long> err_count;
+  double amp_scale_min = 1.0, tempo_scale_min = 1.0, amp_scale_sum = 0.0, tempo_scale_sum = 0.0;
+  int last_keypoint = 0;
+  flight::Vec3 last_pos{0, 0, 0};
+  bool have_last = false;
+};
+
+/// Work that belongs on the telemetry thread rather than in the tick (the service's watchdog and
+/// status file): called there between drains of the queue, every few milliseconds; must be quick.
+class TelemetryHook {
+ public:
+  virtual ~TelemetryHook() = default;
+  /// Called on the telemetry thread.
+  virtual void on_poll() = 0;
+};
+
+class Telemetry final : public control::TickObserver {
+ public:
+  /// `trace` may be null. `lockstep`: never drop a sample (the loop waits), so the trace is complete.
+  Telemetry(const Settings& settings, TraceWriter* trace, bool lockstep, bool status);
+  ~Telemetry() override;
+
+  void on_tick(const control::TickSample& sample) override;
+  /// Runs `hook` on the telemetry thread (set before start(); null: none).
+  void set_hook(TelemetryHook* hook) { hook_ = hook; }
+  /// Starts the thread.
+  void start();
+  /// Drains the queue and joins the thread.
+  void finish();
+
+  const RunStats& stats() const { return stats_; }
+  long dropped() const { return dropped_; }
+
+ private:
+  void consume(const control::TickSample& s);
+  void thread_main();
+
+  const Settings& settings_;
+  TraceWriter* trace_;
+  TelemetryHook* hook_ = nullptr;
+  bool lockstep_;
+  bool status_;
+  bool tty_;
+  control::SpscQueue<control::TickSample> queue_;
+  std::thread thread_;
+  std::atomic<bool> done_{false};
+  long dropped_ = 0;
+  long traced_ticks_ = 0;
+  control::TickSample last_seen_;  ///< for safety_notices
+  RunStats stats_;
+};
+
+/// A line for the operator about the safety chain (an e-stop, a refused reset, a reset): it goes
+/// to the log, and so to the journal, where a sculpture that runs for months is looked after.
+struct SafetyNotice {
+  bool warning = false;  ///< else info
+  std::string text;
+};
+
+/// What changed in the safety chain from `before` (the previous sample telemetry saw; a default
+/// one at the start) to `now`. In real time telemetry may drop samples, so an e-stop or a refused
+/// reset counts by the supervisor's counters, not by seeing the one tick the state changed.
+std::vector<SafetyNotice> safety_notices(const control::TickSample& before, const control::TickSample& now);
+
+/// The status line for a sample.
+std::string status_line(const control::TickSample& s, const Settings& settings, const RunStats& stats);
+
+}  // namespace papilio::app

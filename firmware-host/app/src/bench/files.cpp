@@ -1,0 +1,125 @@
+#include "papilio/app/bench/files.hpp"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+
+namespace papilio::app {
+
+namespace fs = std::filesystem;
+
+std::string format_calibration(const Settings& s, const std::vector<control::Calibration>& cal) {
+  std::string out = fmt::format(
+      "# papilio calibration for {}, written by `papilio bench`.\n"
+      "# min_us / max_us: the pulses (µs) at the joint's min_deg / max_deg, swapped when reversed = true (the\n"
+      "# pulse then falls as the angle rises); center_us: the pulse at 0°. The previous version is in .bak.\n"
+      "format = 1\n",
+      s.file.empty() ? std::string("this sculpture") : fs::path(s.file).filename().string());
+  for (std::size_t j = 0; j < s.joints.size() && j < cal.size(); ++j) {
+    const control::Calibration& c = cal[j];
+    if (c.nominal) continue;
+    out += fmt::format("\n[joint.{}]\nmin_us = {:.1f}\ncenter_us = {:.1f}\nmax_us = {:.1f}\nreversed = {}\n",
+                       s.joints[j].name, c.min_us, c.center_us, c.max_us, c.reversed ? "true" : "false");
+  }
+  return out;
+}
+
+void save_calibration(const Settings& s, const std::vector<control::Calibration>& cal, FileOps& ops) {
+  const std::string text = format_calibration(s, cal);
+  // What goes to the disk must be what `papilio run` will read back: check it through the loader
+  // itself, from a scratch copy, before the real file is touched.
+  {
+    const std::string probe = (fs::temp_directory_path() / fmt::format("papilio-calibration-check-{}.toml", ::getpid())).string();
+    std::FILE* f = std::fopen(probe.c_str(), "w");
+    bool ok = f != nullptr;
+    if (f) {
+      ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+      ok = std::fclose(f) == 0 && ok;
+    }
+    if (!ok)
+      throw std::runtime_error("cannot write a scratch copy to " + probe + " to check the calibration");
+    std::vector<control::Calibration> back;
+    try {
+      back = load_calibration(probe, s.joints);
+    } catch (const ConfigError& e) {
+      std::remove(probe.c_str());
+      throw std::logic_error(std::string("the calibration would not load back: ") + e.what());
+    }
+    std::remove(probe.c_str());
+    for (std::size_t j = 0; j < back.size(); ++j) {
+      if (cal[j].nominal) continue;
+      if (std::abs(back[j].min_us - cal[j].min_us) > 0.051 || std::abs(back[j].center_us - cal[j].center_us) > 0.051 ||
+          std::abs(back[j].max_us - cal[j].max_us) > 0.051 || back[j].reversed != cal[j].reversed)
+        throw std::logic_error(fmt::format("joint \"{}\" would not read back as written", s.joints[j].name));
+    }
+  }
+  write_file_atomically(s.calibration_file, text, {true, 0644}, ops);
+}
+
+bool mark_calibration(control::Calibration& cal, const control::JointSpec& js, Mark mark, double pulse_us,
+                      std::string& error) {
+  const double us = std::round(pulse_us * 10.0) / 10.0;  // no servo resolves finer
+  control::Calibration c = cal;
+  double* field = mark == Mark::center ? &c.center_us : ((mark == Mark::min) != c.reversed ? &c.min_us : &c.max_us);
+  *field = us;
+  c.nominal = false;
+  if (!(c.min_us < c.center_us && c.center_us < c.max_us)) {
+    const bool looks_reversed = (mark == Mark::min && us > c.center_us) || (mark == Mark::max && us < c.center_us);
+    const char* name = mark == Mark::min ? "min" : mark == Mark::max ? "max" : "center";
+    error = fmt::format(
+        "{} = {:.1f} µs for \"{}\" would give min_us {:.1f}, center_us {:.1f}, max_us {:.1f}, which must rise in "
+        "that order. Fix: {}",
+        name, us, js.name, c.min_us, c.center_us, c.max_us,
+        looks_reversed ? fmt::format("the pulse falls as this joint's angle rises: reverse it first (papilio bench "
+                                     "reverse {}, or r in bench interactive), then mark again",
+                                     js.name)
+                       : std::string("mark center first, then min and max on either side of it"));
+    return false;
+  }
+  cal = c;
+  return true;
+}
+
+std::string bench_state_path(const Settings& s) {
+  const fs::path config(s.file.empty() ? std::string("papilio.toml") : s.file);
+  return (config.parent_path() / (config.stem().string() + ".bench-state.toml")).string();
+}
+
+BenchState load_bench_state(const std::string& path, const std::vector<control::JointSpec>& joints,
+                            std::string& warning) {
+  BenchState st;
+  st.pulse_us.assign(joints.size(), std::nullopt);
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return st;
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    warning = fmt::format("{}:{}: the bench state is corrupt ({}); ignoring it, so joints without feedback start "
+                          "from their park pose. Fix: nothing (delete the file to silence this)",
+                          path, e.source().begin.line, e.description());
+    return st;
+  }
+  const toml::table* js = root["joint"].as_table();
+  if (!js) return st;
+  for (std::size_t j = 0; j < joints.size(); ++j) {
+    const auto v = (*js)[joints[j].name]["pulse_us"].value<double>();
+    if (v && std::isfinite(*v) && *v >= 100.0 && *v <= 3000.0) st.pulse_us[j] = *v;
+  }
+  return st;
+}
+
+void save_bench_state(const std::string& path, const std::vector<control::JointSpec>& joints, const BenchState& st) {
+  std::string out =
+      "# papilio bench state: the pulse each joint was last left at by `papilio bench`, so the next bench\n"
+      "# command starts from there. Not a config; deleting it is safe.\nformat = 1\n";
+  for (std::size_t j = 0; j < joints.size() && j < st.pulse_us.size(); ++j)
+    if (st.pulse_us[j]) out += fmt::format("\n[joint.{}]\npulse_us = {:.2f}\n", joints[j].name, *st.pulse_us[j]);
+  write_file_atomically(path, out, {false, 0644});
+}
+
+}  // namespace papilio::app

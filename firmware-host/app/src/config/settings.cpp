@@ -1,0 +1,366 @@
+#include "papilio/app/config/settings.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include "papilio/control/safety_io.hpp"
+
+namespace papilio::app {
+
+using flight::Vec3;
+
+namespace {
+
+void read_maneuver(ConfigSection& m, Settings& s) {
+  flight::ManeuverParams& p = s.flight.maneuver;
+  p.u_max_mps = m.get_double("u_max_mps", p.u_max_mps, 0.05, 50.0, "m/s");
+  p.sigma_steepness = m.get_double("sigma_steepness", p.sigma_steepness, 0.1, 100.0);
+  p.sigma_midpoint = m.get_double("sigma_midpoint", p.sigma_midpoint, 0.0, 1.0);
+  p.window_cycles = static_cast<int>(m.get_int("window_cycles", p.window_cycles, 1, flight::Maneuver::kMaxWindow));
+  p.blend_cycle_fraction = m.get_double("blend_cycle_fraction", p.blend_cycle_fraction, 0.01, 1.0);
+  p.blend_max_s = m.get_double("blend_max_s", p.blend_max_s, 0.001, 10.0, "s");
+  p.max_update_interval_s = m.get_double("max_update_interval_s", p.max_update_interval_s, 0.01, 60.0, "s");
+  s.manual_speed = m.get_optional_double("speed", 0.0, 1.0);
+  s.tempo = m.get_double("tempo", s.tempo, 0.0, 3.0);
+
+  std::vector<std::string_view> names(flight::kAngleNames.begin(), flight::kAngleNames.end());
+  for (int i = 0; i < flight::kAngleCount; ++i) {
+    auto sec = m.section(flight::kAngleNames[i]);
+    if (!sec) continue;
+    flight::AngleParams& a = p.angle[i];
+    a.freq_max_hz = sec->get_double("freq_max_hz", a.freq_max_hz, 0.0, 60.0, "Hz");
+    a.amp_pp_deg = sec->get_double("amp_pp_deg", a.amp_pp_deg, 0.0, 180.0, "deg");
+    a.phase_deg = sec->get_double("phase_deg", a.phase_deg, -360.0, 360.0, "deg");
+    a.mean_deg = sec->get_double("mean_deg", a.mean_deg, -90.0, 90.0, "deg");
+    const std::string follows =
+        sec->get_choice("follows", flight::kAngleNames[static_cast<int>(a.follows)], names);
+    a.follows = *flight::angle_from_name(follows);
+    sec->finish();
+  }
+  // An angle may follow only an angle that has its own accumulator: one hop, no cycles.
+  for (int i = 0; i < flight::kAngleCount; ++i) {
+    const int src = static_cast<int>(p.angle[i].follows);
+    if (src != i && static_cast<int>(p.angle[src].follows) != src) {
+      auto sec = m.section(flight::kAngleNames[i]);
+      const std::string msg = fmt::format(
+          "follows \"{}\", which itself follows \"{}\". Fix: follow \"{}\" directly, or give \"{}\" its own "
+          "accumulator (follows = \"{}\")",
+          flight::kAngleNames[src], flight::kAngleNames[static_cast<int>(p.angle[src].follows)],
+          flight::kAngleNames[static_cast<int>(p.angle[src].follows)], flight::kAngleNames[src],
+          flight::kAngleNames[src]);
+      if (sec) sec->fail("follows", msg);
+      m.fail(flight::kAngleNames[i], msg);
+    }
+    if (src == i && p.angle[i].freq_max_hz <= 0.0 && p.angle[i].amp_pp_deg > 0.0) {
+      auto sec = m.section(flight::kAngleNames[i]);
+      const std::string msg =
+          "has its own accumulator but freq_max_hz = 0, so it would never move. Fix: set freq_max_hz, or "
+          "follows = \"gamma\"";
+      if (sec) sec->fail("freq_max_hz", msg);
+      m.fail(flight::kAngleNames[i], msg);
+    }
+  }
+  m.finish();
+}
+
+void read_flight(ConfigSection& f, Settings& s) {
+  flight::FlightParams& p = s.flight;
+  p.species = *flight::species_from_name(f.get_choice("species", "monarch", {"monarch", "swallowtail"}));
+  p.mass_kg = f.get_double("mass_kg", 0.0, 0.0, 0.1, "kg");
+  p.wing_area_m2 = f.get_double("wing_area_m2", 0.0, 0.0, 0.1, "m²");
+  p.wing_triangles = static_cast<int>(f.get_int("wing_triangles", p.wing_triangles, 4, 200000));
+  if (p.wing_triangles % 2 != 0)
+    f.fail("wing_triangles", fmt::format("{} is odd, but left and right wings are mirror images. Fix: use {}",
+                                         p.wing_triangles, p.wing_triangles + 1));
+  p.lift_model = *flight::lift_model_from_name(f.get_choice("lift_model", "paper", {"paper", "dickinson"}));
+  p.air_density_kgpm3 = f.get_double("air_density_kgpm3", p.air_density_kgpm3, 0.1, 2.0, "kg/m³");
+  p.gravity_mps2.z() = -f.get_double("gravity_mps2", -p.gravity_mps2.z(), 0.0, 30.0, "m/s²");
+  p.wind_mps = f.get_vec3("wind_mps", p.wind_mps, -20.0, 20.0, "m/s");
+  p.dt_s = f.get_double("step_s", p.dt_s, 1e-5, 0.01, "s");
+  p.seed = static_cast<std::uint64_t>(f.get_int("seed", static_cast<long long>(p.seed), 0, INT64_MAX));
+  p.attraction_force_n = f.get_double("attraction_force_n", p.attraction_force_n, 0.0, 10.0, "N");
+  p.sensory_range_m = f.get_double("sensory_range_m", p.sensory_range_m, 0.01, 1000.0, "m");
+  p.max_yaw_rate_dps = f.get_double("max_yaw_rate_dps", p.max_yaw_rate_dps, 1.0, 100000.0, "deg/s");
+  if (f.has("ground_z_m") && f.get_bool("ground", true) == false) {
+    f.fail("ground_z_m", "is set but ground = false. Fix: remove one of them");
+  }
+  const bool ground = f.get_bool("ground", true);
+  p.ground_z_m = ground ? std::optional<double>(f.get_double("ground_z_m", 0.0, -1000.0, 1000.0, "m"))
+                        : std::nullopt;
+  if (auto v = f.section("vortex")) {
+    p.vortex_gain_n = v->get_double("gain_n", p.vortex_gain_n, 0.0, 10.0, "N");
+    p.vortex_scale_m = v->get_vec3("scale_m", p.vortex_scale_m, 1e-3, 1e4, "m");
+    p.vortex_scroll_per_s = v->get_vec3("scroll_per_s", p.vortex_scroll_per_s, -100.0, 100.0, "1/s");
+    v->finish();
+  }
+  f.finish();
+}
+
+void read_target(ConfigSection& t, Settings& s) {
+  flight::FlightParams& p = s.flight;
+  auto keypoints = t.get_vec3_list("keypoints_m", -1e4, 1e4, 1, "m");
+  const bool has_point = t.has("point_m");
+  if (keypoints && has_point)
+    t.fail("point_m", "and keypoints_m are both set. Fix: a flower is point_m, a path is keypoints_m; keep one");
+  if (has_point) keypoints = std::vector<Vec3>{t.get_vec3("point_m", Vec3::Zero(), -1e4, 1e4, "m")};
+  if (keypoints) p.path.keypoints = *keypoints;
+  p.path.arrival_radius_m = t.get_double("arrival_radius_m", p.path.arrival_radius_m, 0.001, 100.0, "m");
+  p.path.loop = t.get_bool("loop", p.path.loop);
+  p.start_position_m = t.get_vec3("start_m", p.path.keypoints.front(), -1e4, 1e4, "m");
+  p.start_heading_deg = t.get_double("start_heading_deg", p.start_heading_deg, -360.0, 360.0, "deg");
+  s.altitude_band_m = t.get_range("altitude_band_m", s.altitude_band_m, -1e4, 1e4, "m");
+  // Keypoints farther apart than the sensory range leave the butterfly unattracted (docs/model.md §6).
+  const auto& k = p.path.keypoints;
+  for (std::size_t i = 0; i + 1 < k.size() + (p.path.loop && k.size() > 2 ? 1 : 0); ++i) {
+    const Vec3& a = k[i];
+    const Vec3& b = k[(i + 1) % k.size()];
+    if ((b - a).norm() > p.sensory_range_m)
+      t.fail("keypoints_m",
+             fmt::format("keypoints {} and {} are {:.2f} m apart, beyond the sensory range of {:g} m, so "
+                         "nothing would pull the butterfly on. Fix: add a keypoint between them, or raise "
+                         "[flight] sensory_range_m",
+                         i + 1, (i + 1) % k.size() + 1, (b - a).norm(), p.sensory_range_m));
+  }
+  if ((k.front() - p.start_position_m).norm() > p.sensory_range_m)
+    t.fail("start_m", fmt::format("is {:.2f} m from the first keypoint, beyond the sensory range of {:g} m. "
+                                  "Fix: start closer, or raise [flight] sensory_range_m",
+                                  (k.front() - p.start_position_m).norm(), p.sensory_range_m));
+  t.finish();
+}
+
+bool valid_name(const std::string& n) {
+  if (n.empty() || n.size() > 40) return false;
+  return std::all_of(n.begin(), n.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; });
+}
+
+void read_buses(ConfigSection& top, Settings& s, const hal::BusBackendRegistry& backends) {
+  const std::vector<std::string_view> types = backends.types();
+  for (ConfigSection& b : top.section_array("bus")) {
+    BusSettings bus;
+    bus.line = b.line();
+    bus.name = b.get_string("name", "");
+    if (!valid_name(bus.name))
+      b.fail("name", "is missing or not a plain name. Fix: give each [[bus]] a name of letters, digits, _ or -, "
+                     "e.g. name = \"servos\"");
+    b.rename(fmt::format("bus \"{}\"", bus.name));
+    for (const auto& other : s.buses)
+      if (other.name == bus.name) b.fail("name", fmt::format("\"{}\" is used by two buses. Fix: rename one", bus.name));
+    bus.type = b.get_choice("type", "", types);
+    if (bus.type.empty()) {
+      std::string list;
+      for (std::size_t i = 0; i < types.size(); ++i)
+        list += fmt::format("{}\"{}\"", i == 0 ? "" : i + 1 == types.size() ? " or " : ", ", types[i]);
+      b.fail("type", fmt::format("is missing. Fix: type = {} (docs/config.md, [[bus]])", list));
+    }
+    bus.backend = backends.find(bus.type);
+    bus.config = bus.backend->read(b, bus.name, bus.type);  // beside the backend, in hal/<backend>/ or sim/
+    bus.channels = bus.config->channel_count();
+    b.finish();
+    s.buses.push_back(bus);
+  }
+}
+
+void read_joints(ConfigSection& top, Settings& s) {
+  std::vector<std::string_view> names(flight::kAngleNames.begin(), flight::kAngleNames.end());
+  std::map<std::pair<int, int>, std::string> used_channels;
+  for (ConfigSection& j : top.section_array("joint")) {
+    control::JointSpec js;
+    js.name = j.get_string("name", "");
+    if (!valid_name(js.name))
+      j.fail("name", "is missing or not a plain name. Fix: name = \"left_fore_flap\" (letters, digits, _ or -)");
+    j.rename(fmt::format("joint \"{}\"", js.name));
+    for (const auto& other : s.joints)
+      if (other.name == js.name) j.fail("name", fmt::format("\"{}\" names two joints. Fix: rename one", js.name));
+    const std::string angle = j.get_choice("angle", "", names);
+    if (angle.empty()) j.fail("angle", "is missing. Fix: name the maneuvering angle it follows, e.g. angle = \"gamma\"");
+    js.source = *flight::angle_from_name(angle);
+    js.side = j.get_choice("side", "center", {"left", "right", "center"});
+    js.sign = js.side == "right" ? -1.0 : 1.0;
+    js.offset_deg = j.get_double("offset_deg", 0.0, -180.0, 180.0, "deg");
+    if (s.buses.empty())
+      j.fail("bus", "has no bus to go to. Fix: add a [[bus]] (e.g. name = \"servos\", type = \"sim\")");
+    const std::string bus = j.get_string("bus", s.buses.front().name);
+    const auto it = std::find_if(s.buses.begin(), s.buses.end(), [&](const BusSettings& b) { return b.name == bus; });
+    if (it == s.buses.end()) j.fail("bus", fmt::format("\"{}\" is not a [[bus]] name. Fix: use one of the buses' names", bus));
+    js.bus = static_cast<int>(it - s.buses.begin());
+    js.channel = static_cast<int>(j.get_int("channel", -1, -1, it->channels - 1));
+    if (js.channel < 0) j.fail("channel", fmt::format("is missing. Fix: channel = 0 .. {}", it->channels - 1));
+    const auto key = std::make_pair(js.bus, js.channel);
+    if (used_channels.count(key))
+      j.fail("channel", fmt::format("{} on bus \"{}\" is already joint \"{}\". Fix: give each joint its own channel",
+                                    js.channel, bus, used_channels[key]));
+    used_channels[key] = js.name;
+    js.min_deg = j.get_double("min_deg", js.min_deg, -180.0, 0.0, "deg");
+    js.max_deg = j.get_double("max_deg", js.max_deg, 0.0, 180.0, "deg");
+    if (js.max_deg - js.min_deg < 1.0)
+      j.fail("max_deg", "leaves less than 1° of travel. Fix: widen min_deg .. max_deg");
+    js.max_velocity_dps = j.get_double("max_velocity_dps", js.max_velocity_dps, 1.0, 100000.0, "deg/s");
+    js.max_accel_dps2 = j.get_double("max_accel_dps2", js.max_accel_dps2, 1.0, 1e7, "deg/s²");
+    js.park_deg = j.get_optional_double("park_deg", js.min_deg, js.max_deg, "deg");
+    const double home = control::home_degrees(js, s.flight.maneuver);
+    if (home < js.min_deg || home > js.max_deg)
+      j.fail("offset_deg", fmt::format("puts the rest pose at {:.1f}°, outside min_deg .. max_deg ({:g} .. {:g}). Fix: "
+                                       "change offset_deg or the limits",
+                                       home, js.min_deg, js.max_deg));
+    j.finish();
+    s.joints.push_back(js);
+    s.joint_lines.push_back(j.line());
+  }
+}
+
+void read_safety(ConfigSection& f, Settings& s) {
+  control::LoopParams& p = s.safety;
+  p.bus_timeout_s = f.get_double("bus_timeout_s", p.bus_timeout_s, 0.001, 60.0, "s");
+  p.stall_s = f.get_double("stall_s", p.stall_s, 0.001, 60.0, "s");
+  p.max_consecutive_overruns = static_cast<int>(f.get_int("max_consecutive_overruns", p.max_consecutive_overruns, 1, 100000));
+  p.tracking_error_deg = f.get_double("tracking_error_deg", p.tracking_error_deg, 0.1, 360.0, "deg");
+  p.tracking_timeout_s = f.get_double("tracking_timeout_s", p.tracking_timeout_s, 0.0, 60.0, "s");
+  p.homing_fraction = f.get_double("homing_fraction", p.homing_fraction, 0.01, 1.0);
+  p.homing_min_s = f.get_double("homing_min_s", p.homing_min_s, 0.0, 600.0, "s");
+  p.stopping_fraction = f.get_double("stopping_fraction", p.stopping_fraction, 0.01, 1.0);
+  p.stopping_min_s = f.get_double("stopping_min_s", p.stopping_min_s, 0.0, 600.0, "s");
+  p.restart_after_reset = f.get_bool("restart_after_reset", p.restart_after_reset);
+  control::LimiterParams& l = s.limiter;
+  l.margin = f.get_double("limit_margin", l.margin, 0.1, 1.0);
+  l.prefer_tempo = f.get_choice("limit_prefer", "tempo", {"tempo", "amplitude"}) == "tempo";
+  l.min_tempo_scale = f.get_double("min_tempo_scale", l.min_tempo_scale, 0.0, 1.0);
+  f.finish();
+}
+
+}  // namespace
+
+namespace {
+std::vector<control::Calibration> load_calibration_defaults(const std::vector<control::JointSpec>& joints) {
+  std::vector<control::Calibration> out;
+  for (const auto& j : joints) out.push_back(control::nominal_calibration(j));
+  return out;
+}
+}  // namespace
+
+std::vector<control::Calibration> load_calibration(const std::string& path,
+                                                   const std::vector<control::JointSpec>& joints) {
+  std::vector<control::Calibration> out = load_calibration_defaults(joints);
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(path, static_cast<int>(e.source().begin.line), "",
+                      fmt::format("the calibration file is corrupt ({}). It was not replaced. Fix: restore it from "
+                                  "its backup ({}.bak) or recalibrate with papilio bench",
+                                  e.description(), path));
+  }
+  ConfigSection top(path, "", &root, 1);
+  const long long format = top.get_int("format", 0, 1, 1);
+  if (format != 1) top.fail("format", "is missing. Fix: this file was not written by papilio bench; recalibrate");
+  if (auto js = top.section("joint")) {
+    std::vector<std::string> names;
+    for (const auto& j : joints) names.push_back(j.name);
+    for (std::size_t i = 0; i < joints.size(); ++i) {
+      auto c = js->section(joints[i].name);
+      if (!c) continue;
+      control::Calibration& cal = out[i];
+      cal.min_us = c->get_double("min_us", cal.min_us, 100.0, 3000.0, "µs");
+      cal.center_us = c->get_double("center_us", cal.center_us, 100.0, 3000.0, "µs");
+      cal.max_us = c->get_double("max_us", cal.max_us, 100.0, 3000.0, "µs");
+      cal.reversed = c->get_bool("reversed", false);
+      cal.nominal = false;
+      if (!(cal.min_us < cal.center_us && cal.center_us < cal.max_us))
+        c->fail("center_us", fmt::format("needs min_us < center_us < max_us, but they are {:g}, {:g}, {:g}. Fix: "
+                                         "recalibrate the joint with papilio bench",
+                                         cal.min_us, cal.center_us, cal.max_us));
+      c->finish();
+    }
+    js->finish();  // a calibration for a joint the config does not have
+  }
+  top.finish();
+  return out;
+}
+
+std::optional<ConfigError> loop_rate_error(const Settings& s) {
+  for (const BusSettings& b : s.buses) {
+    const double most = b.config->frame_rate_bound_hz();
+    const auto excess = control::rate_excess(s.period_s(), most, b.name);  // the rule SafetyIo::open applies
+    if (!excess) continue;
+    // Without a [loop] section the loop runs at the default period: point at the bus instead.
+    const bool set = s.loop.period_line > 0;
+    std::string text = *excess;
+    if (!set) text.insert(text.find(" s asks") + 2, " (the default)");
+    return ConfigError(s.file, set ? s.loop.period_line : b.line, "loop.period_s",
+                       fmt::format("{}. Fix: {} period_s to at least {:.4g} s", text,
+                                   set ? "raise" : "add a [loop] section with", 1.0 / most));
+  }
+  return std::nullopt;
+}
+
+Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    const int line = static_cast<int>(e.source().begin.line);
+    if (line == 0)
+      throw ConfigError(path, 0, "", fmt::format("cannot read the config: {}. Fix: check the path", e.description()));
+    throw ConfigError(path, line, "", fmt::format("not valid TOML: {}. Fix: correct the syntax on that line",
+                                                  e.description()));
+  }
+  Settings s;
+  s.file = path;
+  ConfigSection top(path, "", &root, 1);
+  const std::string calibration = top.get_string("calibration_file", "");
+
+  // Sections are read in an order that lets later ones check against earlier ones.
+  if (auto f = top.section("flight")) read_flight(*f, s);
+  if (auto m = top.section("maneuver")) read_maneuver(*m, s);
+  if (auto t = top.section("target")) read_target(*t, s);
+  auto loop = top.section("loop");
+  if (loop) {
+    s.loop.period_line = loop->line();
+    if (loop->has("period_s")) s.loop.period_line = loop->line_of("period_s");
+    s.safety.period_s = loop->get_double("period_s", s.safety.period_s, 1e-4, 1.0, "s");
+    s.loop.status_interval_s = loop->get_double("status_interval_s", s.loop.status_interval_s, 0.01, 3600.0, "s");
+    s.loop.realtime = loop->get_bool("realtime", s.loop.realtime);
+    s.loop.rt_priority = static_cast<int>(loop->get_int("rt_priority", s.loop.rt_priority, 1, 99));
+    s.loop.lock_memory = loop->get_bool("lock_memory", s.loop.lock_memory);
+    loop->finish();
+  }
+  // The loop runs whole model steps per tick, so the trace is the same at any pace.
+  const double substeps = s.period_s() / s.flight.dt_s;
+  if (substeps < 0.5 || std::abs(substeps - std::round(substeps)) > 1e-6) {
+    const std::string msg = fmt::format(
+        "{:g} s is not a whole number of model steps ([flight] step_s = {:g} s). Fix: use a multiple of the "
+        "step, e.g. period_s = {:g}",
+        s.period_s(), s.flight.dt_s, std::max(1.0, std::round(substeps)) * s.flight.dt_s);
+    if (loop) loop->fail("period_s", msg);
+    top.fail("loop", msg);
+  }
+  if (auto t = top.section("trace")) {
+    s.trace.path = t->get_string("path", "");
+    s.trace.every_ticks = static_cast<int>(t->get_int("every_ticks", s.trace.every_ticks, 1, 1000000));
+    t->finish();
+  }
+  if (auto f = top.section("safety")) read_safety(*f, s);
+  s.gpio.file = path;
+  if (auto g = top.section("gpio")) read_gpio(*g, s);  // gpio_settings.cpp
+  read_buses(top, s, backends);
+  read_joints(top, s);
+  top.finish();
+  if (auto e = loop_rate_error(s)) throw *e;
+
+  // The calibration lives in its own file beside the config, written only by papilio bench.
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(path).parent_path();
+  fs::path cal = calibration.empty() ? fs::path(path).replace_extension(".calibration.toml") : fs::path(calibration);
+  if (cal.is_relative() && !calibration.empty()) cal = dir / cal;
+  s.calibration_file = cal.string();
+  std::error_code ec;
+  s.calibration_found = fs::exists(cal, ec);
+  s.calibration = s.calibration_found ? load_calibration(s.calibration_file, s.joints)
+                                      : load_calibration_defaults(s.joints);
+  return s;
+}
+
+}  // namespace papilio::app

@@ -1,0 +1,350 @@
+#include "papilio/app/run/run.hpp"
+
+#include <fmt/format.h>
+#include <sched.h>
+#include <spdlog/spdlog.h>
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+
+#include "papilio/app/tools/plot.hpp"
+#include "papilio/app/run/service.hpp"
+#include "papilio/app/run/stop_signals.hpp"
+#include "papilio/app/hardware/gpio_world.hpp"
+#include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/telemetry.hpp"
+#include "papilio/app/run/trace.hpp"
+#include "papilio/control/loop.hpp"
+
+namespace papilio::app {
+
+namespace {
+
+// Applies scheduled events on the loop's thread, between ticks, so lockstep runs stay deterministic,
+// and ends the run at its duration. The first of a run's tick observers.
+class RunDriver final : public control::TickObserver {
+ public:
+  RunDriver(control::ControlLoop& loop, Hardware& world, const Settings& s, std::vector<SimEvent> events,
+            std::optional<double> duration)
+      : loop_(loop), world_(world), settings_(s), events_(std::move(events)), duration_(duration) {
+    std::stable_sort(events_.begin(), events_.end(), [](const SimEvent& a, const SimEvent& b) { return a.t_s < b.t_s; });
+  }
+
+  void on_tick(const control::TickSample& s) override {
+    // The next tick's nominal time, for the simulated hardware.
+    world_.advance_to(loop_.loop_elapsed_ns() + static_cast<std::int64_t>(std::llround(settings_.period_s() * 1e9)));
+    while (next_event_ < events_.size() && events_[next_event_].t_s <= s.t_s + 1e-9) apply(events_[next_event_++]);
+    if (duration_ && s.t_s + 1e-9 >= *duration_) loop_.request_stop();
+  }
+
+ private:
+  int joint_index(const std::string& name) const {
+    for (std::size_t j = 0; j < settings_.joints.size(); ++j)
+      if (settings_.joints[j].name == name) return static_cast<int>(j);
+    return -1;
+  }
+
+  void apply(const SimEvent& e) {
+    const std::string& a = e.action;
+    if (a == "estop") {
+      if (world_.estop()) world_.estop()->press();
+      else loop_.request_estop();
+    } else if (a == "release") {
+      if (world_.estop()) world_.estop()->release();
+    } else if (a == "reset") {
+      // Through the simulated reset button when the config has one, as a real one would.
+      if (auto* button = world_.gpio().sim_reset()) {
+        button->press();
+        button->release();
+      } else {
+        loop_.request_reset();
+      }
+    } else if (a == "stop") {
+      loop_.request_stop();
+    } else if (a == "bus-dead" || a == "bus-alive") {
+      for (std::size_t b = 0; b < world_.bus_count(); ++b)
+        if (auto* sim = world_.sim_bus(b)) sim->set_dead(a == "bus-dead");
+    } else if (a.rfind("trigger:", 0) == 0) {
+      // A visitor passes a simulated trigger input: a press and a release.
+      if (auto* in = world_.gpio().sim_trigger(a.substr(8))) {
+        in->press();
+        in->release();
+      }
+    } else if (a.rfind("freeze:", 0) == 0 || a.rfind("dead:", 0) == 0) {
+      const bool freeze = a[0] == 'f';
+      const int j = joint_index(a.substr(a.find(':') + 1));
+      if (j < 0) return;
+      const auto& js = settings_.joints[static_cast<std::size_t>(j)];
+      auto* bus = world_.sim_bus(static_cast<std::size_t>(js.bus));
+      if (!bus) return;  // faults are injected into simulated boards only
+      if (freeze) bus->freeze_feedback(js.channel, true);
+      else bus->set_channel_dead(js.channel, true);
+    }
+  }
+
+  control::ControlLoop& loop_;
+  Hardware& world_;
+  const Settings& settings_;
+  std::vector<SimEvent> events_;
+  std::size_t next_event_ = 0;
+  std::optional<double> duration_;
+};
+
+// Real-time scheduling and locked memory, where the system allows them.
+void ask_for_realtime(const LoopSettings& l) {
+  if (l.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    spdlog::warn("papilio run: warning: cannot lock memory ({}); carrying on. Fix: run as a service with "
+                 "LimitMEMLOCK=infinity, or as root", std::strerror(errno));
+  if (l.realtime) {
+    sched_param sp{};
+    sp.sched_priority = l.rt_priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+      spdlog::warn("papilio run: warning: no real-time priority (SCHED_FIFO {}: {}); carrying on. Fix: run "
+                   "as a service with LimitRTPRIO={}, or as root",
+                   l.rt_priority, std::strerror(errno), l.rt_priority);
+  }
+}
+
+std::string us(std::int64_t ns) { return fmt::format("{:.1f}", static_cast<double>(ns) * 1e-3); }
+
+void print_summary(const Settings& s, const control::ControlLoop& loop, const Telemetry& tel, double wall_s,
+                   const TraceWriter* trace, Hardware& world) {
+  const RunStats& st = tel.stats();
+  const auto& sample = loop.sample();
+  const double sim_s = sample.t_s;
+  const long n = std::max(1L, st.running_samples);
+  std::printf("summary: %.1f s in %.2f s wall (%.0fx real time), ended %s%s\n", sim_s, wall_s,
+              wall_s > 0 ? sim_s / wall_s : 0.0, std::string(control::to_string(sample.state)).c_str(),
+              loop.supervisor().reason() == control::StopReason::none
+                  ? ""
+                  : fmt::format(" ({})", control::to_string(loop.supervisor().reason())).c_str());
+  long visited = 0, arrivals = 0;
+  std::string per;
+  for (std::size_t i = 0; i < st.arrivals.size(); ++i) {
+    visited += st.arrivals[i] > 0;
+    arrivals += st.arrivals[i];
+    per += fmt::format("{}{}", i ? " " : "", st.arrivals[i]);
+  }
+  const std::size_t kp = st.arrivals.size();
+  std::printf("  keypoints  %ld of %zu reached, %ld arrivals (%.1f laps); per keypoint: %s\n", visited, kp, arrivals,
+              static_cast<double>(arrivals) / static_cast<double>(std::max<std::size_t>(kp, 1)), per.c_str());
+  std::printf("  altitude   %.2f .. %.2f m, band %.2f .. %.2f m, outside %.1f%% of the time\n", st.z_min, st.z_max,
+              s.altitude_band_m[0], s.altitude_band_m[1], 100.0 * st.outside_band / std::max(1L, st.samples));
+  std::printf("  speed      mean %.2f m/s, max %.2f m/s, distance %.1f m\n", st.speed_sum / n, st.speed_max, st.distance);
+  std::printf("  flapping   mean %.1f Hz, stroke %.0f° peak to peak (the model's)\n", st.flap_sum / n, st.stroke_sum / n);
+  if (!s.joints.empty()) {
+    std::printf("  limiter    tempo x%.3f (min x%.3f), amplitude x%.3f (min x%.3f), guard clips %ld\n",
+                st.tempo_scale_sum / n, st.tempo_scale_min, st.amp_scale_sum / n, st.amp_scale_min, loop.guard_clips());
+    std::printf("  tracking   |cmd - fb| while running, rms / max (deg):\n");
+    for (std::size_t j = 0; j < s.joints.size(); ++j) {
+      const long c = std::max(1L, st.err_count[j]);
+      std::printf("    %-18s %6.2f / %6.2f%s\n", s.joints[j].name.c_str(), std::sqrt(st.err_sq_sum[j] / c), st.err_max[j],
+                  st.err_count[j] == 0 ? "  (no feedback)" : "");
+    }
+  }
+  const auto& w = loop.work();
+  const auto& l = loop.lateness();
+  std::printf("  loop       %lld ticks, %lld overruns, e-stops %d; tick work p50 %s p99 %s max %s µs; "
+              "wake-up lateness p50 %s p99 %s max %s µs\n",
+              static_cast<long long>(sample.tick), static_cast<long long>(loop.overruns()), loop.supervisor().estops(),
+              us(w.percentile(0.5)).c_str(), us(w.percentile(0.99)).c_str(), us(w.max()).c_str(),
+              us(l.percentile(0.5)).c_str(), us(l.percentile(0.99)).c_str(), us(l.max()).c_str());
+  for (std::size_t b = 0; b < world.bus_count(); ++b) {
+    const hal::BusHealth h = world.bus(b).health();
+    std::printf("  bus        \"%s\": %llu frames ok, %llu timeouts, %llu io errors, %llu protocol errors, %llu "
+                "reconnects, %llu frames replaced before sending\n",
+                s.buses[b].name.c_str(), static_cast<unsigned long long>(h.frames_ok),
+                static_cast<unsigned long long>(h.timeouts), static_cast<unsigned long long>(h.io_errors),
+                static_cast<unsigned long long>(h.protocol_errors), static_cast<unsigned long long>(h.reconnects),
+                static_cast<unsigned long long>(h.dropped_frames));
+  }
+  if (tel.dropped() > 0) std::printf("  telemetry  %ld samples dropped (the trace has gaps)\n", tel.dropped());
+  if (trace) std::printf("  trace      %s (%ld rows)\n", trace->path().c_str(), trace->rows());
+}
+
+}  // namespace
+
+std::optional<SimEvent> parse_sim_event(const std::string& text, std::string& error) {
+  const auto colon = text.find(':');
+  SimEvent e;
+  try {
+    std::size_t used = 0;
+    e.t_s = std::stod(text.substr(0, colon), &used);
+    if (used != colon) throw std::invalid_argument("time");
+  } catch (const std::exception&) {
+    error = fmt::format("\"{}\": expected TIME:ACTION, e.g. 30:estop", text);
+    return std::nullopt;
+  }
+  e.action = colon == std::string::npos ? "" : text.substr(colon + 1);
+  static const char* plain[] = {"estop", "release", "reset", "stop", "bus-dead", "bus-alive"};
+  const bool known = std::any_of(std::begin(plain), std::end(plain), [&](const char* p) { return e.action == p; }) ||
+                     e.action.rfind("freeze:", 0) == 0 || e.action.rfind("dead:", 0) == 0 ||
+                     e.action.rfind("trigger:", 0) == 0;
+  if (!known || e.t_s < 0) {
+    error = fmt::format("\"{}\": unknown action. Use estop, release, reset, stop, bus-dead, bus-alive, "
+                        "freeze:JOINT, dead:JOINT or trigger:NAME after a time in seconds",
+                        text);
+    return std::nullopt;
+  }
+  return e;
+}
+
+int run_flight(const Settings& settings_in, const RunOptions& opt) {
+  Settings settings = settings_in;
+  if (opt.period_s) settings.safety.period_s = *opt.period_s;
+  for (const SimEvent& e : opt.events) {
+    const auto name = e.action.substr(e.action.find(':') + 1);
+    if ((e.action.rfind("freeze:", 0) == 0 || e.action.rfind("dead:", 0) == 0) &&
+        std::none_of(settings.joints.begin(), settings.joints.end(), [&](const auto& j) { return j.name == name; })) {
+      spdlog::error("papilio run: --sim-event {}: no joint named \"{}\" in {}", e.action, name, settings.file);
+      return 2;
+    }
+    if (e.action.rfind("trigger:", 0) == 0 &&
+        (settings.gpio.backend != "sim" ||
+         std::none_of(settings.gpio.triggers.begin(), settings.gpio.triggers.end(),
+                      [&](const auto& t) { return t.behaviour.name == name; }))) {
+      spdlog::error("papilio run: --sim-event {}: no simulated [[gpio.trigger]] named \"{}\" in {}. Fix: add one "
+                    "(docs/gpio.md) with [gpio] backend = \"sim\"",
+                    e.action, name, settings.file);
+      return 2;
+    }
+  }
+
+  flight::FlightModel model(settings.flight);
+  model.set_manual_speed(opt.speed ? opt.speed : settings.manual_speed);
+  model.set_tempo(opt.tempo.value_or(settings.tempo));
+  std::unique_ptr<Hardware> world_ptr;
+  try {
+    world_ptr = std::make_unique<Hardware>(settings, opt.fast);
+  } catch (const std::exception& e) {
+    spdlog::error("papilio run: {}", e.what());
+    return 1;
+  }
+  Hardware& world = *world_ptr;
+  // The loop never asks a bus for more frames than it can take (papilio check shows the rates); the
+  // config passed this check, --period-ms may not.
+  if (const auto e = loop_rate_error(settings)) {
+    spdlog::error("papilio run: {}", e->what());
+    return 2;
+  }
+  control::ControlLoop loop(world.sculpture(model), settings.safety, settings.limiter);
+
+  std::string trace_path = opt.trace_path.empty() ? settings.trace.path : opt.trace_path;
+  if (trace_path.empty() && !opt.plot_path.empty()) {
+    const auto dot = opt.plot_path.rfind('.');
+    trace_path = (dot == std::string::npos ? opt.plot_path : opt.plot_path.substr(0, dot)) + ".csv";
+  }
+  if (opt.latency_test) trace_path.clear();
+  std::unique_ptr<TraceWriter> trace;
+  try {
+    std::vector<std::string> names;
+    for (const auto& j : settings.joints) names.push_back(j.name);
+    if (!trace_path.empty()) trace = std::make_unique<TraceWriter>(trace_path, names);
+  } catch (const std::exception& e) {
+    spdlog::error("papilio run: {}", e.what());
+    return 1;
+  }
+
+  const flight::FlightParams& fp = settings.flight;
+  const auto speed = opt.speed ? opt.speed : settings.manual_speed;
+  std::printf("papilio run: %s, %d wing triangles, seed %llu, %zu joints on %zu bus%s, %g Hz loop, %s%s\n",
+              std::string(flight::species_info(fp.species).name).c_str(), model.wings().triangle_count(),
+              static_cast<unsigned long long>(fp.seed), settings.joints.size(), settings.buses.size(),
+              settings.buses.size() == 1 ? "" : "es", 1.0 / settings.period_s(),
+              opt.fast ? "lockstep (--fast)" : "real time", speed ? fmt::format(", manual speed {:g}", *speed).c_str() : "");
+  if (!world.gpio().banner().empty()) std::printf("  gpio       %s\n", world.gpio().banner().c_str());
+  std::fflush(stdout);
+
+  std::string error;
+  if (!loop.start(error)) {
+    spdlog::error("papilio run: {}", error);
+    return 1;
+  }
+  if (!opt.fast) ask_for_realtime(settings.loop);
+  Telemetry telemetry(settings, trace.get(), opt.fast, opt.status && !opt.latency_test);
+  // Under systemd: READY=1, the watchdog petted while the loop ticks, the status file.
+  SystemdNotifier notifier;
+  ServiceMonitor service(loop, settings, notifier, service_status_path());
+  telemetry.set_hook(&service);
+  RunDriver driver(loop, world, settings, opt.events, opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s);
+  TriggerDriver triggers(world.gpio(), model, settings, speed);  // the visitors at [[gpio.trigger]]
+  // In this order after each tick: the events and the duration, the triggers, the service, telemetry.
+  control::TickObservers observers{&driver, &triggers, &service, &telemetry};
+  telemetry.start();
+  // SIGINT and SIGTERM park the sculpture, SIGUSR1 latches the e-stop, SIGUSR2 is the reset.
+  std::optional<SignalRoute<control::ControlLoop>> signals;
+  signals.emplace(loop);
+  service.ready();
+  const auto wall_start = std::chrono::steady_clock::now();
+  loop.run(-1, &observers);
+  signals.reset();
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  telemetry.finish();
+  service.finish();
+
+  int code = 0;
+  if (trace) {
+    try {
+      trace->close();
+    } catch (const std::exception& e) {
+      spdlog::error("papilio run: {}", e.what());
+      code = 1;
+    }
+  }
+  if (opt.latency_test) {
+    const auto& l = loop.lateness();
+    std::printf("latency test: %llu wake-ups at %g Hz over %.1f s; lateness p50 %s µs, p99 %s µs, p99.9 %s µs, max %s "
+                "µs; %lld overruns\n",
+                static_cast<unsigned long long>(l.count()), 1.0 / settings.period_s(), wall_s,
+                us(l.percentile(0.5)).c_str(), us(l.percentile(0.99)).c_str(), us(l.percentile(0.999)).c_str(),
+                us(l.max()).c_str(), static_cast<long long>(loop.overruns()));
+    return code;
+  }
+  print_summary(settings, loop, telemetry, wall_s, trace.get(), world);
+
+  const control::StopReason why = loop.supervisor().reason();
+  if (why == control::StopReason::bus_lost) {
+    const int b = std::max(0, loop.lost_bus());
+    spdlog::error("papilio run: controlled stop: bus \"{}\" stopped answering for longer than [safety] bus_timeout_s = "
+                  "{:g} s. The sculpture was parked. Fix: check the bus's cable and power, then run again",
+                  settings.buses.empty() ? "?" : settings.buses[static_cast<std::size_t>(b)].name,
+                  settings.safety.bus_timeout_s);
+    code = 1;
+  } else if (why == control::StopReason::tracking_lost) {
+    const int j = std::max(0, loop.lost_joint());
+    spdlog::error("papilio run: controlled stop: joint \"{}\" was on average more than [safety] tracking_error_deg = "
+                  "{:g}° from its command over {:g} s (a stalled or unplugged servo, or frozen feedback). The sculpture was parked. "
+                  "Fix: check that servo and its linkage, then run again",
+                  settings.joints.empty() ? "?" : settings.joints[static_cast<std::size_t>(j)].name,
+                  settings.safety.tracking_error_deg, settings.safety.tracking_timeout_s);
+    code = 1;
+  } else if (why == control::StopReason::loop_stalled || why == control::StopReason::overruns) {
+    spdlog::error("papilio run: controlled stop: the control loop {}. The sculpture was parked. Fix: lower the load on "
+                  "the board, or raise [loop] period_s",
+                  why == control::StopReason::loop_stalled ? "stalled" : "overran its period repeatedly");
+    code = 1;
+  }
+  if (code == 0 && !opt.plot_path.empty() && trace) {
+    try {
+      PlotOptions po;
+      po.title = fmt::format("papilio: {} flight, {:.0f} s", flight::species_info(fp.species).name,
+                             loop.sample().t_s);
+      plot_trace(trace_path, opt.plot_path, po);
+      std::printf("  plot       %s\n", opt.plot_path.c_str());
+    } catch (const std::exception& e) {
+      spdlog::error("papilio run: {}", e.what());
+      code = 1;
+    }
+  }
+  std::fflush(stdout);
+  return code;
+}
+
+}  // namespace papilio::app

@@ -1,0 +1,148 @@
+#include "papilio/app/run/status.hpp"
+
+#include <fmt/format.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <sstream>
+#include <toml++/toml.h>
+
+namespace papilio::app {
+
+namespace {
+
+constexpr std::int64_t kStaleAfterS = 10;  // the service rewrites the file every second
+
+std::string uptime_text(double s) {
+  const auto t = static_cast<long long>(s);
+  if (t < 60) return fmt::format("{} s", t);
+  if (t < 3600) return fmt::format("{} min {:02} s", t / 60, t % 60);
+  if (t < 86400) return fmt::format("{} h {:02} min", t / 3600, (t / 60) % 60);
+  return fmt::format("{} d {:02} h", t / 86400, (t / 3600) % 24);
+}
+
+// The fix a person needs when no service answers.
+constexpr const char* kStartFix = "Fix: start it with `sudo systemctl start papilio`; `journalctl -u papilio` says why it stopped";
+
+}  // namespace
+
+std::string format_status(const StatusSnapshot& s, const StatusInfo& info, std::int64_t now_unix, double uptime_s) {
+  toml::table t{
+      {"pid", static_cast<std::int64_t>(info.pid)},
+      {"version", info.version},
+      {"config", info.config},
+      {"started_unix", info.started_unix},
+      {"updated_unix", now_unix},
+      {"uptime_s", uptime_s},
+      {"state", std::string(control::to_string(s.state))},
+      {"stop_reason", std::string(control::to_string(s.reason))},
+      {"estops", s.estops},
+      {"ticks", s.tick},
+      {"loop_s", s.loop_s},
+      {"period_s", info.period_s},
+      {"overruns", s.overruns},
+      {"max_lateness_us", static_cast<double>(s.max_lateness_ns) * 1e-3},
+      {"guard_clips", static_cast<std::int64_t>(s.guard_clips)},
+      {"buses", s.buses},
+  };
+  toml::array buses;
+  for (int b = 0; b < s.buses && b < kStatusBuses; ++b) {
+    const hal::BusHealth& h = s.bus[static_cast<std::size_t>(b)];
+    const auto i = static_cast<std::size_t>(b);
+    buses.push_back(toml::table{
+        {"name", i < info.bus_names.size() ? info.bus_names[i] : fmt::format("bus {}", b)},
+        {"type", i < info.bus_types.size() ? info.bus_types[i] : std::string("?")},
+        {"frames_ok", static_cast<std::int64_t>(h.frames_ok)},
+        {"timeouts", static_cast<std::int64_t>(h.timeouts)},
+        {"io_errors", static_cast<std::int64_t>(h.io_errors)},
+        {"protocol_errors", static_cast<std::int64_t>(h.protocol_errors)},
+        {"reconnects", static_cast<std::int64_t>(h.reconnects)},
+        {"dropped_frames", static_cast<std::int64_t>(h.dropped_frames)},
+        {"failing_for_s", static_cast<double>(h.failing_for_ns) * 1e-9},
+    });
+  }
+  t.insert("bus", std::move(buses));
+  std::ostringstream out;
+  out << "# papilio status: rewritten once a second by the running service, read by `papilio status`\n" << t << "\n";
+  return out.str();
+}
+
+int print_status(const std::filesystem::path& path, std::int64_t now_unix) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    std::fprintf(stderr, "papilio status: no papilio service is running: %s does not exist. %s\n", path.c_str(),
+                 kStartFix);
+    return 1;
+  }
+  toml::table t;
+  try {
+    t = toml::parse_file(path.string());
+  } catch (const toml::parse_error& e) {
+    std::fprintf(stderr, "papilio status: %s:%u: not a papilio status file (%s). Fix: restart the service\n",
+                 path.c_str(), e.source().begin.line, std::string(e.description()).c_str());
+    return 1;
+  }
+  const auto pid = t["pid"].value_or<std::int64_t>(0);
+  if (pid <= 0 || (kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
+    std::fprintf(stderr, "papilio status: no papilio service is running: %s was left by pid %lld, which has exited. %s\n",
+                 path.c_str(), static_cast<long long>(pid), kStartFix);
+    return 1;
+  }
+  const auto i64 = [&](const char* key) { return t[key].value_or<std::int64_t>(0); };
+  const auto f64 = [&](const char* key) { return t[key].value_or<double>(0.0); };
+  const auto str = [&](const char* key) { return t[key].value_or<std::string>("?"); };
+  const double period = f64("period_s");
+  std::printf("papilio status: %s, up %s (pid %lld, papilio %s)\n", str("state").c_str(), uptime_text(f64("uptime_s")).c_str(),
+              static_cast<long long>(pid), str("version").c_str());
+  std::printf("  config      %s\n", str("config").c_str());
+  std::printf("  supervisor  %s, stop reason %s, e-stops %lld\n", str("state").c_str(), str("stop_reason").c_str(),
+              static_cast<long long>(i64("estops")));
+  std::printf("  loop        %lld ticks at %g Hz (%.1f s), %lld overruns, worst wake-up %.1f µs late, guard clips %lld\n",
+              static_cast<long long>(i64("ticks")), period > 0 ? 1.0 / period : 0.0, f64("loop_s"),
+              static_cast<long long>(i64("overruns")), f64("max_lateness_us"), static_cast<long long>(i64("guard_clips")));
+  if (const toml::array* buses = t["bus"].as_array()) {
+    for (const auto& node : *buses) {
+      const toml::table* b = node.as_table();
+      if (!b) continue;
+      const auto n = [&](const char* key) { return static_cast<long long>((*b)[key].value_or<std::int64_t>(0)); };
+      std::printf("  bus         \"%s\" (%s): %lld frames ok, %lld timeouts, %lld io errors, %lld protocol errors, "
+                  "%lld reconnects, %lld frames replaced before sending%s\n",
+                  (*b)["name"].value_or<std::string>("?").c_str(), (*b)["type"].value_or<std::string>("?").c_str(),
+                  n("frames_ok"), n("timeouts"), n("io_errors"), n("protocol_errors"), n("reconnects"),
+                  n("dropped_frames"),
+                  (*b)["failing_for_s"].value_or(0.0) > 0
+                      ? fmt::format(", failing for {:.1f} s", (*b)["failing_for_s"].value_or(0.0)).c_str()
+                      : "");
+    }
+  }
+  const std::int64_t age = now_unix - i64("updated_unix");
+  std::printf("  updated     %lld s ago (%s)\n", static_cast<long long>(age), path.c_str());
+  std::fflush(stdout);
+  if (age > kStaleAfterS) {
+    std::fprintf(stderr,
+                 "papilio status: the service (pid %lld) has not updated %s for %lld s: its telemetry thread is stuck "
+                 "or the loop has hung. Fix: `journalctl -u papilio`; systemd's watchdog restarts a hung loop\n",
+                 static_cast<long long>(pid), path.c_str(), static_cast<long long>(age));
+    return 1;
+  }
+  return 0;
+}
+
+std::optional<std::filesystem::path> service_status_path() {
+  const char* dir = std::getenv("RUNTIME_DIRECTORY");
+  if (!dir || !*dir) return std::nullopt;
+  // systemd lists several folders separated by colons when a unit asks for several; ours asks for one.
+  std::string first(dir);
+  first = first.substr(0, first.find(':'));
+  return std::filesystem::path(first) / "status.toml";
+}
+
+std::filesystem::path default_status_file() {
+  return service_status_path().value_or(std::filesystem::path("/run/papilio/status.toml"));
+}
+
+}  // namespace papilio::app

@@ -1,0 +1,157 @@
+#include "papilio/app/run/telemetry.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace papilio::app {
+
+namespace {
+constexpr std::size_t kQueueSamples = 4096;  // 40 s of ticks at 100 Hz
+}
+
+Telemetry::Telemetry(const Settings& settings, TraceWriter* trace, bool lockstep, bool status)
+    : settings_(settings),
+      trace_(trace),
+      lockstep_(lockstep),
+      status_(status),
+      tty_(isatty(STDOUT_FILENO) == 1),
+      queue_(kQueueSamples) {
+  stats_.arrivals.assign(settings.flight.path.keypoints.size(), 0);
+  stats_.err_sq_sum.assign(settings.joints.size(), 0.0);
+  stats_.err_max.assign(settings.joints.size(), 0.0);
+  stats_.err_count.assign(settings.joints.size(), 0);
+}
+
+Telemetry::~Telemetry() { finish(); }
+
+void Telemetry::start() { thread_ = std::thread([this] { thread_main(); }); }
+
+void Telemetry::finish() {
+  if (!thread_.joinable()) return;
+  done_.store(true);
+  thread_.join();
+}
+
+void Telemetry::on_tick(const control::TickSample& s) {
+  while (!queue_.try_push(s)) {
+    if (!lockstep_) {
+      ++dropped_;  // real time: the loop never waits for telemetry
+      return;
+    }
+    std::this_thread::yield();
+  }
+}
+
+std::vector<SafetyNotice> safety_notices(const control::TickSample& before, const control::TickSample& now) {
+  std::vector<SafetyNotice> out;
+  if (now.estops > before.estops) {
+    const int n = now.estops - before.estops;
+    out.push_back({true, fmt::format("papilio run: e-stop{} at t = {:.2f} s: servo power cut. The sculpture stays still until "
+                                     "the e-stop is released and a reset is given ([gpio.reset], or SIGUSR2)",
+                                     n > 1 ? fmt::format(" ({} times)", n) : "", now.t_s)});
+  }
+  if (now.refused_resets > before.refused_resets)
+    out.push_back({true, fmt::format("papilio run: reset refused at t = {:.2f} s: the e-stop is still pressed. Fix: release "
+                                     "it, then give the reset again",
+                                     now.t_s)});
+  if (before.state == control::SafetyState::estop && now.state != control::SafetyState::estop)
+    out.push_back({false, fmt::format("papilio run: e-stop reset at t = {:.2f} s: {}", now.t_s,
+                                      now.power ? fmt::format("servo power on, {}", control::to_string(now.state))
+                                                : std::string(control::to_string(now.state)))});
+  return out;
+}
+
+void Telemetry::consume(const control::TickSample& s) {
+  for (const SafetyNotice& n : safety_notices(last_seen_, s)) {
+    if (n.warning) spdlog::warn("{}", n.text);
+    else spdlog::info("{}", n.text);
+  }
+  last_seen_ = s;
+  RunStats& st = stats_;
+  if (trace_ && traced_ticks_++ % settings_.trace.every_ticks == 0) trace_->write(s);
+  ++st.samples;
+  const double z = s.position.z();
+  st.z_min = std::min(st.z_min, z);
+  st.z_max = std::max(st.z_max, z);
+  if (z < settings_.altitude_band_m[0] || z > settings_.altitude_band_m[1]) ++st.outside_band;
+  if (s.keypoint != st.last_keypoint && st.last_keypoint < static_cast<int>(st.arrivals.size()))
+    ++st.arrivals[static_cast<std::size_t>(st.last_keypoint)];
+  st.last_keypoint = s.keypoint;
+  if (st.have_last) st.distance += (s.position - st.last_pos).norm();
+  st.last_pos = s.position;
+  st.have_last = true;
+  if (s.state != control::SafetyState::running) return;
+  ++st.running_samples;
+  const double v = s.velocity.norm();
+  st.speed_sum += v;
+  st.speed_max = std::max(st.speed_max, v);
+  st.flap_sum += s.flap_hz;
+  st.stroke_sum += s.flap_pp_deg;
+  st.amp_scale_min = std::min(st.amp_scale_min, s.amp_scale);
+  st.tempo_scale_min = std::min(st.tempo_scale_min, s.tempo_scale);
+  st.amp_scale_sum += s.amp_scale;
+  st.tempo_scale_sum += s.tempo_scale;
+  for (int j = 0; j < s.joints; ++j) {
+    const double fb = s.fb_deg[static_cast<std::size_t>(j)];
+    if (!std::isfinite(fb)) continue;
+    const double e = std::abs(s.cmd_deg[static_cast<std::size_t>(j)] - fb);
+    st.err_sq_sum[static_cast<std::size_t>(j)] += e * e;
+    st.err_max[static_cast<std::size_t>(j)] = std::max(st.err_max[static_cast<std::size_t>(j)], e);
+    ++st.err_count[static_cast<std::size_t>(j)];
+  }
+}
+
+std::string status_line(const control::TickSample& s, const Settings& settings, const RunStats& st) {
+  double err = 0.0;
+  for (int j = 0; j < s.joints; ++j)
+    if (std::isfinite(s.fb_deg[static_cast<std::size_t>(j)]))
+      err = std::max(err, std::abs(s.cmd_deg[static_cast<std::size_t>(j)] - s.fb_deg[static_cast<std::size_t>(j)]));
+  (void)st;
+  std::string line = fmt::format(
+      "t {:7.2f} s  {:<8} pos ({:5.2f}, {:5.2f}, {:4.2f}) m  {:4.2f} m/s  keypoint {}/{}  flap {:4.1f} Hz {:5.1f}°",
+      s.t_s, control::to_string(s.state), s.position.x(), s.position.y(), s.position.z(), s.velocity.norm(),
+      s.keypoint + 1, settings.flight.path.keypoints.size(), s.flap_hz, s.flap_pp_deg);
+  if (s.joints > 0)
+    line += fmt::format("  servos: tempo x{:.2f} amp x{:.2f} err {:4.1f}°", s.tempo_scale, s.amp_scale, err);
+  return line;
+}
+
+void Telemetry::thread_main() {
+  using clock = std::chrono::steady_clock;
+  const double every = tty_ ? settings_.loop.status_interval_s : std::max(1.0, settings_.loop.status_interval_s);
+  auto next_status = clock::now();
+  control::TickSample s;
+  bool have = false;
+  for (;;) {
+    bool got = false;
+    while (queue_.try_pop(s)) {
+      consume(s);
+      got = have = true;
+    }
+    if (hook_) hook_->on_poll();
+    if (status_ && have && clock::now() >= next_status) {
+      const std::string line = status_line(s, settings_, stats_);
+      std::printf(tty_ ? "\r%s\033[K" : "%s\n", line.c_str());
+      std::fflush(stdout);
+      next_status = clock::now() + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(every));
+    }
+    if (!got) {
+      if (done_.load()) {
+        while (queue_.try_pop(s)) consume(s);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  }
+  if (status_ && have) {
+    std::printf(tty_ ? "\r%s\033[K\n" : "%s\n", status_line(s, settings_, stats_).c_str());
+    std::fflush(stdout);
+  }
+}
+
+}  // namespace papilio::app

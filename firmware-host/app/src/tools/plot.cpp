@@ -1,0 +1,849 @@
+#include "papilio/app/tools/plot.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <string_view>
+#include <system_error>
+#include <vector>
+
+#include <fmt/format.h>
+
+namespace papilio::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+// ---------------------------------------------------------------------------------------------
+// Reading the trace
+
+enum Col : int {
+  kT,
+  kTargetX,
+  kTargetY,
+  kTargetZ,
+  kPosX,
+  kPosY,
+  kPosZ,
+  kSpeed,
+  kBeta,
+  kGamma,
+  kZeta,
+  kPsi,
+  kPhi,
+  kColCount
+};
+
+constexpr std::array<std::string_view, kColCount> kColNames = {
+    "t_s",       "target_x_m", "target_y_m", "target_z_m", "pos_x_m", "pos_y_m", "pos_z_m",
+    "speed_mps", "beta_deg",   "gamma_deg",  "zeta_deg",   "psi_deg", "phi_deg"};
+
+constexpr int kAngleCount = 5;
+struct AngleInfo {
+  std::string_view symbol;  // Greek letter, shown as a subscript of θ
+  std::string_view name;
+  std::string_view colour;
+};
+// Okabe–Ito-like palette; distinct in print and for the common colour-vision deficiencies.
+constexpr std::array<AngleInfo, kAngleCount> kAngles = {{
+    {"β", "thorax pitch", "#0072B2"},
+    {"γ", "flap", "#D55E00"},
+    {"ζ", "feather", "#009E73"},
+    {"ψ", "sweep", "#CC79A7"},
+    {"φ", "abdomen", "#E69F00"},
+}};
+
+using P3 = std::array<double, 3>;
+
+struct AngleSample {
+  double t;
+  std::array<double, kAngleCount> a;
+};
+
+constexpr std::size_t kMaxPathPoints = 4000;      // the trajectory is decimated to at most this
+constexpr std::size_t kMaxTailSamples = 1 << 18;  // angle history kept for the cycle search
+constexpr std::size_t kMaxKeypoints = 500;        // distinct targets marked (more is not a path)
+
+struct Trace {
+  long rows = 0;
+  double t_first = 0.0;
+  double t_last = 0.0;
+  double max_speed = 0.0;
+  std::vector<P3> path;          // decimated positions, first and last always included
+  std::vector<P3> keypoints;     // distinct targets in first-seen order
+  std::deque<AngleSample> tail;  // the last kMaxTailSamples rows of angles
+};
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '\n'))
+    s.remove_suffix(1);
+  return s;
+}
+
+std::string_view unquote(std::string_view s) {
+  s = trim(s);
+  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') s = s.substr(1, s.size() - 2);
+  return trim(s);
+}
+
+/// Parses a whole field as a decimal number; nullopt if it is not one.
+std::optional<double> parse_number(std::string_view field) {
+  field = unquote(field);
+  if (!field.empty() && field.front() == '+') field.remove_prefix(1);
+  if (field.empty()) return std::nullopt;
+  double v = 0.0;
+  const auto [end, ec] = std::from_chars(field.data(), field.data() + field.size(), v);
+  if (ec != std::errc() || end != field.data() + field.size()) return std::nullopt;
+  return v;
+}
+
+bool same_point(const P3& a, const P3& b) {
+  for (int k = 0; k < 3; ++k)
+    if (std::abs(a[k] - b[k]) > 1e-6 * std::max(1.0, std::abs(a[k]))) return false;
+  return true;
+}
+
+Trace read_trace(const std::string& csv_path) {
+  std::error_code ec;
+  if (fs::is_directory(csv_path, ec))
+    throw std::runtime_error(fmt::format("plot: cannot read trace '{}': it is a directory", csv_path));
+  std::ifstream in(csv_path, std::ios::binary);
+  if (!in.is_open()) {
+    const int err = errno;
+    throw std::runtime_error(fmt::format("plot: cannot open trace '{}': {}", csv_path,
+                                         err != 0 ? std::strerror(err) : "open failed"));
+  }
+
+  // Header: the first non-blank line.
+  std::string line;
+  long line_no = 0;
+  bool have_header = false;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!trim(line).empty()) {
+      have_header = true;
+      break;
+    }
+  }
+  if (!have_header)
+    throw std::runtime_error(fmt::format("plot: trace '{}' is empty (no header row)", csv_path));
+  std::string_view header = line;
+  if (header.substr(0, 3) == "\xEF\xBB\xBF") header.remove_prefix(3);  // UTF-8 byte-order mark
+
+  std::vector<int> role;  // field index -> Col, or -1 for a column the plot does not use
+  std::array<int, kColCount> field_of{};
+  field_of.fill(-1);
+  for (std::size_t pos = 0, field = 0;; ++field) {
+    const std::size_t comma = header.find(',', pos);
+    const std::string_view name =
+        unquote(header.substr(pos, comma == std::string_view::npos ? comma : comma - pos));
+    role.push_back(-1);
+    for (int c = 0; c < kColCount; ++c) {
+      if (name == kColNames[c] && field_of[c] < 0) {
+        field_of[c] = static_cast<int>(field);
+        role.back() = c;
+      }
+    }
+    if (comma == std::string_view::npos) break;
+    pos = comma + 1;
+  }
+  std::vector<std::string_view> missing;
+  for (int c = 0; c < kColCount; ++c)
+    if (field_of[c] < 0) missing.push_back(kColNames[c]);
+  if (!missing.empty()) {
+    std::string list;
+    for (const auto& m : missing) list += fmt::format("{}'{}'", list.empty() ? "" : ", ", m);
+    throw std::runtime_error(fmt::format("plot: trace '{}' lacks the column{} {} (header on line {})",
+                                         csv_path, missing.size() == 1 ? "" : "s", list, line_no));
+  }
+  const int last_needed = *std::max_element(field_of.begin(), field_of.end());
+
+  Trace tr;
+  std::size_t stride = 1;  // path decimation: keep every stride-th row
+  P3 last_pos{};
+  bool last_pos_kept = false;
+  std::array<double, kColCount> v{};
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string_view row = line;
+    if (trim(row).empty()) continue;
+    int got = 0;
+    int field = 0;
+    for (std::size_t pos = 0;; ++field) {
+      const std::size_t comma = row.find(',', pos);
+      if (field < static_cast<int>(role.size()) && role[field] >= 0) {
+        const int c = role[field];
+        const std::string_view text = row.substr(pos, comma == std::string_view::npos ? comma : comma - pos);
+        const auto num = parse_number(text);
+        const bool is_target = c == kTargetX || c == kTargetY || c == kTargetZ;
+        // A target may be NaN ("no target now"); every other value must be a finite number.
+        if (!num || (!std::isfinite(*num) && !(is_target && std::isnan(*num)))) {
+          throw std::runtime_error(fmt::format("plot: {}:{}: {} '{}' in column '{}'", csv_path, line_no,
+                                               num ? "non-finite value" : "malformed number", trim(text),
+                                               kColNames[c]));
+        }
+        v[c] = *num;
+        ++got;
+      }
+      if (comma == std::string_view::npos || field >= last_needed) break;
+      pos = comma + 1;
+    }
+    if (got < kColCount) {
+      for (int c = 0; c < kColCount; ++c) {
+        if (field_of[c] > field) {
+          throw std::runtime_error(fmt::format("plot: {}:{}: row has {} fields, no value for column '{}'",
+                                               csv_path, line_no, field + 1, kColNames[c]));
+        }
+      }
+    }
+
+    if (tr.rows == 0) tr.t_first = v[kT];
+    tr.t_last = v[kT];
+    tr.max_speed = std::max(tr.max_speed, v[kSpeed]);
+
+    const P3 pos{v[kPosX], v[kPosY], v[kPosZ]};
+    last_pos = pos;
+    last_pos_kept = false;
+    if (static_cast<std::size_t>(tr.rows) % stride == 0) {
+      tr.path.push_back(pos);
+      last_pos_kept = true;
+      if (tr.path.size() >= kMaxPathPoints) {  // halve: keep rows at multiples of 2·stride
+        std::size_t n = 0;
+        for (std::size_t i = 0; i < tr.path.size(); i += 2) tr.path[n++] = tr.path[i];
+        tr.path.resize(n);
+        stride *= 2;
+        last_pos_kept = false;
+      }
+    }
+
+    const P3 target{v[kTargetX], v[kTargetY], v[kTargetZ]};
+    if (!std::isnan(target[0]) && !std::isnan(target[1]) && !std::isnan(target[2]) &&
+        tr.keypoints.size() < kMaxKeypoints &&
+        (tr.keypoints.empty() || !same_point(tr.keypoints.back(), target)) &&
+        std::none_of(tr.keypoints.begin(), tr.keypoints.end(),
+                     [&](const P3& k) { return same_point(k, target); })) {
+      tr.keypoints.push_back(target);
+    }
+
+    tr.tail.push_back({v[kT], {v[kBeta], v[kGamma], v[kZeta], v[kPsi], v[kPhi]}});
+    if (tr.tail.size() > kMaxTailSamples) tr.tail.pop_front();
+    ++tr.rows;
+  }
+  if (in.bad()) throw std::runtime_error(fmt::format("plot: error reading trace '{}'", csv_path));
+  if (tr.rows < 2) {
+    throw std::runtime_error(fmt::format("plot: trace '{}' has {} data row{}; need at least 2", csv_path,
+                                         tr.rows, tr.rows == 1 ? "" : "s"));
+  }
+  if (!last_pos_kept) tr.path.push_back(last_pos);
+  return tr;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Finding the flapping cycles
+
+struct Window {
+  double t0 = 0.0;
+  double t1 = 0.0;
+  bool flapping = false;
+  double cycles = 0.0;  // shown (when flapping)
+  double frequency_hz = 0.0;
+};
+
+/// Times of the maxima of gamma (tops of the stroke), refined between samples by a parabola.
+/// A maximum counts only once gamma has fallen from it by `delta` (hysteresis), and it must be an
+/// interior sample, so neither a ramp at either end of the trace nor a small wiggle is a cycle.
+std::vector<double> gamma_maxima(const std::deque<AngleSample>& s) {
+  const std::size_t n = s.size();
+  // The swing of the steady state: the range over the last quarter of the samples.
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  for (std::size_t i = n - std::max<std::size_t>(2, n / 4); i < n; ++i) {
+    lo = std::min(lo, s[i].a[1]);
+    hi = std::max(hi, s[i].a[1]);
+  }
+  const double delta = std::max(0.5, 0.2 * (hi - lo));
+
+  std::vector<double> maxima;
+  bool seeking_max = true;
+  std::size_t arg = 0;
+  double ext = s[0].a[1];
+  for (std::size_t i = 1; i < n; ++i) {
+    const double g = s[i].a[1];
+    if (seeking_max) {
+      if (g > ext) {
+        ext = g;
+        arg = i;
+      } else if (g < ext - delta) {
+        if (arg > 0) {
+          // Vertex of the parabola through the three samples around the maximum.
+          const double y0 = s[arg - 1].a[1], y1 = s[arg].a[1], y2 = s[arg + 1].a[1];
+          const double den = y0 - 2.0 * y1 + y2;
+          double t = s[arg].t;
+          if (den < 0.0) {
+            const double off = std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5);
+            t += off >= 0.0 ? off * (s[arg + 1].t - s[arg].t) : off * (s[arg].t - s[arg - 1].t);
+          }
+          maxima.push_back(t);
+        }
+        seeking_max = false;
+        ext = g;
+        arg = i;
+      }
+    } else {
+      if (g < ext) {
+        ext = g;
+        arg = i;
+      } else if (g > ext + delta) {
+        seeking_max = true;
+        ext = g;
+        arg = i;
+      }
+    }
+  }
+  return maxima;
+}
+
+Window find_window(const Trace& tr, double cycles) {
+  Window w;
+  const auto maxima = gamma_maxima(tr.tail);
+  if (maxima.size() >= 2) {
+    const int want = static_cast<int>(std::ceil(cycles - 1e-9));
+    const int have = static_cast<int>(maxima.size()) - 1;
+    const int k = std::min(want, have);
+    const double start = maxima[maxima.size() - 1 - k];
+    const double period = (maxima.back() - start) / k;
+    if (period > 0.0) {
+      w.flapping = true;
+      w.cycles = k < want ? k : cycles;
+      w.t0 = start;
+      w.t1 = start + w.cycles * period;
+      w.frequency_hz = 1.0 / period;
+      return w;
+    }
+  }
+  w.t1 = tr.tail.back().t;
+  w.t0 = std::max(tr.tail.front().t, w.t1 - 1.0);
+  if (w.t1 <= w.t0) w.t1 = w.t0 + 1e-3;
+  return w;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drawing
+
+std::string esc(std::string_view s) {
+  std::string out;
+  out.reserve(s.size());
+  for (const char c : s) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        // Control characters other than tab/newline are not allowed in XML 1.0.
+        if (static_cast<unsigned char>(c) < 0x20 && c != '\t' && c != '\n') {
+          out += ' ';
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out;
+}
+
+struct Rect {
+  double x, y, w, h;
+};
+
+/// Linear map from data to pixels.
+struct Scale {
+  double d0, d1, p0, p1;
+  double operator()(double v) const { return p0 + (v - d0) * (p1 - p0) / (d1 - d0); }
+};
+
+/// 1, 2 or 5 × 10^k, the nearest to `raw` (on a log scale).
+double nice_step(double raw) {
+  const double e = std::floor(std::log10(raw));
+  const double base = std::pow(10.0, e);
+  const double f = raw / base;
+  const double m = f < 1.42 ? 1.0 : f < 3.17 ? 2.0 : f < 7.08 ? 5.0 : 10.0;  // geometric midpoints
+  return m * base;
+}
+
+struct Ticks {
+  double step = 1.0;
+  std::vector<double> values;
+};
+
+/// The multiples of `step` in [lo, hi].
+Ticks ticks_with_step(double lo, double hi, double step) {
+  Ticks t;
+  t.step = step;
+  for (double k = std::ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1.0)
+    t.values.push_back(k * step);
+  return t;
+}
+
+/// About `target_count` nice ticks in [lo, hi].
+Ticks nice_ticks(double lo, double hi, double target_count) {
+  return ticks_with_step(lo, hi, nice_step((hi - lo) / std::max(1.0, target_count)));
+}
+
+std::string tick_label(double v, double step) {
+  const int dec = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+  if (std::abs(v) < 1e-6 * step) v = 0.0;
+  std::string s = fmt::format("{:.{}f}", std::abs(v), dec);
+  return v < 0.0 ? "\u2212" + s : s;  // a typographic minus sign
+}
+
+constexpr std::string_view kFont = "DejaVu Sans, Helvetica, Arial, sans-serif";
+constexpr std::string_view kInk = "#222222";
+constexpr std::string_view kGrid = "#e4e4e4";
+
+class Svg {
+ public:
+  template <typename... Args>
+  void add(fmt::format_string<Args...> f, Args&&... args) {
+    fmt::format_to(std::back_inserter(s_), f, std::forward<Args>(args)...);
+  }
+  std::string& str() { return s_; }
+
+ private:
+  std::string s_;
+};
+
+struct Axis {
+  Scale scale;
+  std::vector<double> ticks;
+  std::vector<std::string> labels;
+  std::string title;
+};
+
+Axis make_axis(const Scale& s, const Ticks& t, std::string title) {
+  Axis a{s, t.values, {}, std::move(title)};
+  for (const double v : t.values) a.labels.push_back(tick_label(v, t.step));
+  return a;
+}
+
+/// Grid, frame, ticks and labels of a plot area.
+void draw_axes(Svg& svg, const Rect& r, const Axis& x, const Axis& y) {
+  svg.add("<g class=\"axes\" font-size=\"12\" fill=\"{}\">\n", kInk);
+  for (const double v : x.ticks) {
+    const double px = x.scale(v);
+    svg.add("<line x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" stroke=\"{3}\"/>\n", px, r.y,
+            r.y + r.h, kGrid);
+  }
+  for (const double v : y.ticks) {
+    const double py = y.scale(v);
+    svg.add("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"{3}\"/>\n", py, r.x,
+            r.x + r.w, kGrid);
+  }
+  svg.add(
+      "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\" fill=\"none\" stroke=\"{}\"/>\n",
+      r.x, r.y, r.w, r.h, kInk);
+  for (std::size_t i = 0; i < x.ticks.size(); ++i) {
+    const double px = x.scale(x.ticks[i]);
+    svg.add("<line x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" stroke=\"{3}\"/>\n", px,
+            r.y + r.h, r.y + r.h + 5, kInk);
+    svg.add("<text class=\"tick-label x\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\">{}</text>\n", px,
+            r.y + r.h + 19, esc(x.labels[i]));
+  }
+  for (std::size_t i = 0; i < y.ticks.size(); ++i) {
+    const double py = y.scale(y.ticks[i]);
+    svg.add("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"{3}\"/>\n", py,
+            r.x - 5, r.x, kInk);
+    svg.add("<text class=\"tick-label y\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"end\">{}</text>\n", r.x - 8,
+            py + 4, esc(y.labels[i]));
+  }
+  svg.add(
+      "<text class=\"axis-label\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" "
+      "font-size=\"13\">{}</text>\n",
+      r.x + r.w / 2, r.y + r.h + 40, esc(x.title));
+  const double ly = r.y + r.h / 2;
+  const double lx = r.x - 52;
+  svg.add(
+      "<text class=\"axis-label\" x=\"{0:.1f}\" y=\"{1:.1f}\" text-anchor=\"middle\" font-size=\"13\" "
+      "transform=\"rotate(-90 {0:.1f} {1:.1f})\">{2}</text>\n",
+      lx, ly, esc(y.title));
+  svg.add("</g>\n");
+}
+
+void clip_rect(Svg& svg, std::string_view id, const Rect& r) {
+  svg.add(
+      "<clipPath id=\"{}\"><rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\"/></clipPath>\n",
+      id, r.x, r.y, r.w, r.h);
+}
+
+/// A smooth path through equally spaced samples: a cubic Hermite spline written as Bézier segments.
+/// It is Catmull–Rom, except that the tangents come from the five-point central difference where
+/// there are neighbours enough: with ~10 samples a cycle the three-point tangent of plain
+/// Catmull–Rom is 6.5 % short for a sinusoid and bends visibly at every sample; this one is 0.5 %.
+std::string smooth_path(const std::vector<std::array<double, 2>>& p) {
+  std::string d;
+  auto out = std::back_inserter(d);
+  if (p.empty()) return d;
+  const std::size_t n = p.size();
+  auto tangent = [&](std::size_t i, int k) {  // d p / d(sample index)
+    if (n < 2) return 0.0;
+    if (i == 0) return p[1][k] - p[0][k];
+    if (i == n - 1) return p[n - 1][k] - p[n - 2][k];
+    if (i < 2 || i + 2 >= n) return 0.5 * (p[i + 1][k] - p[i - 1][k]);
+    return (8.0 * (p[i + 1][k] - p[i - 1][k]) - (p[i + 2][k] - p[i - 2][k])) / 12.0;
+  };
+  fmt::format_to(out, "M{:.2f},{:.2f}", p[0][0], p[0][1]);
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    fmt::format_to(out, " C{:.2f},{:.2f} {:.2f},{:.2f} {:.2f},{:.2f}", p[i][0] + tangent(i, 0) / 3.0,
+                   p[i][1] + tangent(i, 1) / 3.0, p[i + 1][0] - tangent(i + 1, 0) / 3.0,
+                   p[i + 1][1] - tangent(i + 1, 1) / 3.0, p[i + 1][0], p[i + 1][1]);
+  }
+  return d;
+}
+
+void panel_title(Svg& svg, double x, double y, std::string_view text) {
+  svg.add(
+      "<text class=\"panel-title\" x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"15\" font-weight=\"bold\" "
+      "fill=\"{}\">{}</text>\n",
+      x, y, kInk, esc(text));
+}
+
+void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) {
+  const Rect r{panel.x + 72, panel.y + 30, panel.w - 72 - 190, panel.h - 30 - 52};
+  const auto& s = tr.tail;
+
+  // Samples in the window and a few more on each side, so the curves run through the edges (they
+  // are clipped there) with the same tangents as everywhere else.
+  std::size_t i0 = 0;
+  while (i0 + 1 < s.size() && s[i0 + 1].t < w.t0) ++i0;
+  i0 = i0 >= 2 ? i0 - 2 : 0;
+  std::size_t i1 = i0;
+  while (i1 + 1 < s.size() && s[i1].t <= w.t1) ++i1;
+  i1 = std::min(i1 + 2, s.size() - 1);
+  const std::size_t count = i1 - i0 + 1;
+  const std::size_t stride = std::max<std::size_t>(1, count / 2000);  // enough for a smooth curve
+
+  const double span = w.t1 - w.t0;
+  const double x_end = w.flapping ? w.cycles * 360.0 : span;
+  auto x_of = [&](double t) { return w.flapping ? (t - w.t0) / span * 360.0 * w.cycles : t - w.t0; };
+
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  for (std::size_t i = i0; i <= i1; ++i) {
+    if (s[i].t < w.t0 - 1e-12 || s[i].t > w.t1 + 1e-12) continue;
+    for (const double a : s[i].a) {
+      lo = std::min(lo, a);
+      hi = std::max(hi, a);
+    }
+  }
+  if (!std::isfinite(lo)) lo = hi = s[i0].a[1];
+  if (hi - lo < 2.0) {
+    const double mid = 0.5 * (lo + hi);
+    lo = mid - 1.0;
+    hi = mid + 1.0;
+  }
+  const double y_step = nice_step((hi - lo) / std::max(3.0, r.h / 55.0));
+  lo = std::floor(lo / y_step + 1e-9) * y_step;  // round the range out to whole ticks
+  hi = std::ceil(hi / y_step - 1e-9) * y_step;
+  const Ticks yt = ticks_with_step(lo, hi, y_step);
+
+  const Scale sx{0.0, x_end, r.x, r.x + r.w};
+  const Scale sy{lo, hi, r.y + r.h, r.y};
+
+  Axis x_axis;
+  if (w.flapping) {
+    const double step = w.cycles <= 3.0 ? 90.0 : w.cycles <= 8.0 ? 180.0 : 360.0 * std::ceil(w.cycles / 8.0);
+    std::vector<double> xt;
+    for (double v = 0.0; v <= x_end + 1e-9; v += step) xt.push_back(v);
+    x_axis = {sx, xt, {}, "cycle phase (°), 0° = top of the stroke (maximum of θγ)"};
+    for (const double v : xt) x_axis.labels.push_back(fmt::format("{:.0f}", v));
+  } else {
+    x_axis =
+        make_axis(sx, nice_ticks(0.0, x_end, r.w / 90.0), fmt::format("time since t = {:.3f} s (s)", w.t0));
+  }
+  const Axis y_axis = make_axis(sy, yt, "angle (°)");
+
+  svg.add("<g id=\"angles\">\n");
+  svg.add("<defs>");
+  clip_rect(svg, "clip-angles", r);
+  svg.add("</defs>\n");
+  std::string title;
+  if (w.flapping) {
+    const bool whole = std::abs(w.cycles - std::round(w.cycles)) < 1e-9;
+    title = fmt::format("Maneuvering angles, last {} flapping cycle{} (t = {:.3f}–{:.3f} s), {:.1f} Hz",
+                        whole ? fmt::format("{:.0f}", w.cycles) : fmt::format("{:.2f}", w.cycles),
+                        std::abs(w.cycles - 1.0) < 1e-9 ? "" : "s", w.t0, w.t1, w.frequency_hz);
+  } else {
+    title =
+        fmt::format("Maneuvering angles, last {:.2f} s (t = {:.3f}–{:.3f} s): no flapping", span, w.t0, w.t1);
+  }
+  panel_title(svg, r.x, panel.y + 16, title);
+  draw_axes(svg, r, x_axis, y_axis);
+
+  if (w.flapping) {  // cycle boundaries
+    for (int c = 1; c < static_cast<int>(std::ceil(w.cycles - 1e-9)); ++c) {
+      const double px = sx(360.0 * c);
+      svg.add(
+          "<line class=\"cycle-boundary\" x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" "
+          "stroke=\"#888\" "
+          "stroke-dasharray=\"5 4\"/>\n",
+          px, r.y, r.y + r.h);
+    }
+  }
+
+  svg.add("<g clip-path=\"url(#clip-angles)\" fill=\"none\" stroke-width=\"2\" stroke-linejoin=\"round\">\n");
+  for (int a = 0; a < kAngleCount; ++a) {
+    std::vector<std::array<double, 2>> pts;
+    for (std::size_t i = i0; i <= i1; i += stride) pts.push_back({sx(x_of(s[i].t)), sy(s[i].a[a])});
+    if ((i1 - i0) % stride != 0) pts.push_back({sx(x_of(s[i1].t)), sy(s[i1].a[a])});
+    svg.add("<path class=\"angle-curve\" data-angle=\"{}\" stroke=\"{}\" d=\"{}\"/>\n", kColNames[kBeta + a],
+            kAngles[a].colour, smooth_path(pts));
+  }
+  svg.add("</g>\n");
+
+  // Legend, to the right of the plot.
+  const double lx = r.x + r.w + 22;
+  double ly = r.y + 14;
+  svg.add("<g id=\"legend\" font-size=\"14\" fill=\"{}\">\n", kInk);
+  for (int a = 0; a < kAngleCount; ++a) {
+    svg.add(
+        "<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" "
+        "stroke-width=\"2.5\"/>\n",
+        lx, ly - 4, lx + 26, ly - 4, kAngles[a].colour);
+    svg.add(
+        "<text class=\"legend-entry\" x=\"{:.1f}\" y=\"{:.1f}\">θ<tspan font-size=\"10\" dy=\"4\">{}</tspan>"
+        "<tspan dy=\"-4\" dx=\"5\">{}</tspan></text>\n",
+        lx + 34, ly, kAngles[a].symbol, esc(kAngles[a].name));
+    ly += 24;
+  }
+  svg.add("</g>\n</g>\n");
+}
+
+enum class View { kTop, kSide };
+
+void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel) {
+  const Rect r{panel.x + 72, panel.y + 30, panel.w - 72 - 16, panel.h - 30 - 52};
+  const int vk = view == View::kTop ? 1 : 2;  // vertical data axis: y or z
+  const std::string_view id = view == View::kTop ? "top-view" : "side-view";
+
+  // Data bounds over the trajectory and the keypoints, padded; then equal aspect in the plot area.
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
+  auto grow = [&](const P3& p) {
+    x0 = std::min(x0, p[0]);
+    x1 = std::max(x1, p[0]);
+    y0 = std::min(y0, p[vk]);
+    y1 = std::max(y1, p[vk]);
+  };
+  for (const auto& p : tr.path) grow(p);
+  for (const auto& p : tr.keypoints) grow(p);
+  const double extent = std::max({x1 - x0, y1 - y0, 0.2});
+  const double pad = 0.06 * extent;
+  double dx = std::max(x1 - x0, 1e-9) + 2 * pad;
+  double dy = std::max(y1 - y0, 1e-9) + 2 * pad;
+  const double scale = std::min(r.w / dx, r.h / dy);  // px per metre, same on both axes
+  dx = r.w / scale;
+  dy = r.h / scale;
+  const double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
+  const Scale sx{cx - dx / 2, cx + dx / 2, r.x, r.x + r.w};
+  const Scale sy{cy - dy / 2, cy + dy / 2, r.y + r.h, r.y};
+  // One tick step for both axes, so the grid is square.
+  const double step = nice_step(std::max(dx / std::max(2.0, r.w / 75.0), dy / std::max(2.0, r.h / 55.0)));
+  const Axis x_axis = make_axis(sx, ticks_with_step(sx.d0, sx.d1, step), "x (m)");
+  const Axis y_axis =
+      make_axis(sy, ticks_with_step(sy.d0, sy.d1, step), view == View::kTop ? "y (m)" : "altitude z (m)");
+
+  svg.add("<g id=\"{}\">\n<defs>", id);
+  clip_rect(svg, fmt::format("clip-{}", id), r);
+  svg.add("</defs>\n");
+  panel_title(svg, r.x, panel.y + 16, view == View::kTop ? "Top view (x–y)" : "Side view (x–z)");
+
+  // Marker legend, right-aligned on the title line.
+  {
+    const double ty = panel.y + 16;
+    double lx = r.x + r.w - 215;
+    svg.add("<g class=\"marker-legend\" font-size=\"12\" fill=\"{}\">\n", kInk);
+    svg.add("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"5\" fill=\"#2ca02c\" stroke=\"white\"/>\n", lx, ty - 4);
+    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">start</text>\n", lx + 9, ty);
+    lx += 55;
+    svg.add(
+        "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"10\" fill=\"#d62728\" stroke=\"white\"/>\n",
+        lx - 5, ty - 9);
+    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">end</text>\n", lx + 9, ty);
+    lx += 48;
+    svg.add(
+        "<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"7\" fill=\"white\" stroke=\"{}\" stroke-width=\"1.2\"/>\n",
+        lx, ty - 4, kInk);
+    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"9\" text-anchor=\"middle\">n</text>\n", lx, ty - 1);
+    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">keypoint n</text>\n", lx + 11, ty);
+    svg.add("</g>\n");
+  }
+
+  draw_axes(svg, r, x_axis, y_axis);
+
+  svg.add("<g clip-path=\"url(#clip-{})\">\n", id);
+  if (view == View::kSide && sy.d0 < 0.0 && sy.d1 > 0.0) {  // the ground
+    svg.add(
+        "<line class=\"ground\" x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" "
+        "stroke=\"#8c6d46\" "
+        "stroke-width=\"1.5\" stroke-dasharray=\"8 4\"/>\n",
+        r.x, sy(0.0), r.x + r.w);
+    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"11\" fill=\"#8c6d46\">ground z = 0</text>\n",
+            r.x + 6, sy(0.0) - 5);
+  }
+  std::string d;
+  auto out = std::back_inserter(d);
+  for (std::size_t i = 0; i < tr.path.size(); ++i)
+    fmt::format_to(out, "{}{:.1f},{:.1f}", i == 0 ? "M" : " L", sx(tr.path[i][0]), sy(tr.path[i][vk]));
+  svg.add(
+      "<path class=\"trajectory\" fill=\"none\" stroke=\"#3b6ea8\" stroke-width=\"1.4\" "
+      "stroke-linejoin=\"round\" "
+      "stroke-linecap=\"round\" stroke-opacity=\"0.9\" d=\"{}\"/>\n",
+      d);
+  for (std::size_t k = 0; k < tr.keypoints.size(); ++k) {
+    const double px = sx(tr.keypoints[k][0]), py = sy(tr.keypoints[k][vk]);
+    svg.add(
+        "<g class=\"keypoint\"><circle cx=\"{0:.1f}\" cy=\"{1:.1f}\" r=\"10\" fill=\"white\" "
+        "fill-opacity=\"0.9\" "
+        "stroke=\"{3}\" stroke-width=\"1.5\"/><text x=\"{0:.1f}\" y=\"{2:.1f}\" font-size=\"11\" "
+        "font-weight=\"bold\" "
+        "text-anchor=\"middle\" fill=\"{3}\">{4}</text></g>\n",
+        px, py, py + 4, kInk, k + 1);
+  }
+  const P3& a = tr.path.front();
+  const P3& b = tr.path.back();
+  svg.add(
+      "<circle class=\"start\" cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"6\" fill=\"#2ca02c\" stroke=\"white\" "
+      "stroke-width=\"1.5\"/>\n",
+      sx(a[0]), sy(a[vk]));
+  svg.add(
+      "<rect class=\"end\" x=\"{:.1f}\" y=\"{:.1f}\" width=\"11\" height=\"11\" fill=\"#d62728\" "
+      "stroke=\"white\" "
+      "stroke-width=\"1.5\"/>\n",
+      sx(b[0]) - 5.5, sy(b[vk]) - 5.5);
+  svg.add("</g>\n</g>\n");
+}
+
+std::string render(const Trace& tr, const Window& w, const std::string& title, const PlotOptions& o) {
+  // The layout is drawn in user units at least 1200 × 900 (the default size) and the viewBox scales
+  // it to the requested pixels, so a smaller picture is the same figure, only smaller.
+  const double zoom = std::min(o.width_px / 1200.0, o.height_px / 900.0);
+  const double W = std::round(o.width_px / zoom), H = std::round(o.height_px / zoom);
+  Svg svg;
+  svg.add("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+  svg.add(
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} "
+      "{}\" "
+      "font-family=\"{}\">\n",
+      o.width_px, o.height_px, W, H, kFont);
+  svg.add("<title>{}</title>\n", esc(title));
+  svg.add("<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
+  svg.add(
+      "<text class=\"title\" x=\"{:.1f}\" y=\"30\" font-size=\"20\" font-weight=\"bold\" "
+      "text-anchor=\"middle\" "
+      "fill=\"{}\">{}</text>\n",
+      W / 2, kInk, esc(title));
+  const double duration = tr.t_last - tr.t_first;
+  const double dt_ms = 1e3 * duration / static_cast<double>(tr.rows - 1);
+  svg.add(
+      "<text class=\"subtitle\" x=\"{:.1f}\" y=\"52\" font-size=\"13\" text-anchor=\"middle\" fill=\"#555\">"
+      "{} rows, {:.2f} s at Δt = {:.3g} ms; max speed {:.2f} m/s; {} keypoint{}</text>\n",
+      W / 2, tr.rows, duration, dt_ms, tr.max_speed, tr.keypoints.size(),
+      tr.keypoints.size() == 1 ? "" : "s");
+
+  const double top = 64;
+  const double avail = H - top;
+  const double top_h = std::round(0.44 * avail);
+  draw_angles(svg, tr, w, Rect{0, top, W, top_h});
+  draw_view(svg, tr, View::kTop, Rect{0, top + top_h, W / 2, avail - top_h});
+  draw_view(svg, tr, View::kSide, Rect{W / 2, top + top_h, W / 2, avail - top_h});
+  svg.add("</svg>\n");
+  return std::move(svg.str());
+}
+
+/// Writes `content` to a new file next to `target`, then renames it over `target`.
+void write_atomically(const std::string& target, const std::string& content) {
+  static std::atomic<unsigned> counter{0};
+  const fs::path p(target);
+  const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+  fs::path tmp;
+  int fd = -1;
+  for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
+    tmp = dir / fmt::format(".{}.tmp-{}-{}", p.filename().string(), static_cast<long>(::getpid()), counter++);
+    fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd < 0 && errno != EEXIST) break;
+  }
+  if (fd < 0) {
+    throw std::runtime_error(fmt::format("plot: cannot write '{}': cannot create a file in '{}': {}", target,
+                                         dir.string(), std::strerror(errno)));
+  }
+  auto fail = [&](std::string_view what, int err) {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(
+        fmt::format("plot: cannot write '{}': {}: {}", target, what, std::strerror(err)));
+  };
+  const char* data = content.data();
+  std::size_t left = content.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, data, left);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      fail("write", errno);
+    }
+    data += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0) fail("fsync", errno);
+  if (::close(fd) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(fmt::format("plot: cannot write '{}': close: {}", target, std::strerror(err)));
+  }
+  std::error_code ec;
+  fs::rename(tmp, p, ec);
+  if (ec) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(fmt::format("plot: cannot write '{}': rename: {}", target, ec.message()));
+  }
+}
+
+}  // namespace
+
+void plot_trace(const std::string& csv_path, const std::string& svg_path, const PlotOptions& opts) {
+  if (!(opts.cycles > 0.0) || opts.cycles > 1000.0)
+    throw std::runtime_error(fmt::format("plot: cycles must be in (0, 1000], got {}", opts.cycles));
+  if (opts.width_px < 600 || opts.height_px < 450 || opts.width_px > 20000 || opts.height_px > 20000) {
+    throw std::runtime_error(fmt::format("plot: image size {}×{} px is out of range (600×450 to 20000×20000)",
+                                         opts.width_px, opts.height_px));
+  }
+  const Trace tr = read_trace(csv_path);
+  const Window w = find_window(tr, opts.cycles);
+  const std::string title = opts.title.empty() ? fs::path(csv_path).filename().string() : opts.title;
+  write_atomically(svg_path, render(tr, w, title, opts));
+}
+
+}  // namespace papilio::app
