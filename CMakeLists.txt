@@ -48,10 +48,18 @@ include(cmake/PrecompiledHeaders.cmake)
 add_subdirectory(configfile)
 add_subdirectory(firmware-host/flight)
 add_subdirectory(hal)
-add_subdirectory(hal/modbus)
-add_subdirectory(hal/gpiod)
-add_subdirectory(hal/maestro)
-add_subdirectory(hal/pca9685)
+# The HAL's rooms: one folder of hal/ per backend. A servo-bus backend's CMakeLists.txt names its
+# library with papilio_bus_backend(), and the papilio program links every one so named; its
+# register_backends() goes on one line of firmware-host/app/src/config/backends.cpp
+# (docs/architecture.md, "Adding a backend").
+function(papilio_bus_backend target)
+  set_property(GLOBAL APPEND PROPERTY PAPILIO_BUS_BACKENDS ${target})
+endfunction()
+file(GLOB papilio_hal_rooms ${PROJECT_SOURCE_DIR}/hal/*/CMakeLists.txt)
+foreach(room_cmake IN LISTS papilio_hal_rooms)
+  get_filename_component(room ${room_cmake} DIRECTORY)
+  add_subdirectory(${room})
+endforeach()
 add_subdirectory(sim)
 add_subdirectory(firmware-host/control)
 add_subdirectory(firmware-host/app)

@@ -29,10 +29,11 @@ add_library(papilio_app STATIC
   src/files/atomic_file.cpp
   src/tools/plot.cpp)
 target_include_directories(papilio_app PUBLIC include)
-# Every backend is linked in: config/backends.cpp registers each (hal/<backend>/, sim/).
+# Every servo-bus backend is linked in (papilio_bus_backend() in hal/<backend>/CMakeLists.txt), and
+# config/backends.cpp registers each; the sim bus is papilio_sim's. GPIO is papilio_gpiod's.
+get_property(papilio_bus_backends GLOBAL PROPERTY PAPILIO_BUS_BACKENDS)
 target_link_libraries(papilio_app PUBLIC papilio_control papilio_sim papilio_flight papilio_configfile
-                      papilio_modbus papilio_maestro papilio_pca9685 papilio_gpiod
-                      tomlplusplus::tomlplusplus fmt::fmt Threads::Threads)
+                      ${papilio_bus_backends} papilio_gpiod tomlplusplus::tomlplusplus fmt::fmt Threads::Threads)
 # Running as a systemd service: sd_notify and the watchdog (libsystemd), log levels for the journal.
 target_link_libraries(papilio_app PRIVATE PkgConfig::SYSTEMD spdlog::spdlog)
 set_source_files_properties(src/run/service.cpp PROPERTIES COMPILE_DEFINITIONS PAPILIO_VERSION="${PROJECT_VERSION}")

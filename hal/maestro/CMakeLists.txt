@@ -15,6 +15,6 @@ add_library(papilio_maestro STATIC
   src/serial_link.cpp
   src/usb_link.cpp)
 target_include_directories(papilio_maestro PUBLIC include)
-# papilio_modbus for its latest-frame mailbox and monotonic clock, shared by every bus thread.
-target_link_libraries(papilio_maestro PUBLIC papilio_hal papilio_maestro_protocol papilio_modbus PkgConfig::LIBUSB
+target_link_libraries(papilio_maestro PUBLIC papilio_hal papilio_maestro_protocol PkgConfig::LIBUSB
                       PRIVATE spdlog::spdlog fmt::fmt Threads::Threads)
+papilio_bus_backend(papilio_maestro)

@@ -9,3 +9,4 @@ add_library(papilio_modbus STATIC
   src/modbus_servo_bus.cpp)
 target_include_directories(papilio_modbus PUBLIC include)
 target_link_libraries(papilio_modbus PUBLIC papilio_hal PkgConfig::MODBUS PRIVATE spdlog::spdlog fmt::fmt Threads::Threads)
+papilio_bus_backend(papilio_modbus)

@@ -11,7 +11,7 @@ add_library(papilio_pca9685 STATIC
   src/mcp2221_transport.cpp
   src/pca9685_servo_bus.cpp
   src/protocol.cpp)
-# The latest-frame mailbox is hal/modbus's (header only; no libmodbus here).
-target_include_directories(papilio_pca9685 PUBLIC include ${PROJECT_SOURCE_DIR}/hal/modbus/include)
+target_include_directories(papilio_pca9685 PUBLIC include)
 target_link_libraries(papilio_pca9685 PUBLIC papilio_hal PRIVATE PkgConfig::HIDAPI_HIDRAW spdlog::spdlog fmt::fmt
                       Threads::Threads)
+papilio_bus_backend(papilio_pca9685)
