@@ -1,8 +1,5 @@
 #include "papilio/app/tools/plot.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -22,6 +19,8 @@
 #include <vector>
 
 #include <fmt/format.h>
+
+#include "papilio/app/files/atomic_file.hpp"
 
 namespace papilio::app {
 namespace {
@@ -784,53 +783,6 @@ std::string render(const Trace& tr, const Window& w, const std::string& title, c
   return std::move(svg.str());
 }
 
-/// Writes `content` to a new file next to `target`, then renames it over `target`.
-void write_atomically(const std::string& target, const std::string& content) {
-  static std::atomic<unsigned> counter{0};
-  const fs::path p(target);
-  const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
-  fs::path tmp;
-  int fd = -1;
-  for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
-    tmp = dir / fmt::format(".{}.tmp-{}-{}", p.filename().string(), static_cast<long>(::getpid()), counter++);
-    fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-    if (fd < 0 && errno != EEXIST) break;
-  }
-  if (fd < 0) {
-    throw std::runtime_error(fmt::format("plot: cannot write '{}': cannot create a file in '{}': {}", target,
-                                         dir.string(), std::strerror(errno)));
-  }
-  auto fail = [&](std::string_view what, int err) {
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(
-        fmt::format("plot: cannot write '{}': {}: {}", target, what, std::strerror(err)));
-  };
-  const char* data = content.data();
-  std::size_t left = content.size();
-  while (left > 0) {
-    const ssize_t n = ::write(fd, data, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      fail("write", errno);
-    }
-    data += n;
-    left -= static_cast<std::size_t>(n);
-  }
-  if (::fsync(fd) != 0) fail("fsync", errno);
-  if (::close(fd) != 0) {
-    const int err = errno;
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(fmt::format("plot: cannot write '{}': close: {}", target, std::strerror(err)));
-  }
-  std::error_code ec;
-  fs::rename(tmp, p, ec);
-  if (ec) {
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(fmt::format("plot: cannot write '{}': rename: {}", target, ec.message()));
-  }
-}
-
 }  // namespace
 
 void plot_trace(const std::string& csv_path, const std::string& svg_path, const PlotOptions& opts) {
@@ -843,7 +795,13 @@ void plot_trace(const std::string& csv_path, const std::string& svg_path, const 
   const Trace tr = read_trace(csv_path);
   const Window w = find_window(tr, opts.cycles);
   const std::string title = opts.title.empty() ? fs::path(csv_path).filename().string() : opts.title;
-  write_atomically(svg_path, render(tr, w, title, opts));
+  const std::string svg = render(tr, w, title, opts);
+  try {
+    // A picture is made again from its trace: no .bak of the previous one.
+    write_file_atomically(svg_path, svg, AtomicWriteOptions{.keep_backup = false});
+  } catch (const AtomicWriteError& e) {
+    throw std::runtime_error(fmt::format("plot: {}", e.what()));
+  }
 }
 
 }  // namespace papilio::app
