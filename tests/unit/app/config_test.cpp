@@ -1,6 +1,8 @@
 // Config loading: typed getters with bounds, and errors that name file, line, key and fix.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <fstream>
 
 #include "../../support/process.hpp"
@@ -16,6 +18,10 @@ using papilio::app::load_settings;
 using papilio::testing::TempDir;
 
 using papilio::testing::kSim;
+
+// The smallest config that drives something: one simulated bus and one joint.
+const std::string kOneJoint =
+    "[[bus]]\nname = \"servos\"\ntype = \"sim\"\n[[joint]]\nname = \"flap\"\nangle = \"gamma\"\nchannel = 0\n";
 
 // Loads `text` from a file and returns the error it raises (fails the test if it loads).
 ConfigError error_of(const std::string& text) {
@@ -42,13 +48,50 @@ TEST(Config, DefaultSimConfigLoads) {
   EXPECT_DOUBLE_EQ(s.altitude_band_m[0], 0.8);
 }
 
-TEST(Config, EmptyFileTakesTheBuiltInDefaults) {
+TEST(Config, TheBuiltInDefaultsFillWhatAConfigLeavesOut) {
   TempDir dir;
-  std::ofstream(dir / "e.toml") << "# nothing\n";
+  std::ofstream(dir / "e.toml") << kOneJoint;
   const auto s = load_settings((dir / "e.toml").string());
   EXPECT_EQ(s.flight.wing_triangles, 2096);
   EXPECT_DOUBLE_EQ(s.flight.maneuver.u_max_mps, 3.0);
   EXPECT_DOUBLE_EQ(s.period_s(), 0.01);
+}
+
+// A config that drives nothing (an empty file after a power cut, buses without joints) would give a
+// service that runs for ever and moves nothing: it is refused, and so is a path that is no file.
+TEST(Config, AConfigThatDrivesNothingOrIsNoFileIsRefused) {
+  const ConfigError empty = error_of("# nothing\n");
+  EXPECT_NE(std::string(empty.what()).find("drives nothing: it has no [[joint]] and no [[bus]]. Fix:"),
+            std::string::npos)
+      << empty.what();
+  const ConfigError no_joint = error_of("[[bus]]\nname = \"servos\"\ntype = \"sim\"\n");
+  EXPECT_NE(std::string(no_joint.what()).find("drives nothing: it has no [[joint]]. Fix:"), std::string::npos)
+      << no_joint.what();
+  TempDir dir;
+  for (const std::string& path : {dir.path().string(), std::string("/dev/null")}) {
+    try {
+      load_settings(path);
+      ADD_FAILURE() << path << " loaded";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("cannot read the config: it is"), std::string::npos) << e.what();
+    }
+  }
+  const auto fifo = dir / "fifo.toml";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  try {
+    load_settings(fifo.string());  // would wait for a writer for ever if it were opened
+    ADD_FAILURE() << "a FIFO loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("it is a FIFO"), std::string::npos) << e.what();
+  }
+  try {
+    load_settings((dir / "absent.toml").string());
+    ADD_FAILURE() << "a missing file loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot read the config: No such file or directory. Fix: check the path"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(Config, UnknownKeyNamesLineAndSuggests) {
@@ -120,7 +163,7 @@ TEST(Config, FollowChainsAreRefused) {
 
 TEST(Config, TheTablesOwnReadingOfBetaIsAvailable) {
   TempDir dir;
-  std::ofstream(dir / "t.toml") << "[maneuver.beta]\nfollows = \"beta\"\nfreq_max_hz = 3\nmean_deg = 0\n";
+  std::ofstream(dir / "t.toml") << "[maneuver.beta]\nfollows = \"beta\"\nfreq_max_hz = 3\nmean_deg = 0\n" << kOneJoint;
   const auto s = load_settings((dir / "t.toml").string());
   EXPECT_EQ(s.flight.maneuver.angle[0].follows, papilio::flight::Angle::beta);
   EXPECT_DOUBLE_EQ(s.flight.maneuver.angle[0].freq_max_hz, 3.0);
@@ -140,7 +183,8 @@ TEST(Config, PointTargetAndKeypointsAreExclusive) {
 // The loop-rate check that check, run and the bench share: a config error at [loop] period_s (or at
 // the bus, when the loop runs at the default period), with the rate and the fix.
 TEST(Config, ALoopFasterThanABusSustainsIsAConfigErrorAtItsLine) {
-  const std::string bus = "[[bus]]\nname = \"servos\"\ntype = \"sim\"\nmax_update_hz = 50\n";
+  const std::string bus = "[[bus]]\nname = \"servos\"\ntype = \"sim\"\nmax_update_hz = 50\n"
+                          "[[joint]]\nname = \"flap\"\nangle = \"gamma\"\nchannel = 0\n";
   const ConfigError set = error_of("[loop]\nperiod_s = 0.01\n" + bus);
   EXPECT_EQ(set.line(), 2);
   EXPECT_EQ(set.key(), "loop.period_s");

@@ -119,7 +119,7 @@ TEST(BusThreadSignal, AStopAtAnyMomentEndsTheThreadsWait) {
     go.store(round, std::memory_order_release);
     while (at_ticket.load(std::memory_order_acquire) < round) {
     }
-    for (volatile int spin = 0; spin < round % 16; ++spin) {  // sweeps the moment across ticket()
+    for (volatile int spin = 0; spin < round % 16; spin = spin + 1) {  // sweeps the moment across ticket()
     }
     sig.stop();
     const auto limit = std::chrono::steady_clock::now() + std::chrono::seconds(2);

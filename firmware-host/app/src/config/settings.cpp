@@ -7,6 +7,12 @@
 #include <filesystem>
 #include <map>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include "papilio/control/safety_io.hpp"
 
 namespace papilio::app {
@@ -296,7 +302,26 @@ std::optional<ConfigError> loop_rate_error(const Settings& s) {
   return std::nullopt;
 }
 
+namespace {
+// A config is a regular file that can be read: a directory, a FIFO (whose read would wait for a
+// writer for ever) or a device is refused before the parser sees it, with the errno's words.
+void check_config_file(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0)
+    throw ConfigError(path, 0, "", fmt::format("cannot read the config: {}. Fix: check the path", std::strerror(errno)));
+  if (!S_ISREG(st.st_mode)) {
+    const char* what = S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO" : "not a regular file";
+    throw ConfigError(path, 0, "", fmt::format("cannot read the config: it is {}. Fix: name a config file, e.g. "
+                                               "config/sim.toml", what));
+  }
+  if (::access(path.c_str(), R_OK) != 0)
+    throw ConfigError(path, 0, "", fmt::format("cannot read the config: {}. Fix: check its permissions (papilio runs "
+                                               "as the user who reads it)", std::strerror(errno)));
+}
+}  // namespace
+
 Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends) {
+  check_config_file(path);
   toml::table root;
   try {
     root = toml::parse_file(path);
@@ -348,6 +373,13 @@ Settings load_settings(const std::string& path, const hal::BusBackendRegistry& b
   read_buses(top, s, backends);
   read_joints(top, s);
   top.finish();
+  // An empty file (a power cut's zero-length copy, say) would give a service that drives nothing
+  // for ever, and is never restarted: a config must drive at least one joint.
+  if (s.joints.empty())
+    throw ConfigError(path, 0, "",
+                      fmt::format("drives nothing: it has no [[joint]]{}. Fix: add the sculpture's [[bus]] and "
+                                  "[[joint]] tables (docs/config.md), or start from config/sim.toml",
+                                  s.buses.empty() ? " and no [[bus]]" : ""));
   if (auto e = loop_rate_error(s)) throw *e;
 
   // The calibration lives in its own file beside the config, written only by papilio bench.
