@@ -185,6 +185,33 @@ TEST(Cli, SigintStopsCleanlyWithASummary) {
   EXPECT_NE(r.out.find("summary:"), std::string::npos);
 }
 
+// SIGHUP (the terminal went away) is a stop like SIGINT: park, summary, exit 0. It killed the run
+// with 129 and no park.
+TEST(Cli, SighupStopsCleanlyWithASummary) {
+  TempDir dir;
+  const auto r = run_process({kBin, "run", "--config", kSim, "-q"}, dir.path(), 1500, SIGHUP);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("ended parked (stop requested)"), std::string::npos) << r.out;
+}
+
+// `papilio run | head -c 100`: the reader goes away after the banner. The run died of SIGPIPE (141)
+// with no park and an empty trace; now the failed write of a status line stops it cleanly.
+TEST(Cli, AClosedStdoutEndsTheRunParkedWithItsTraceWhole) {
+  TempDir dir;
+  const auto trace = dir / "t.csv";
+  const std::string cmd = std::string(kBin) + " run --config " + kSim + " --duration 8 --trace " + trace.string() +
+                          " | head -c 100 >/dev/null; echo ${PIPESTATUS[0]} > " + (dir / "code").string();
+  const auto r = run_process({"/bin/bash", "-c", cmd}, dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(first_line(read_file(dir / "code")), "0") << r.err;
+  EXPECT_NE(r.err.find("standard output was closed"), std::string::npos) << r.err;
+  const std::string text = read_file(trace);
+  ASSERT_FALSE(text.empty());
+  ASSERT_EQ(text.back(), '\n') << "the last row is whole";
+  const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
+  EXPECT_NE(last.find("parked"), std::string::npos) << last;
+}
+
 TEST(Cli, RunWritesTraceAndPlot) {
   TempDir dir;
   const auto svg = dir / "f.svg";

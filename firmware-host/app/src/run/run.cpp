@@ -273,14 +273,19 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   SystemdNotifier notifier;
   ServiceMonitor service(loop, settings, notifier, service_status_path());
   telemetry.set_hook(&service);
+  // A reader that went away (`papilio run | head`): the run parks and ends, with its trace whole.
+  telemetry.set_on_output_lost([&loop] { loop.request_stop(); });
   RunDriver driver(loop, world, settings, opt.events, opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s);
   TriggerDriver triggers(world.gpio(), model, settings, speed);  // the visitors at [[gpio.trigger]]
   // In this order after each tick: the events and the duration, the triggers, the service, telemetry.
   control::TickObservers observers{&driver, &triggers, &service, &telemetry};
   telemetry.start();
-  // SIGINT and SIGTERM park the sculpture, SIGUSR1 latches the e-stop, SIGUSR2 is the reset.
+  // SIGINT, SIGTERM and SIGHUP (the terminal went away) park the sculpture, SIGUSR1 latches the
+  // e-stop, SIGUSR2 is the reset. SIGPIPE is ignored: a write to a closed pipe fails instead, and
+  // telemetry stops the run for it.
+  std::signal(SIGPIPE, SIG_IGN);
   std::optional<SignalRoute<control::ControlLoop>> signals;
-  signals.emplace(loop);
+  signals.emplace(loop, std::initializer_list<int>{SIGHUP});
   service.ready();
   const auto wall_start = std::chrono::steady_clock::now();
   loop.run(-1, &observers);
@@ -288,6 +293,9 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   telemetry.finish();
   service.finish();
+  if (telemetry.output_lost())
+    spdlog::warn("papilio run: standard output was closed (its reader went away): the sculpture was parked and the "
+                 "run ended at t = {:.2f} s", loop.sample().t_s);
 
   int code = 0;
   if (trace) {

@@ -134,10 +134,8 @@ void Telemetry::thread_main() {
       got = have = true;
     }
     if (hook_) hook_->on_poll();
-    if (status_ && have && clock::now() >= next_status) {
-      const std::string line = status_line(s, settings_, stats_);
-      std::printf(tty_ ? "\r%s\033[K" : "%s\n", line.c_str());
-      std::fflush(stdout);
+    if (status_ && have && clock::now() >= next_status && !output_lost_.load()) {
+      print_status(tty_ ? "\r%s\033[K" : "%s\n", status_line(s, settings_, stats_));
       next_status = clock::now() + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(every));
     }
     if (!got) {
@@ -148,10 +146,14 @@ void Telemetry::thread_main() {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
   }
-  if (status_ && have) {
-    std::printf(tty_ ? "\r%s\033[K\n" : "%s\n", status_line(s, settings_, stats_).c_str());
-    std::fflush(stdout);
-  }
+  if (status_ && have && !output_lost_.load()) print_status(tty_ ? "\r%s\033[K\n" : "%s\n", status_line(s, settings_, stats_));
+}
+
+bool Telemetry::print_status(const char* format, const std::string& line) {
+  std::printf(format, line.c_str());
+  if (std::fflush(stdout) == 0 && !std::ferror(stdout)) return true;
+  if (!output_lost_.exchange(true) && on_output_lost_) on_output_lost_();
+  return false;
 }
 
 }  // namespace papilio::app

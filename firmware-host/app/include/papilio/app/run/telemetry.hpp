@@ -2,6 +2,7 @@
 // Telemetry off the loop's thread: the loop pushes each tick's sample into a bounded queue; a
 // thread of its own writes the trace, keeps the summary's statistics and prints the status line.
 #include <atomic>
+#include <functional>
 #include <optional>
 #include <string>
 #include <thread>
@@ -45,6 +46,11 @@ class Telemetry final : public control::TickObserver {
   void on_tick(const control::TickSample& sample) override;
   /// Runs `hook` on the telemetry thread (set before start(); null: none).
   void set_hook(TelemetryHook* hook) { hook_ = hook; }
+  /// Called once, on the telemetry thread, when the status line can no longer be written (standard
+  /// output is a closed pipe, say): the run stops then, cleanly, instead of dying of SIGPIPE.
+  void set_on_output_lost(std::function<void()> on_lost) { on_output_lost_ = std::move(on_lost); }
+  /// True once the status line could not be written.
+  bool output_lost() const { return output_lost_.load(); }
   /// Starts the thread.
   void start();
   /// Drains the queue and joins the thread.
@@ -60,6 +66,10 @@ class Telemetry final : public control::TickObserver {
   const Settings& settings_;
   TraceWriter* trace_;
   TelemetryHook* hook_ = nullptr;
+  std::function<void()> on_output_lost_;
+  std::atomic<bool> output_lost_{false};
+  /// Prints one status line; false (once, calling on_output_lost_) when stdout is gone.
+  bool print_status(const char* format, const std::string& line);
   bool lockstep_;
   bool status_;
   bool tty_;
