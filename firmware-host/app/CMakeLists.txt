@@ -5,6 +5,7 @@
 #   bench/     papilio bench: the calibration rig, its files, the full-screen tool
 #   files/     files written atomically and read whole
 #   tools/     plot, the emulators, devices
+#   cli/       what every subcommand's numbers must be (finite, in range)
 # The library holds what the tests use; the binary adds the subcommands' front ends.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
@@ -12,6 +13,7 @@ pkg_check_modules(NCURSESW REQUIRED IMPORTED_TARGET ncursesw)
 pkg_check_modules(DEVICES_HIDAPI REQUIRED IMPORTED_TARGET hidapi-hidraw)
 
 add_library(papilio_app STATIC
+  src/cli/numbers.cpp
   src/config/backends.cpp
   src/config/check.cpp
   src/config/gpio_settings.cpp

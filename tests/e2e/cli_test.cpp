@@ -4,7 +4,10 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <regex>
 #include <sstream>
+
+#include <fmt/format.h>
 
 #include "../support/process.hpp"
 #include "../support/paths.hpp"
@@ -228,6 +231,82 @@ TEST(Cli, RunWritesTraceAndPlot) {
   const auto bad = papilio({"plot", (dir / "junk.csv").string(), "--out", (dir / "h.svg").string()}, dir);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("junk.csv"), std::string::npos) << bad.err;
+}
+
+// Every option of every subcommand that takes a number, read off the --help of each (so an option
+// added later is walked too): the path of subcommands, and the option's long name.
+struct NumericOption {
+  std::vector<std::string> path;
+  std::string option;
+  std::string type;  // FLOAT, INT or UINT
+};
+
+std::vector<NumericOption> numeric_options(const TempDir& dir, std::vector<std::string> path = {}) {
+  std::vector<std::string> args = path;
+  args.push_back("--help");
+  const ProcessResult help = papilio(args, dir);
+  std::vector<NumericOption> out;
+  std::istringstream lines(help.out);
+  std::string line;
+  bool in_subcommands = false;
+  std::vector<std::string> subs;
+  while (std::getline(lines, line)) {
+    if (line.rfind("Subcommands:", 0) == 0) {
+      in_subcommands = true;
+      continue;
+    }
+    std::smatch m;
+    if (in_subcommands && std::regex_match(line, m, std::regex(R"(  ([a-z]+)\s.*)"))) {
+      subs.push_back(m[1]);
+      continue;
+    }
+    if (std::regex_search(line, m, std::regex(R"(^\s+(?:-\w,)?(--[a-z][a-z0-9-]*) (FLOAT|INT|UINT)\b)")))
+      out.push_back({path, m[1], m[2]});
+  }
+  for (const auto& s : subs) {
+    auto sub = path;
+    sub.push_back(s);
+    const auto more = numeric_options(dir, sub);
+    out.insert(out.end(), more.begin(), more.end());
+  }
+  return out;
+}
+
+// Every number that comes in on the command line is checked to be finite and in range before it is
+// used (issue 16, item 9: --speed nan flew 28,000 s of NaN commands, --duration nan never ended).
+TEST(Cli, EveryNumericOptionOfEverySubcommandRefusesNaNAndInfinity) {
+  TempDir dir;
+  const auto options = numeric_options(dir);
+  // The walk finds them all: run's, plot's, the bench's and both emulators'.
+  ASSERT_GE(options.size(), 30u);
+  int walked = 0;
+  for (const auto& o : options) {
+    for (const std::string bad : {"nan", "inf", "-inf", "1e999"}) {
+      auto args = o.path;
+      args.push_back(o.option);
+      args.push_back(bad);
+      const ProcessResult r = papilio(args, dir);
+      const std::string what = fmt::format("papilio {} {} {}", fmt::join(o.path, " "), o.option, bad);
+      EXPECT_EQ(r.exit_code, 2) << what << "\n" << r.out << r.err;
+      // Refused for the number itself, naming the option, not for a missing argument.
+      EXPECT_NE(r.err.find(o.option + ": "), std::string::npos) << what << "\n" << r.err;
+      EXPECT_TRUE(r.err.find("not a finite number") != std::string::npos ||
+                  r.err.find("not a whole number") != std::string::npos ||
+                  r.err.find("out of range") != std::string::npos)
+          << what << "\n" << r.err;
+      ++walked;
+    }
+  }
+  EXPECT_EQ(walked, static_cast<int>(options.size()) * 4);
+}
+
+TEST(Cli, ANegativeSeedIsRefusedNotWrapped) {
+  TempDir dir;
+  const auto r = papilio({"run", "--fast", "--duration", "1", "--seed", "-5"}, dir);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--seed: -5 is out of range. Fix: write a whole number from 0 to"), std::string::npos) << r.err;
+  const auto t = papilio({"run", "--fast", "--duration", "1", "--tempo", "3.5"}, dir);
+  EXPECT_NE(t.err.find("--tempo: 3.5 is out of range. Fix: write a number from 0 to 3"), std::string::npos) << t.err;
 }
 
 }  // namespace

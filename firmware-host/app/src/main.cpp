@@ -7,8 +7,10 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <string>
 
+#include "papilio/app/cli/numbers.hpp"
 #include "papilio/app/config/check.hpp"
 #include "papilio/app/commands.hpp"
 #include "papilio/app/config/settings.hpp"
@@ -67,15 +69,16 @@ int main(int argc, char** argv) {
   auto* run = app.add_subcommand("run", "Fly the butterfly: the controller");
   run->add_option("--config,-c", config, "Sculpture config (default: config/sim.toml)");
   auto* dur_opt = run->add_option("--duration,-d", duration, "Seconds to run (default: until Ctrl-C)")
-                      ->check(CLI::PositiveNumber);
+                      ->check(papilio::app::positive_number(1e9, "s"));
   run->add_flag("--fast", run_opt.fast, "Lockstep on a virtual clock, as fast as the CPU allows");
   run->add_option("--trace", run_opt.trace_path, "Write the trace CSV here");
   run->add_option("--plot", run_opt.plot_path, "Draw the trace as an SVG here at the end");
   auto* speed_opt = run->add_option("--speed", speed, "Manual drive: the speed the angles follow, 0..1")
-                        ->check(CLI::Range(0.0, 1.0));
+                        ->check(papilio::app::finite_number(0.0, 1.0));
   auto* tempo_opt = run->add_option("--tempo", tempo, "Multiply every flapping frequency, 0..3")
-                        ->check(CLI::Range(0.0, 3.0));
-  auto* seed_opt = run->add_option("--seed", seed, "Override [flight] seed");
+                        ->check(papilio::app::finite_number(0.0, 3.0));
+  auto* seed_opt = run->add_option("--seed", seed, "Override [flight] seed")
+                       ->check(papilio::app::whole_number(0, std::numeric_limits<std::int64_t>::max()));
   bool quiet = false;
   run->add_flag("--quiet,-q", quiet, "No live status line");
   std::vector<std::string> events;
@@ -86,7 +89,7 @@ int main(int argc, char** argv) {
                 "Run the loop in real time and report wake-up lateness percentiles (default 10 s)");
   double period_ms = 0.0;
   auto* period_opt = run->add_option("--period-ms", period_ms, "Override [loop] period_s, in ms")
-                         ->check(CLI::Range(0.1, 1000.0));
+                         ->check(papilio::app::finite_number(0.1, 1000.0, "ms"));
 
   auto* check = app.add_subcommand("check", "Validate a config and show what it describes");
   check->add_option("--config,-c", config, "Sculpture config (default: config/sim.toml)");
@@ -96,7 +99,7 @@ int main(int argc, char** argv) {
   auto* plot = app.add_subcommand("plot", "Draw a trace CSV as an SVG: the five angles, top and side views");
   plot->add_option("trace", plot_in, "Trace CSV from papilio run --trace")->required()->check(CLI::ExistingFile);
   plot->add_option("--out,-o", plot_out, "SVG to write")->required();
-  plot->add_option("--cycles", plot_opt.cycles, "Flapping cycles in the angle panel")->check(CLI::Range(0.5, 50.0));
+  plot->add_option("--cycles", plot_opt.cycles, "Flapping cycles in the angle panel")->check(papilio::app::finite_number(0.5, 50.0));
   plot->add_option("--title", plot_opt.title, "Title of the picture");
 
   int command_exit = -1;  // set by subcommands that register themselves

@@ -14,6 +14,7 @@
 #include <optional>
 
 #include "papilio/app/bench/files.hpp"
+#include "papilio/app/cli/numbers.hpp"
 #include "papilio/app/bench/interactive.hpp"
 #include "papilio/app/bench/rig.hpp"
 #include "papilio/app/commands.hpp"
@@ -375,9 +376,11 @@ void register_bench(CLI::App& app, int& exit_code, std::string (*default_config)
   auto* list = bench->add_subcommand("list", "Every joint: channel, calibration, limits, current pulse and feedback");
   auto* jog = bench->add_subcommand("jog", "Move one joint, slowly, never past its limits unless --force");
   jog->add_option("joint", a->joint, "Joint name")->required();
-  auto* us = jog->add_option("--us", a->us, "To this pulse (µs)");
-  auto* deg = jog->add_option("--deg", a->deg, "To this angle (degrees, with the current calibration)");
-  auto* by = jog->add_option("--by", a->by, "By this many µs from where it is (±N)");
+  auto* us = jog->add_option("--us", a->us, "To this pulse (µs)")->check(finite_number(0.0, 10000.0, "µs"));
+  auto* deg = jog->add_option("--deg", a->deg, "To this angle (degrees, with the current calibration)")
+                  ->check(finite_number(-360.0, 360.0, "°"));
+  auto* by = jog->add_option("--by", a->by, "By this many µs from where it is (±N)")
+                 ->check(finite_number(-10000.0, 10000.0, "µs"));
   us->excludes(deg)->excludes(by);
   deg->excludes(by);
   jog->add_flag("--force", a->force, "Allow going past the configured limits (still within 500..2500 µs)");
@@ -387,8 +390,8 @@ void register_bench(CLI::App& app, int& exit_code, std::string (*default_config)
   sweep->add_option("--from", a->from, "One end: degrees (-30, -30deg) or a pulse (1200us); default min_deg");
   sweep->add_option("--to", a->to, "The other end; default max_deg");
   sweep->add_option("--period", a->period_s, "Seconds per back-and-forth (default 4; lengthened if too fast)")
-      ->check(CLI::Range(0.1, 3600.0));
-  sweep->add_option("--cycles", a->cycles, "How many back-and-forths (default 1)")->check(CLI::Range(1, 100000));
+      ->check(finite_number(0.1, 3600.0));
+  sweep->add_option("--cycles", a->cycles, "How many back-and-forths (default 1)")->check(whole_number(1, 100000));
   sweep->add_flag("--force", a->force, "Allow going past the configured limits (still within 500..2500 µs)");
 
   auto* pose = bench->add_subcommand("pose", "Every joint together: home (0°), rest (run's homing pose) or park");
@@ -399,7 +402,7 @@ void register_bench(CLI::App& app, int& exit_code, std::string (*default_config)
   set->add_option("mark", a->mark, "min (the pulse at min_deg), center (at 0°) or max (at max_deg)")
       ->required()
       ->check(CLI::IsMember({"min", "center", "max"}));
-  set->add_option("--us", a->set_us, "This pulse instead of the current one")->check(CLI::Range(100.0, 3000.0));
+  set->add_option("--us", a->set_us, "This pulse instead of the current one")->check(finite_number(100.0, 3000.0));
 
   auto* reverse = bench->add_subcommand("reverse", "Turn a joint's direction round (the pulse falls as it rises)");
   reverse->add_option("joint", a->joint, "Joint name")->required();

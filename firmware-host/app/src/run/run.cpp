@@ -187,7 +187,11 @@ std::optional<SimEvent> parse_sim_event(const std::string& text, std::string& er
   const bool known = std::any_of(std::begin(plain), std::end(plain), [&](const char* p) { return e.action == p; }) ||
                      e.action.rfind("freeze:", 0) == 0 || e.action.rfind("dead:", 0) == 0 ||
                      e.action.rfind("trigger:", 0) == 0;
-  if (!known || e.t_s < 0) {
+  if (!std::isfinite(e.t_s) || e.t_s < 0) {
+    error = fmt::format("\"{}\": the time must be a finite number of seconds, 0 or more, e.g. 30:estop", text);
+    return std::nullopt;
+  }
+  if (!known) {
     error = fmt::format("\"{}\": unknown action. Use estop, release, reset, stop, bus-dead, bus-alive, "
                         "freeze:JOINT, dead:JOINT or trigger:NAME after a time in seconds",
                         text);

@@ -7,10 +7,12 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <optional>
 
 #include "papilio/app/commands.hpp"
+#include "papilio/app/cli/numbers.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/run/stop_signals.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
@@ -164,40 +166,41 @@ void register_emulate(CLI::App& app, int& exit_code) {
       ->check(CLI::ExistingFile);
   m->add_option("--bus", a->bus, "The [[bus]] name in --config (default: its first Modbus bus)");
   m->add_option("--unit", a->units, "Unit id of a board (repeatable; default 1), without --config")
-      ->check(CLI::Range(0, 255));
+      ->check(whole_number(0, 255));
   m->add_option("--channels", a->channels, "Channels per board, without --config (default 16)")
-      ->check(CLI::Range(1, 32));
+      ->check(whole_number(1, 32));
   m->add_option("--profile", a->profile, "Register-map profile, without --config (default generic)");
-  m->add_option("--baud", a->baud, "RTU: baud rate (default 115200, or the config's)")->check(CLI::Range(300, 4000000));
+  m->add_option("--baud", a->baud, "RTU: baud rate (default 115200, or the config's)")->check(whole_number(300, 4000000));
   m->add_option("--parity", a->parity, "RTU: none, even or odd (default even, or the config's)")
       ->check(CLI::IsMember({"none", "even", "odd"}));
-  m->add_option("--data-bits", a->data_bits, "RTU: 7 or 8")->check(CLI::Range(7, 8));
-  m->add_option("--stop-bits", a->stop_bits, "RTU: 1 or 2")->check(CLI::Range(1, 2));
+  m->add_option("--data-bits", a->data_bits, "RTU: 7 or 8")->check(whole_number(7, 8));
+  m->add_option("--stop-bits", a->stop_bits, "RTU: 1 or 2")->check(whole_number(1, 2));
   m->add_option("--duration", a->duration_s, "Stop after this many seconds (default: until Ctrl-C)")
-      ->check(CLI::PositiveNumber);
-  auto rate = CLI::Range(0.0, 1.0);
+      ->check(positive_number());
+  auto rate = finite_number(0.0, 1.0);
   sim::ModbusFaults& f = a->faults;
   m->add_option("--drop-rate", f.drop_rate, "Fault: this fraction of requests is lost (no reply)")->check(rate);
   m->add_option("--delay-rate", f.delay_rate, "Fault: this fraction of replies comes --delay-ms late")->check(rate);
-  m->add_option("--delay-ms", a->delay_ms, "How late a delayed reply is (default 100)")->check(CLI::Range(0.0, 60000.0));
+  m->add_option("--delay-ms", a->delay_ms, "How late a delayed reply is (default 100)")->check(finite_number(0.0, 60000.0));
   m->add_option("--corrupt-rate", f.corrupt_rate, "Fault: this fraction of replies is damaged (RTU: bad CRC)")
       ->check(rate);
   m->add_option("--exception-rate", f.exception_rate, "Fault: this fraction of requests gets an exception reply")
       ->check(rate);
   m->add_option("--exception-code", f.exception_code, "The exception code (default 6, server busy)")
-      ->check(CLI::Range(1, 11));
+      ->check(whole_number(1, 11));
   m->add_option("--garbage-rate", f.garbage_rate, "Fault: this fraction of replies is replaced by random bytes")
       ->check(rate);
   m->add_option("--disconnect-rate", f.disconnect_rate, "Fault (TCP): this fraction of requests drops the connection")
       ->check(rate);
-  m->add_option("--seed", f.seed, "Seed of the fault dice (default 1)");
+  m->add_option("--seed", f.seed, "Seed of the fault dice (default 1)")
+      ->check(whole_number(0, std::numeric_limits<std::int64_t>::max()));
   m->add_option("--faults-from", f.from_s, "Random faults start this many seconds after the first request")
-      ->check(CLI::NonNegativeNumber);
-  m->add_option("--faults-until", f.until_s, "... and end this many seconds after it")->check(CLI::NonNegativeNumber);
-  m->add_option("--max-faults", f.max_each, "At most this many faults of each kind")->check(CLI::NonNegativeNumber);
+      ->check(nonnegative_number());
+  m->add_option("--faults-until", f.until_s, "... and end this many seconds after it")->check(nonnegative_number());
+  m->add_option("--max-faults", f.max_each, "At most this many faults of each kind")->check(nonnegative_number());
   m->add_option("--silent-at", f.silent_at_s, "Answer nothing from this many seconds after the first request ...")
-      ->check(CLI::NonNegativeNumber);
-  m->add_option("--silent-for", f.silent_for_s, "... for this many seconds")->check(CLI::NonNegativeNumber);
+      ->check(nonnegative_number());
+  m->add_option("--silent-for", f.silent_for_s, "... for this many seconds")->check(nonnegative_number());
   m->callback([a, &exit_code] { exit_code = run_modbus(*a); });
 }
 

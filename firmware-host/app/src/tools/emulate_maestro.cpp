@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "papilio/app/commands.hpp"
+#include "papilio/app/cli/numbers.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/run/stop_signals.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
@@ -106,19 +107,19 @@ void register_emulate_maestro(CLI::App& emulate, int& exit_code) {
   m->add_option("--bus", a->bus, "The [[bus]] name in --config (default: its first Maestro bus)");
   m->add_option("--serial-timeout-ms", a->serial_timeout_ms,
                 "The serial timeout, as set in the Maestro Control Center (default: the config's, else off)")
-      ->check(CLI::Range(0.0, 655350.0));
+      ->check(finite_number(0.0, 655350.0));
   m->add_option("--device-number", a->device_number, "The Pololu protocol device number (default 12)")
-      ->check(CLI::Range(0, 127));
+      ->check(whole_number(0, 127));
   m->add_option("--min-us", a->min_us, "Each channel's minimum pulse (default 500; the factory setting is 992)")
-      ->check(CLI::Range(64.0, 4000.0));
+      ->check(finite_number(64.0, 4000.0));
   m->add_option("--max-us", a->max_us, "Each channel's maximum pulse (default 2500; the factory setting is 2000)")
-      ->check(CLI::Range(64.0, 4000.0));
+      ->check(finite_number(64.0, 4000.0));
   m->add_option("--duration", a->duration_s, "Stop after this many seconds (default: until Ctrl-C)")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   m->add_option("--error-at", a->error_at_s, "Fault: raise --error-bits this many seconds after the first command")
-      ->check(CLI::NonNegativeNumber);
+      ->check(nonnegative_number());
   m->add_option("--error-bits", a->error_bits, "The error bits to raise (default 1, serial signal error)")
-      ->check(CLI::Range(1, 0x1ff));
+      ->check(whole_number(1, 0x1ff));
   m->callback([a, &exit_code] { exit_code = run_maestro(*a); });
 }
 
