@@ -11,6 +11,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 option(PAPILIO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(PAPILIO_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(PAPILIO_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(PAPILIO_WERROR "Treat compiler warnings as errors (CI's make test: WERROR=ON)" OFF)
 
 # The presets build in unity mode (CMAKE_UNITY_BUILD: a target's sources compiled eight to a
 # translation unit), with precompiled headers (cmake/PrecompiledHeaders.cmake): a clean Release
@@ -28,6 +29,12 @@ add_compile_options(-Wall -Wextra -Wpedantic
   -fno-trapping-math
   # Lets `#pragma omp simd reduction` vectorise the per-triangle force sums; no OpenMP runtime.
   -fopenmp-simd)
+if(PAPILIO_WERROR)
+  # A precompiled header a target refuses stays a warning: that compile is only slower
+  # (cmake/PrecompiledHeaders.cmake). `papilio` refuses it: ncursesw's pkg-config flags
+  # (-D_DEFAULT_SOURCE -D_XOPEN_SOURCE=600) differ from the carrier's.
+  add_compile_options(-Werror -Wno-error=invalid-pch)
+endif()
 
 if(PAPILIO_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)

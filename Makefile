@@ -1,26 +1,30 @@
 # papilio: the two commands of the README.
 #   make run    install what is missing, build, and fly the default simulated monarch
-#   make test   install what is missing, build, and run the whole test suite three times: Release,
-#               ASan+UBSan, and the arm64 cross build under qemu-aarch64 (each alone: make
-#               test-release, test-asan, test-arm64)
+#   make test   install what is missing, check the format and clang-tidy's checks (make lint), build,
+#               and run the whole test suite three times: Release, ASan+UBSan, and the arm64 cross
+#               build under qemu-aarch64 (each alone: make test-release, test-asan, test-arm64)
+#   WERROR=OFF  (any target) build without -Werror, e.g. with a newer compiler than Debian 12's
 #   make package  the .deb for amd64 and arm64 (build/ and build-arm64/)
 
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
 JOBS ?= $(shell nproc)
 RUN_ARGS ?= --duration 20 --trace build/flight.csv --plot build/flight.svg
+# Warnings are errors in every build the Makefile configures, as in CI: the tree builds clean with
+# Debian 12's g++ 12. A newer compiler may warn where this one does not: make WERROR=OFF.
+WERROR ?= ON
 
-.PHONY: run test deps build build-asan test-release test-asan bench clean deps-arm64 build-arm64 test-arm64 package
+.PHONY: run test deps build build-asan test-release test-asan bench clean deps-arm64 build-arm64 test-arm64 package lint format
 
 deps:
 	@scripts/install-deps.sh
 
 build: deps
-	cmake --preset release
+	cmake --preset release -DPAPILIO_WERROR=$(WERROR)
 	cmake --build --preset release -j $(JOBS)
 
 build-asan: deps
-	cmake --preset asan
+	cmake --preset asan -DPAPILIO_WERROR=$(WERROR)
 	cmake --build --preset asan -j $(JOBS)
 
 run: build
@@ -37,7 +41,7 @@ deps-arm64:
 	@scripts/install-deps.sh arm64
 
 build-arm64: deps-arm64
-	cmake --preset arm64
+	cmake --preset arm64 -DPAPILIO_WERROR=$(WERROR)
 	cmake --build --preset arm64 -j $(JOBS)
 
 # Under qemu the long simulations fly a share of their time (tests/support/slow_builds.hpp).
@@ -48,7 +52,20 @@ package: build build-arm64
 	cmake --build --preset release --target package
 	cmake --build --preset arm64 --target package
 
-test: test-release test-asan test-arm64
+# The format (scripts/check-format.sh: clang-format and .editorconfig's basics, seconds) and
+# clang-tidy over papilio's own sources (the tests' too with TIDY_ALL=1): a compile database without
+# the unity build, configured only (build-tidy/), nothing built.
+lint: deps
+	scripts/check-format.sh
+	mkdir -p build-tidy && cmake --preset release -DCMAKE_UNITY_BUILD=OFF -DPAPILIO_WERROR=OFF -B build-tidy \
+	  > build-tidy/configure.log || { cat build-tidy/configure.log; exit 1; }
+	scripts/run-clang-tidy.sh -j $(JOBS) -p build-tidy $(if $(TIDY_ALL),,$$(git ls-files '*.cpp' | grep -v '^tests/'))
+
+# Reformats the C++ files that drift from .clang-format.
+format:
+	scripts/check-format.sh --fix
+
+test: lint test-release test-asan test-arm64
 
 bench: build
 	build/bin/flight_bench
@@ -57,4 +74,4 @@ bench: build
 	benchmarks/latency_vs_cyclictest.sh 10 build/bin/papilio
 
 clean:
-	rm -rf build build-asan build-arm64
+	rm -rf build build-asan build-arm64 build-tidy

@@ -10,6 +10,9 @@ packages=(
   libeigen3-dev libtomlplusplus-dev libcli11-dev libfmt-dev libspdlog-dev
   libmodbus-dev libusb-1.0-0-dev libhidapi-dev libgpiod-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  # make lint (part of make test): the format (clang-format-14, .clang-format) and clang-tidy-14's
+  # checks (.clang-tidy). Version 14 is Debian 12's; another formats some lines differently.
+  clang-format-14 clang-tidy-14
   # make bench and its smoke test (bench-smoke.latency): cyclictest, the 1 kHz wake-up lateness
   # that benchmarks/latency_vs_cyclictest.sh sets papilio's loop against.
   rt-tests

@@ -5,8 +5,8 @@
 
 #include <filesystem>
 #include <fstream>
-#include <regex>
 
+#include "../support/regex.hpp"
 #include "../integration/modbus/modbus_support.hpp"
 #include "../support/process.hpp"
 #include "../unit/bench/bench_support.hpp"

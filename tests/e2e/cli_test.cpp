@@ -4,11 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <regex>
 #include <sstream>
 
 #include <fmt/format.h>
 
+#include "../support/regex.hpp"
 #include "../support/process.hpp"
 #include "../support/paths.hpp"
 

@@ -12,7 +12,6 @@
 
 namespace {
 
-using papilio::testing::read_file;
 using papilio::testing::run_process;
 using papilio::testing::TempDir;
 using papilio::testing::kJoints;

@@ -54,9 +54,7 @@ bool load(const std::string& path, papilio::app::Settings& out) {
   }
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int run_main(int argc, char** argv) {
   papilio::app::init_logging(papilio::app::adopt_journal_stderr());  // under systemd, lines carry levels
   CLI::App app{"papilio: a controller for kinetic butterfly sculptures", "papilio"};
   app.set_version_flag("--version", std::string("papilio ") + PAPILIO_VERSION);
@@ -161,4 +159,18 @@ int main(int argc, char** argv) {
     }
   }
   return kExitUsage;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // What a subcommand did not catch is a runtime failure with its reason, not std::terminate.
+  try {
+    return run_main(argc, argv);
+  } catch (const std::exception& e) {
+    spdlog::error("papilio: {}", e.what());
+  } catch (...) {
+    spdlog::error("papilio: an unknown error");
+  }
+  return kExitRuntime;
 }

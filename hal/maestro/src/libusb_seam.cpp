@@ -110,7 +110,7 @@ void set_usb_seam_factory(std::function<std::unique_ptr<UsbSeam>()> factory) { s
 std::string usb_error_name(int code) { return libusb_error_name(code); }
 
 std::string usb_error_text(int code) {
-  const std::string name = usb_error_name(code);
+  std::string name = usb_error_name(code);
   switch (code) {
     case LIBUSB_ERROR_ACCESS:
       return "access denied (" + name + "). Fix: install the udev rule and replug the Maestro: sudo cp "

@@ -74,7 +74,8 @@ std::string Mcp2221Transport::describe() const {
 }
 
 double mcp2221_write_seconds(const Mcp2221Settings& settings, std::size_t bytes) {
-  const auto reports = static_cast<double>((std::max<std::size_t>(bytes, 1) + kMaxChunk - 1) / kMaxChunk);
+  const std::size_t chunks = (std::max<std::size_t>(bytes, 1) + kMaxChunk - 1) / kMaxChunk;  // rounded up
+  const auto reports = static_cast<double>(chunks);
   // Every chunk is an exchange, and so is the status poll that sees the transfer done; the bytes
   // themselves take 9 clocks each (plus the address byte) on the bus.
   return (reports + 1.0) * settings.exchange_s + static_cast<double>(bytes + 1) * 9.0 / settings.i2c_hz;

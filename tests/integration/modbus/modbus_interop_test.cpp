@@ -5,8 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <regex>
 
+#include "../../support/regex.hpp"
 #include "modbus_support.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/control/joint.hpp"

@@ -21,12 +21,12 @@
 #include <fstream>
 #include <map>
 #include <optional>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "../../support/regex.hpp"
 #include "../../support/process.hpp"
 #include "../../support/trace.hpp"
 
@@ -96,7 +96,7 @@ class Child {
   std::string wait_for_output(const std::string& text, std::chrono::milliseconds limit, bool in_stderr = false) {
     const auto end = std::chrono::steady_clock::now() + limit * slow_factor();
     for (;;) {
-      const std::string s = read_file(in_stderr ? err_ : out_);
+      std::string s = read_file(in_stderr ? err_ : out_);
       if (s.find(text) != std::string::npos) return s;
       if (std::chrono::steady_clock::now() > end || !running()) {
         const std::string again = read_file(in_stderr ? err_ : out_);

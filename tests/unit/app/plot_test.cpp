@@ -1,3 +1,4 @@
+#include "../../support/regex.hpp"
 #include "papilio/app/tools/plot.hpp"
 
 #include <gtest/gtest.h>
@@ -12,7 +13,6 @@
 #include <functional>
 #include <iomanip>
 #include <numbers>
-#include <regex>
 #include <set>
 #include <sstream>
 #include <stdexcept>

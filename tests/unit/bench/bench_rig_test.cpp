@@ -11,7 +11,6 @@
 
 namespace {
 
-namespace fs = std::filesystem;
 using papilio::app::BenchRig;
 using papilio::control::SafetyState;
 

@@ -5,8 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <regex>
 
+#include "../../support/regex.hpp"
 #include "../../integration/modbus/modbus_support.hpp"  // Child, edited_config, bus_stats: shared test helpers
 
 namespace {

@@ -21,7 +21,7 @@ struct Rig {
   std::shared_ptr<FakeMcp2221> dev = std::make_shared<FakeMcp2221>();
   Mcp2221Settings settings;
   std::unique_ptr<Mcp2221Transport> t;
-  explicit Rig(Mcp2221Settings s = {}) : settings(s) {
+  explicit Rig(Mcp2221Settings s = {}) : settings(std::move(s)) {
     t = std::make_unique<Mcp2221Transport>(settings, std::make_unique<FakeHidPort>(dev));
   }
   /// The command byte of each report sent since the last clear.

@@ -406,7 +406,7 @@ void BenchRig::write_frames() {
 
 void BenchRig::read_feedback() {
   std::vector<char>& ok = bus_ok_;
-  for (std::size_t b = 0; b < hw_.buses.size(); ++b) ok[b] = hw_.buses[b]->read(feedback_[b]) == hal::Status::ok;
+  for (std::size_t b = 0; b < hw_.buses.size(); ++b) ok[b] = static_cast<char>(hw_.buses[b]->read(feedback_[b]) == hal::Status::ok);
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     const auto b = static_cast<std::size_t>(s_.joints[j].bus);
     const auto c = static_cast<std::size_t>(s_.joints[j].channel);

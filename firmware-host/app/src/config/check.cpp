@@ -37,7 +37,7 @@ bool print_check(const Settings& s) {
   for (std::size_t i = 0; i < k.size(); ++i)
     std::printf("  %2zu  (%6.2f, %6.2f, %5.2f) m\n", i + 1, k[i].x(), k[i].y(), k[i].z());
   std::printf("loop       period %g ms (%g Hz, %d model steps a tick)\n", s.period_s() * 1e3,
-              1.0 / s.period_s(), static_cast<int>(s.period_s() / f.dt_s + 0.5));
+              1.0 / s.period_s(), static_cast<int>(std::lround(s.period_s() / f.dt_s)));
   bool ok = true;
   for (const BusSettings& b : s.buses) {
     // Each backend knows its rate (a Modbus bus's follows from its line rate and frame sizes) and
@@ -48,8 +48,10 @@ bool print_check(const Settings& s) {
     for (const std::string& line : b.config->describe()) std::printf("           %s\n", line.c_str());
   }
   // load_settings refuses such a loop already; settings made otherwise get the same check.
-  if (const auto e = loop_rate_error(s)) {
-    std::fprintf(stderr, "papilio check: config error: %s\n", e->what());
+  try {
+    check_loop_rate(s);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "papilio check: config error: %s\n", e.what());
     ok = false;
   }
   if (!s.joints.empty()) {

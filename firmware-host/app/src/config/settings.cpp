@@ -286,7 +286,7 @@ std::vector<control::Calibration> load_calibration(const std::string& path,
   return out;
 }
 
-std::optional<ConfigError> loop_rate_error(const Settings& s) {
+void check_loop_rate(const Settings& s) {
   for (const BusSettings& b : s.buses) {
     const double most = b.config->frame_rate_bound_hz();
     const auto excess = control::rate_excess(s.period_s(), most, b.name);  // the rule SafetyIo::open applies
@@ -295,11 +295,10 @@ std::optional<ConfigError> loop_rate_error(const Settings& s) {
     const bool set = s.loop.period_line > 0;
     std::string text = *excess;
     if (!set) text.insert(text.find(" s asks") + 2, " (the default)");
-    return ConfigError(s.file, set ? s.loop.period_line : b.line, "loop.period_s",
-                       fmt::format("{}. Fix: {} period_s to at least {:.4g} s", text,
-                                   set ? "raise" : "add a [loop] section with", 1.0 / most));
+    throw ConfigError(s.file, set ? s.loop.period_line : b.line, "loop.period_s",
+                      fmt::format("{}. Fix: {} period_s to at least {:.4g} s", text,
+                                  set ? "raise" : "add a [loop] section with", 1.0 / most));
   }
-  return std::nullopt;
 }
 
 namespace {
@@ -380,7 +379,7 @@ Settings load_settings(const std::string& path, const hal::BusBackendRegistry& b
                       fmt::format("drives nothing: it has no [[joint]]{}. Fix: add the sculpture's [[bus]] and "
                                   "[[joint]] tables (docs/config.md), or start from config/sim.toml",
                                   s.buses.empty() ? " and no [[bus]]" : ""));
-  if (auto e = loop_rate_error(s)) throw *e;
+  check_loop_rate(s);
 
   // The calibration lives in its own file beside the config, written only by papilio bench.
   namespace fs = std::filesystem;

@@ -234,8 +234,10 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   Hardware& world = *world_ptr;
   // The loop never asks a bus for more frames than it can take (papilio check shows the rates); the
   // config passed this check, --period-ms may not.
-  if (const auto e = loop_rate_error(settings)) {
-    spdlog::error("papilio run: {}", e->what());
+  try {
+    check_loop_rate(settings);
+  } catch (const ConfigError& e) {
+    spdlog::error("papilio run: {}", e.what());
     return 2;
   }
   control::ControlLoop loop(world.sculpture(model), settings.safety, settings.limiter);

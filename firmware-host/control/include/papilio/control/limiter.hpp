@@ -21,7 +21,7 @@ struct LimiterParams {
 
 class MotionLimiter final : public flight::ParameterShaper {
  public:
-  MotionLimiter(std::vector<JointSpec> joints, const flight::ManeuverParams& maneuver, LimiterParams params);
+  MotionLimiter(const std::vector<JointSpec>& joints, const flight::ManeuverParams& maneuver, LimiterParams params);
 
   void shape(int owner, double& freq_hz, double& level) const override;
 

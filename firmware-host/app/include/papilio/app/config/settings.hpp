@@ -88,10 +88,10 @@ struct Settings {
 std::vector<control::Calibration> load_calibration(const std::string& path,
                                                    const std::vector<control::JointSpec>& joints);
 
-/// The loop-rate check, the one that check, run and the bench all apply: an error naming [loop]
-/// period_s when the loop would ask a [[bus]] for more frames a second than its backend sustains
-/// (BusBackendConfig::frame_rate_bound_hz); nullopt when every bus keeps up.
-std::optional<ConfigError> loop_rate_error(const Settings& settings);
+/// The loop-rate check, the one that check, run and the bench all apply: throws a ConfigError naming
+/// [loop] period_s when the loop would ask a [[bus]] for more frames a second than its backend
+/// sustains (BusBackendConfig::frame_rate_bound_hz).
+void check_loop_rate(const Settings& settings);
 
 /// Reads and validates a config file, with the [[bus]] types of `backends`. Throws ConfigError.
 Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends = bus_backends());
