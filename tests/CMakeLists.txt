@@ -18,8 +18,9 @@ add_executable(flight_tests
 target_link_libraries(flight_tests PRIVATE papilio_flight GTest::gtest_main)
 gtest_discover_tests(flight_tests DISCOVERY_TIMEOUT 60)
 
-# Unit tests of the HAL's shared bus bookkeeping (failure tracking, rate-limited warnings).
-add_executable(hal_tests unit/hal/bus_bookkeeping_test.cpp)
+# Unit tests of the HAL's shared bus bookkeeping (failure tracking, rate-limited warnings) and of the
+# threaded-bus base (ThreadedServoBus) with a fake device.
+add_executable(hal_tests unit/hal/bus_bookkeeping_test.cpp unit/hal/threaded_servo_bus_test.cpp)
 target_link_libraries(hal_tests PRIVATE papilio_hal GTest::gtest_main)
 gtest_discover_tests(hal_tests DISCOVERY_TIMEOUT 60)
 

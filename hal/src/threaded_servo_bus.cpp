@@ -1,0 +1,153 @@
+#include "papilio/hal/threaded_servo_bus.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+#include "papilio/hal/clock.hpp"
+
+namespace papilio::hal {
+
+namespace {
+
+std::int64_t seconds_to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
+
+}  // namespace
+
+ThreadedServoBus::ThreadedServoBus(const Settings& settings)
+    : settings_(settings),
+      reconnect_min_ns_(seconds_to_ns(settings.reconnect_min_s)),
+      reconnect_max_ns_(seconds_to_ns(settings.reconnect_max_s)) {
+  failures_.set_stuck_after(settings.stuck_after_ns);
+}
+
+// Nothing to do here: the derived destructor's close() joined the thread while the derived members
+// it uses still lived. (worker_'s own destructor joins too, but by then those members are gone.)
+ThreadedServoBus::~ThreadedServoBus() = default;
+
+spdlog::logger& ThreadedServoBus::log() {
+  static const std::shared_ptr<spdlog::logger> logger = [] {
+    auto l = std::make_shared<spdlog::logger>("bus", std::make_shared<spdlog::sinks::stderr_sink_mt>());
+    l->set_pattern("papilio: %v");
+    l->set_level(spdlog::level::info);
+    return l;
+  }();
+  return *logger;
+}
+
+Status ThreadedServoBus::open() {
+  if (worker_.running()) return Status::ok;
+  open_error_.clear();
+  const Status st = open_device();
+  if (st != Status::ok) return st;
+  failures_.reset();
+  worker_.start([this] { run(); });
+  return Status::ok;
+}
+
+void ThreadedServoBus::close() {
+  const bool was_open = worker_.running();
+  worker_.stop();
+  if (was_open) log().info("{}", stats_line());
+  disconnect();
+}
+
+Status ThreadedServoBus::set_enabled(bool enabled) { return worker_.set_enabled(enabled); }
+
+Status ThreadedServoBus::write(const ServoFrame& frame) { return worker_.write(frame); }
+
+BusHealth ThreadedServoBus::health() const {
+  BusHealth h;
+  h.frames_ok = counters_.frames_ok.load(std::memory_order_relaxed);
+  health_counters(h);
+  h.reconnects = counters_.reconnects.load(std::memory_order_relaxed);
+  h.dropped_frames = counters_.dropped_frames.load(std::memory_order_relaxed);
+  failures_.report(h, monotonic_ns());
+  return h;
+}
+
+std::string ThreadedServoBus::stats_line() const {
+  return fmt::format("bus \"{}\" ({}): {}", settings_.bus_name, name(), stats_text());
+}
+
+void ThreadedServoBus::open_failed(const std::string& why) {
+  open_error_ = why;
+  log().error("bus \"{}\": {}", settings_.bus_name, why);
+}
+
+std::string ThreadedServoBus::reconnected_text() const {
+  return fmt::format("reconnected to {}{}", name(),
+                     failed_connects_ ? fmt::format(" after {} failed attempt{}", failed_connects_,
+                                                    failed_connects_ == 1 ? "" : "s")
+                                      : std::string());
+}
+
+void ThreadedServoBus::log_limited_slot(std::size_t kind, const std::string& message) {
+  if (const auto line = warnings_.admit(static_cast<WarningSlot>(kind), monotonic_ns(), message))
+    log().warn("bus \"{}\": {}", settings_.bus_name, *line);
+}
+
+void ThreadedServoBus::note_failure() { failures_.note_failure(monotonic_ns()); }
+
+void ThreadedServoBus::note_success(bool frame_sent) {
+  failures_.note_success();
+  if (frame_sent) counters_.frames_ok.fetch_add(1, std::memory_order_relaxed);
+}
+
+void ThreadedServoBus::link_lost() { next_connect_ns_ = monotonic_ns(); }
+
+void ThreadedServoBus::finish(ServoFrame&, bool cut_off) {
+  if (cut_off) counters_.dropped_frames.fetch_add(1, std::memory_order_relaxed);  // taken, never sent
+}
+
+bool ThreadedServoBus::reconnect() {
+  std::string error;
+  failures_.request_started(monotonic_ns());
+  const bool ok = connect(error);
+  failures_.request_done();
+  if (ok) {
+    counters_.reconnects.fetch_add(1, std::memory_order_relaxed);
+    reconnected();
+    failed_connects_ = 0;
+    backoff_ns_ = 0;
+    return true;
+  }
+  ++failed_connects_;
+  backoff_ns_ = backoff_ns_ == 0 ? reconnect_min_ns_ : std::min(2 * backoff_ns_, reconnect_max_ns_);
+  next_connect_ns_ = monotonic_ns() + backoff_ns_;
+  reconnect_failed(error, backoff_ns_);
+  return false;
+}
+
+void ThreadedServoBus::run() {
+  ServoFrame frame{};
+  bool cut_off = false;
+  for (;;) {
+    const auto turn = worker_.next(frame);
+    if (!turn) break;
+    const auto [seen, fresh, want] = *turn;
+    if (!has_work(fresh, want)) {
+      worker_.wait(seen);
+      continue;
+    }
+    if (!link_up()) {
+      worker_.sleep_until(next_connect_ns_);  // the back-off; close() cuts it short
+      if (worker_.stopping()) {
+        cut_off = fresh;
+        break;
+      }
+      if (!reconnect()) {
+        if (fresh) counters_.dropped_frames.fetch_add(1, std::memory_order_relaxed);  // taken, never sent
+        continue;
+      }
+    }
+    if (!cycle(frame, fresh, want)) worker_.wait(seen);
+  }
+  finish(frame, cut_off);
+}
+
+}  // namespace papilio::hal
