@@ -1,12 +1,11 @@
 #include "papilio/hal/maestro/maestro_servo_bus.hpp"
 
 #include <fmt/format.h>
-#include <spdlog/sinks/stdout_sinks.h>
-#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "links.hpp"
 #include "papilio/hal/clock.hpp"
@@ -15,25 +14,17 @@ namespace papilio::hal::maestro {
 
 namespace {
 
-spdlog::logger& log() {
-  static const std::shared_ptr<spdlog::logger> logger = [] {
-    auto l = std::make_shared<spdlog::logger>("maestro", std::make_shared<spdlog::sinks::stderr_sink_mt>());
-    l->set_pattern("papilio: %v");
-    l->set_level(spdlog::level::info);
-    return l;
-  }();
-  return *logger;
-}
-
 std::int64_t ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
 }  // namespace
 
 MaestroServoBus::MaestroServoBus(BusConfig config, std::unique_ptr<UsbSeam> seam)
-    : config_(std::move(config)), seam_(std::move(seam)) {
+    // One request cannot legitimately take longer than its timeout (twice, with the settle after it).
+    : ThreadedServoBus(Settings{config.name, config.reconnect_min_s, config.reconnect_max_s,
+                                ns(4.0 * config.response_timeout_s + 0.1)}),
+      config_(std::move(config)),
+      seam_(std::move(seam)) {
   budget_ = frame_budget(config_);
-  // One request cannot legitimately take longer than its timeout (twice, with the settle after it).
-  failures_.set_stuck_after(ns(4.0 * config_.response_timeout_s + 0.1));
 }
 
 MaestroServoBus::~MaestroServoBus() { close(); }
@@ -58,14 +49,13 @@ bool MaestroServoBus::prepare_device() {
   return ok;
 }
 
-Status MaestroServoBus::open() {
-  if (worker_.running()) return Status::ok;
-  open_error_.clear();
+Status MaestroServoBus::open_device() {
   unread_errors_.store(0, std::memory_order_relaxed);
   if (config_.link == Link::usb && !seam_) {
-    seam_ = make_default_usb_seam(open_error_);
+    std::string error;
+    seam_ = make_default_usb_seam(error);
     if (!seam_) {
-      log().error("bus \"{}\": {}", config_.name, open_error_);
+      open_failed(error);
       return Status::io_error;
     }
   }
@@ -77,51 +67,38 @@ Status MaestroServoBus::open() {
     if (st == Status::ok) break;
   }
   if (st != Status::ok) {
-    open_error_ = link_->last_error();
-    log().error("bus \"{}\": {}", config_.name, open_error_);
+    open_failed(link_->last_error());
     link_.reset();
     return st == Status::timeout ? Status::timeout : Status::io_error;
   }
   link_up_ = true;
   // Limits and watchdog, then the outputs off, then where the servos are.
   ServoFrame off{};
+  std::string why;
   if (!prepare_device()) {
-    open_error_ = fmt::format("{} did not take its settings: {}", name(), link_ ? link_->last_error() : "gone");
+    why = fmt::format("{} did not take its settings: {}", name(), link_ ? link_->last_error() : "gone");
   } else {
-    cycle(off, false);
-    if (!last_cycle_ok_) open_error_ = fmt::format("{} did not answer properly: {}", name(), link_->last_error());
+    cycle(off, false, false);
+    if (!last_cycle_ok_) why = fmt::format("{} did not answer properly: {}", name(), link_->last_error());
   }
-  if (!open_error_.empty()) {
-    log().error("bus \"{}\": {}", config_.name, open_error_);
+  if (!why.empty()) {
+    open_failed(why);
     if (link_) link_->disconnect();
     link_up_ = false;
     return Status::io_error;
   }
   feedback_.take(last_feedback_);
-  failures_.reset();
-  worker_.start([this] { thread_main(); });
   return Status::ok;
 }
 
-void MaestroServoBus::close() {
-  const bool was_open = worker_.running();
-  worker_.stop();
-  if (was_open) log().info("{}", stats_line());
+void MaestroServoBus::disconnect() {
   if (link_) link_->disconnect();
   link_up_ = false;
   link_.reset();
 }
 
-Status MaestroServoBus::set_enabled(bool enabled) {
-  return worker_.set_enabled(enabled);
-}
-
-Status MaestroServoBus::write(const ServoFrame& frame) {
-  return worker_.write(frame);
-}
-
 Status MaestroServoBus::read(ServoFeedback& feedback) {
-  if (!worker_.running()) return Status::not_open;
+  if (!running()) return Status::not_open;
   if (!config_.feedback) return Status::unsupported;
   feedback_.take(last_feedback_);
   feedback = last_feedback_.fb;
@@ -140,47 +117,33 @@ ServoCapabilities MaestroServoBus::capabilities() const {
   return c;
 }
 
-BusHealth MaestroServoBus::health() const {
-  BusHealth h;
-  h.frames_ok = stats_.frames_ok.load(std::memory_order_relaxed);
+void MaestroServoBus::health_counters(BusHealth& h) const {
   h.timeouts = stats_.timeouts.load(std::memory_order_relaxed);
   h.io_errors = stats_.io_errors.load(std::memory_order_relaxed);
   h.protocol_errors = stats_.stalls.load(std::memory_order_relaxed);
-  h.reconnects = stats_.reconnects.load(std::memory_order_relaxed);
-  h.dropped_frames = stats_.dropped_frames.load(std::memory_order_relaxed);
-  failures_.report(h, monotonic_ns());
-  return h;
 }
 
 MaestroStats MaestroServoBus::stats() const {
   MaestroStats s;
-  s.frames_ok = stats_.frames_ok.load();
+  s.frames_ok = counters().frames_ok.load();
   s.requests = stats_.requests.load();
   s.retries = stats_.retries.load();
   s.timeouts = stats_.timeouts.load();
   s.stalls = stats_.stalls.load();
   s.io_errors = stats_.io_errors.load();
-  s.reconnects = stats_.reconnects.load();
-  s.dropped_frames = stats_.dropped_frames.load();
+  s.reconnects = counters().reconnects.load();
+  s.dropped_frames = counters().dropped_frames.load();
   s.device_errors = stats_.device_errors.load();
   s.serial_timeouts = stats_.serial_timeouts.load();
   return s;
 }
 
-std::string MaestroServoBus::stats_line() const {
+std::string MaestroServoBus::stats_text() const {
   const MaestroStats s = stats();
-  return fmt::format("bus \"{}\" ({}): {} frames ok, {} requests; timeouts {}, stalls {}, io errors {}, reconnects {}, "
-                     "dropped frames {}, retries {}, device errors {}, serial timeouts {}",
-                     config_.name, name(), s.frames_ok, s.requests, s.timeouts, s.stalls, s.io_errors, s.reconnects,
-                     s.dropped_frames, s.retries, s.device_errors, s.serial_timeouts);
-}
-
-void MaestroServoBus::log_limited(Kind kind, const std::string& message) {
-  if (const auto line = warnings_.admit(kind, monotonic_ns(), message)) log().warn("bus \"{}\": {}", config_.name, *line);
-}
-
-void MaestroServoBus::note_failure() {
-  failures_.note_failure(monotonic_ns());
+  return fmt::format("{} frames ok, {} requests; timeouts {}, stalls {}, io errors {}, reconnects {}, dropped frames {}, "
+                     "retries {}, device errors {}, serial timeouts {}",
+                     s.frames_ok, s.requests, s.timeouts, s.stalls, s.io_errors, s.reconnects, s.dropped_frames, s.retries,
+                     s.device_errors, s.serial_timeouts);
 }
 
 template <class Op>
@@ -188,9 +151,9 @@ bool MaestroServoBus::transact(const char* what, Op&& op) {
   const int tries = 1 + std::max(0, config_.retries);
   for (int t = 0; t < tries && link_up_; ++t) {
     if (t > 0) stats_.retries.fetch_add(1, std::memory_order_relaxed);
-    failures_.request_started(monotonic_ns());
+    failures().request_started(monotonic_ns());
     const Status s = op();
-    failures_.request_done();
+    failures().request_done();
     stats_.requests.fetch_add(static_cast<std::uint64_t>(std::max(1, link_->requests_of_last_call())),
                               std::memory_order_relaxed);
     if (s == Status::ok) return true;
@@ -202,7 +165,7 @@ bool MaestroServoBus::transact(const char* what, Op&& op) {
       log_limited(Kind::io, fmt::format("warning: {}: {}; reconnecting", what, why));
       link_->disconnect();
       link_up_ = false;
-      next_connect_ns_ = monotonic_ns();  // the first reconnect at once, then backing off
+      link_lost();  // the first reconnect at once, then backing off
       return false;
     }
     if (s == Status::timeout) {
@@ -212,7 +175,7 @@ bool MaestroServoBus::transact(const char* what, Op&& op) {
       stats_.stalls.fetch_add(1, std::memory_order_relaxed);
       log_limited(Kind::stall, fmt::format("warning: {}: {}", what, why));
     }
-    if (worker_.frame_pending()) break;  // a newer frame waits; it wins over a retry
+    if (frame_pending()) break;  // a newer frame waits; it wins over a retry
   }
   return false;
 }
@@ -246,7 +209,13 @@ bool MaestroServoBus::read_feedback(ServoFeedback& fb) {
   return true;
 }
 
-void MaestroServoBus::cycle(const ServoFrame& frame, bool want) {
+bool MaestroServoBus::has_work(bool fresh, bool want) {
+  // Nothing new to send (and the outputs are as wanted): wait for the loop. A lost device is
+  // reconnected only when there is something to send, so an idle bus never spins.
+  return fresh || (!want && !sent_off_);
+}
+
+bool MaestroServoBus::cycle(const ServoFrame& frame, bool, bool want) {
   std::array<std::uint16_t, kMaxChannels> targets{};
   const auto n = static_cast<std::size_t>(config_.channels);
   for (std::size_t c = 0; c < n; ++c)
@@ -261,68 +230,35 @@ void MaestroServoBus::cycle(const ServoFrame& frame, bool want) {
     feedback_.publish(sf);
   }
   last_cycle_ok_ = ok && link_up_;
-  if (last_cycle_ok_) {
-    failures_.note_success();
-    stats_.frames_ok.fetch_add(1, std::memory_order_relaxed);
-  }
+  if (last_cycle_ok_) note_success(true);
+  return true;
 }
 
-bool MaestroServoBus::ensure_connected() {
-  if (link_up_) return true;
-  worker_.sleep_until(next_connect_ns_);
-  if (worker_.stopping()) return false;
-  failures_.request_started(monotonic_ns());
-  const Status st = link_->connect();
-  failures_.request_done();
-  if (st == Status::ok) {
-    link_up_ = true;
-    if (prepare_device()) {
-      stats_.reconnects.fetch_add(1, std::memory_order_relaxed);
-      log_limited(Kind::reconnect,
-                  fmt::format("reconnected to {}{}", name(),
-                              failed_connects_ ? fmt::format(" after {} failed attempt{}", failed_connects_,
-                                                             failed_connects_ == 1 ? "" : "s")
-                                               : std::string()));
-      failed_connects_ = 0;
-      backoff_ns_ = 0;
-      return true;
-    }
-    link_->disconnect();
-    link_up_ = false;
-  } else {
+bool MaestroServoBus::connect(std::string&) {
+  if (link_->connect() != Status::ok) {
     stats_.io_errors.fetch_add(1, std::memory_order_relaxed);
     note_failure();
     log_limited(Kind::io, fmt::format("warning: {}", link_->last_error()));
+    return false;
   }
-  ++failed_connects_;
-  backoff_ns_ = backoff_ns_ == 0 ? ns(config_.reconnect_min_s) : std::min(2 * backoff_ns_, ns(config_.reconnect_max_s));
-  next_connect_ns_ = monotonic_ns() + backoff_ns_;
+  link_up_ = true;
+  if (prepare_device()) return true;
+  link_->disconnect();  // its requests counted, noted and logged what failed
+  link_up_ = false;
   return false;
 }
 
-void MaestroServoBus::thread_main() {
-  ServoFrame frame{};
-  for (;;) {
-    const auto turn = worker_.next(frame);
-    if (!turn) break;
-    const auto [seen, fresh, want] = *turn;
-    // Nothing new to send (and the outputs are as wanted): wait for the loop. A lost device is
-    // reconnected only when there is something to send, so an idle bus never spins.
-    if (!fresh && (want || sent_off_)) {
-      worker_.wait(seen);
-      continue;
-    }
-    if (!ensure_connected()) {
-      if (fresh) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);  // taken, never sent
-      continue;
-    }
-    cycle(frame, want);
-  }
+void MaestroServoBus::reconnected() { log_limited(Kind::reconnect, reconnected_text()); }
+
+void MaestroServoBus::reconnect_failed(const std::string&, std::int64_t) {}  // connect() logged why
+
+void MaestroServoBus::finish(ServoFrame& frame, bool cut_off) {
+  ThreadedServoBus::finish(frame, cut_off);
   // Closing: the outputs go off (nobody commands them from now on; the serial timeout would do
   // the same, later).
   if (link_up_) {
     ServoFrame off{};
-    cycle(off, false);
+    cycle(off, false, false);
   }
 }
 

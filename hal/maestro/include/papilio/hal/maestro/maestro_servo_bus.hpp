@@ -5,7 +5,7 @@
 //
 // As in hal/modbus, the control loop's calls never touch the wire: write() puts the frame in a
 // latest-frame mailbox, read() copies the newest feedback out of another, and a bus thread does the
-// I/O. Per frame: the targets (USB: one Set Target request per channel; serial: one Set Multiple
+// I/O (hal::ThreadedServoBus: the thread, the reconnect back-off, health and the logs). Per frame: the targets (USB: one Set Target request per channel; serial: one Set Multiple
 // Targets command for all channels on the Minis, one Set Target per channel on the Micro), then,
 // with feedback on, the positions and the error register (which it clears). Output "off" is target
 // 0 (no pulses). open() finds the device (USB: by serial number), applies the speed and
@@ -16,15 +16,14 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
-#include "papilio/hal/bus_worker.hpp"
-#include "papilio/hal/failure_tracker.hpp"
-#include "papilio/hal/limited_warnings.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
 #include "papilio/hal/maestro/usb_seam.hpp"
-#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/servo_bus.hpp"
+#include "papilio/hal/threaded_servo_bus.hpp"
 
 namespace papilio::hal::maestro {
 
@@ -44,52 +43,51 @@ struct MaestroStats {
   std::uint64_t serial_timeouts = 0;  ///< of those, with the serial-timeout bit: the watchdog tripped
 };
 
-class MaestroServoBus final : public ServoBus {
+class MaestroServoBus final : public ThreadedServoBus {
  public:
   /// A USB bus takes its seam (null: the real libusb one); a serial bus ignores it.
   explicit MaestroServoBus(BusConfig config, std::unique_ptr<UsbSeam> seam = nullptr);
+  /// close() first: the bus thread is joined while the members it uses still live.
   ~MaestroServoBus() override;
   MaestroServoBus(const MaestroServoBus&) = delete;
   MaestroServoBus& operator=(const MaestroServoBus&) = delete;
 
-  Status open() override;
-  void close() override;
-  Status set_enabled(bool enabled) override;
-  Status write(const ServoFrame& frame) override;
   Status read(ServoFeedback& feedback) override;
   ServoCapabilities capabilities() const override;
-  BusHealth health() const override;
   std::string name() const override;
 
   MaestroStats stats() const;
-  /// Why open() failed, in words with the fix (empty after a successful open).
-  std::string open_error() const { return open_error_; }
-  /// The counters as one line, for the end of a run.
-  std::string stats_line() const;
   /// The model found at open (or configured).
   std::optional<Model> model() const;
   const BusConfig& config() const { return config_; }
 
  private:
   enum class Kind { timeout, stall, io, reconnect, device_error, count };
-  bool connect(std::string& error);
+
+  // ThreadedServoBus's seam.
+  Status open_device() override;
+  bool connect(std::string& error) override;
+  void disconnect() override;
+  bool link_up() const override { return link_up_; }
+  bool has_work(bool fresh, bool want_enabled) override;
+  bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
+  void finish(ServoFrame& frame, bool cut_off) override;
+  void health_counters(BusHealth& h) const override;
+  std::string stats_text() const override;
+  void reconnected() override;
+  void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
+
   bool prepare_device();  // limits, serial timeout
-  void thread_main();
-  bool ensure_connected();
-  void cycle(const ServoFrame& frame, bool want_enabled);
   /// Runs `op` with retries, counting failures by kind; false when it failed (and drops a gone link).
   template <class Op>
   bool transact(const char* what, Op&& op);
   bool read_feedback(ServoFeedback& fb);
-  void note_failure();
-  void log_limited(Kind kind, const std::string& message);
 
   BusConfig config_;
   FrameBudget budget_;
   std::unique_ptr<UsbSeam> seam_;
   std::unique_ptr<MaestroLink> link_;
   bool link_up_ = false;
-  std::string open_error_;
 
   struct StampedFeedback {
     ServoFeedback fb{};
@@ -102,22 +100,14 @@ class MaestroServoBus final : public ServoBus {
   // reader slower than the bus thread could miss an error altogether.
   std::atomic<std::uint32_t> unread_errors_{0};
 
+  // The Maestro's own counters (frames ok, reconnects and dropped frames are the base's): written by
+  // the bus thread, read from any thread.
   struct AtomicStats {
-    std::atomic<std::uint64_t> frames_ok{0}, requests{0}, retries{0}, timeouts{0}, stalls{0}, io_errors{0},
-        reconnects{0}, dropped_frames{0}, device_errors{0}, serial_timeouts{0};
+    std::atomic<std::uint64_t> requests{0}, retries{0}, timeouts{0}, stalls{0}, io_errors{0}, device_errors{0},
+        serial_timeouts{0};
   } stats_;
-  FailureTracker failures_;
   bool last_cycle_ok_ = true;
   bool sent_off_ = false;  // the outputs-off frame went out since the last enable
-
-  std::int64_t next_connect_ns_ = 0;
-  std::int64_t backoff_ns_ = 0;
-  int failed_connects_ = 0;
-
-  LimitedWarnings<Kind> warnings_;  // bus thread, and open()
-
-  // Last, so it is destroyed first: its thread is joined while every member it uses still lives.
-  BusWorker worker_{stats_.dropped_frames};  // the loop hands frames and the enable to the bus thread
 };
 
 }  // namespace papilio::hal::maestro
