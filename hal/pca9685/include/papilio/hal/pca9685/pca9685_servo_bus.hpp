@@ -2,10 +2,11 @@
 // hal::ServoBus on a PCA9685 16-channel PWM board, over an I2C transport (an MCP2221A through
 // hidapi, or /dev/i2c-N).
 //
-// The loop's calls never touch the bus: write() puts the frame in a latest-frame mailbox (the
-// one hal/modbus uses), set_enabled() records the wish. A bus thread of its own sends each new
-// frame as ONE I2C write of 65 bytes (LED0_ON_L and the 64 registers of all 16 channels, by
-// auto-increment), so all channels change together at the STOP. Failures are counted by kind
+// The loop's calls never touch the bus: write() puts the frame in a latest-frame mailbox, and
+// set_enabled() records the wish (hal::ThreadedServoBus: the thread, the reconnect back-off,
+// health and the logs). The bus thread sends each new frame as ONE I2C write of 65 bytes
+// (LED0_ON_L and the 64 registers of all 16 channels, by auto-increment), so all channels change
+// together at the STOP. Failures are counted by kind
 // and logged when a streak starts and ends; an adapter that is gone is reopened with back-off
 // (the chip is initialised again: it may have lost power), and while it is gone health() reports
 // the bus failing, so the loop makes its controlled stop after [safety] bus_timeout_s.
@@ -20,10 +21,9 @@
 #include <mutex>
 #include <string>
 
-#include "papilio/hal/bus_worker.hpp"
-#include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/pca9685/bus_config.hpp"
 #include "papilio/hal/servo_bus.hpp"
+#include "papilio/hal/threaded_servo_bus.hpp"
 
 namespace papilio::hal::pca9685 {
 
@@ -40,59 +40,60 @@ struct Pca9685Stats {
   I2cTransportStats transport{};     ///< as of the last frame
 };
 
-class Pca9685ServoBus final : public ServoBus {
+class Pca9685ServoBus final : public ThreadedServoBus {
  public:
   /// `transport` null: make_transport(config).
   explicit Pca9685ServoBus(BusConfig config, std::unique_ptr<I2cTransport> transport = nullptr);
+  /// close() first: the bus thread is joined while the members it uses still live.
   ~Pca9685ServoBus() override;
   Pca9685ServoBus(const Pca9685ServoBus&) = delete;
   Pca9685ServoBus& operator=(const Pca9685ServoBus&) = delete;
 
-  Status open() override;
-  void close() override;
-  Status set_enabled(bool enabled) override;
-  Status write(const ServoFrame& frame) override;
   /// The PCA9685 gives no feedback: always `unsupported`.
   Status read(ServoFeedback& feedback) override;
   ServoCapabilities capabilities() const override;
-  BusHealth health() const override;
   std::string name() const override;
 
   Pca9685Stats stats() const;
-  /// Why open() failed, in words with a fix (empty after a successful open).
-  std::string open_error() const { return open_error_; }
-  /// The counters as one line, for the end of a run.
-  std::string stats_line() const;
   const BusConfig& config() const { return config_; }
 
  private:
-  bool connect(std::string& error);
-  void thread_main();
+  // ThreadedServoBus's seam.
+  Status open_device() override;
+  bool connect(std::string& error) override;
+  void disconnect() override;
+  bool link_up() const override { return link_up_; }
+  bool has_work(bool fresh, bool want_enabled) override;
+  bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
+  void finish(ServoFrame& frame, bool cut_off) override;
+  void health_counters(BusHealth& h) const override;
+  std::string stats_text() const override;
+  void reconnected() override;
+  void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
+
+  /// Opens the adapter and initialises the chip (outputs off first); false with `error` when not.
+  bool init_chip(std::string& error);
   bool send(const ServoFrame& frame, bool enabled);
   void count(I2cResult r);
-  void note_failure();
 
   BusConfig config_;
   std::unique_ptr<I2cTransport> transport_;
   int prescale_ = 0;
   bool link_up_ = false;   // bus thread (and open/close)
-  std::string open_error_;
 
-
+  // The PCA9685's own counters (frames ok, reconnects and dropped frames are the base's): written
+  // by the bus thread, read from any thread.
   struct AtomicStats {
-    std::atomic<std::uint64_t> frames_ok{0}, nacks{0}, timeouts{0}, busy{0}, io_errors{0}, gone{0}, reconnects{0},
-        dropped_frames{0};
+    std::atomic<std::uint64_t> nacks{0}, timeouts{0}, busy{0}, io_errors{0}, gone{0};
   } stats_;
   mutable std::mutex transport_stats_mutex_;
   I2cTransportStats transport_stats_{};
-  FailureTracker failures_;
-  std::int64_t next_connect_ns_ = 0;
-  std::int64_t backoff_ns_ = 0;
   std::int64_t last_retry_log_ns_ = 0;
   bool streak_logged_ = false;
-
-  // Last, so it is destroyed first: its thread is joined while every member it uses still lives.
-  BusWorker worker_{stats_.dropped_frames};  // the loop hands frames and the enable to the bus thread
+  // The bus thread's state, afresh at each open.
+  bool sent_enabled_ = false;  // the outputs as the last frame that went through left them
+  bool have_frame_ = false;    // a frame came since open
+  bool last_ok_ = true;        // the last frame went through
 };
 
 }  // namespace papilio::hal::pca9685
