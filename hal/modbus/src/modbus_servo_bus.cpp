@@ -3,7 +3,6 @@
 #include <fmt/format.h>
 #include <modbus/modbus.h>
 #include <poll.h>
-#include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 #include <time.h>
 
@@ -21,16 +20,6 @@ namespace {
 
 constexpr std::uint32_t kStaleHeartbeatBit = 1u << 31;  // in ServoFeedback::fault_bits
 
-spdlog::logger& log() {
-  static const std::shared_ptr<spdlog::logger> logger = [] {
-    auto l = std::make_shared<spdlog::logger>("modbus", std::make_shared<spdlog::sinks::stderr_sink_mt>());
-    l->set_pattern("papilio: %v");
-    l->set_level(spdlog::level::info);
-    return l;
-  }();
-  return *logger;
-}
-
 void set_timeout(modbus_t* ctx, double s, int (*setter)(modbus_t*, std::uint32_t, std::uint32_t)) {
   const auto us = static_cast<std::uint64_t>(std::llround(std::max(s, 1e-4) * 1e6));
   setter(ctx, static_cast<std::uint32_t>(us / 1000000), static_cast<std::uint32_t>(us % 1000000));
@@ -40,7 +29,11 @@ std::int64_t ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e
 
 }  // namespace
 
-ModbusServoBus::ModbusServoBus(BusConfig config) : config_(std::move(config)) {
+ModbusServoBus::ModbusServoBus(BusConfig config)
+    // One request cannot legitimately take longer than its timeout plus the settle after it.
+    : ThreadedServoBus(Settings{config.name, config.reconnect_min_s, config.reconnect_max_s,
+                                ns(2.0 * config.response_timeout_s + 4.0 * config.settle() + 0.1)}),
+      config_(std::move(config)) {
   budget_ = wire_budget(config_);
   drivers_.resize(config_.drivers.size());
   int offset = 0;
@@ -49,15 +42,11 @@ ModbusServoBus::ModbusServoBus(BusConfig config) : config_(std::move(config)) {
     offset += d.channels;
     has_positions_ = has_positions_ || d.profile.has_position();
   }
-  // One request cannot legitimately take longer than its timeout plus the settle after it.
-  failures_.set_stuck_after(ns(2.0 * config_.response_timeout_s + 4.0 * config_.settle() + 0.1));
 }
 
 ModbusServoBus::~ModbusServoBus() { close(); }
 
 std::string ModbusServoBus::name() const { return describe(config_); }
-
-std::string ModbusServoBus::open_error() const { return open_error_; }
 
 bool ModbusServoBus::create_context(std::string& error) {
   if (config_.transport == Transport::tcp) {
@@ -116,7 +105,6 @@ bool ModbusServoBus::connect_link(std::string& error) {
     }
   }
   link_up_ = true;
-  ever_connected_ = true;
   timeouts_in_a_row_ = 0;
   return true;
 }
@@ -131,23 +119,19 @@ void ModbusServoBus::drop_link() {
 }
 
 void ModbusServoBus::fail_open(Status& status, const std::string& why) {
-  open_error_ = why;
-  log().error("bus \"{}\": {}", config_.name, why);
+  open_failed(why);
   drop_link();
   if (status == Status::ok) status = Status::io_error;
 }
 
-Status ModbusServoBus::open() {
-  if (worker_.running()) return Status::ok;
-  open_error_.clear();
+Status ModbusServoBus::open_device() {
   if (config_.drivers.empty()) {
-    open_error_ = "no drivers on the bus";
+    set_open_error("no drivers on the bus");
     return Status::not_open;
   }
   std::string error;
   if (!ctx_ && !create_context(error)) {
-    open_error_ = error;
-    log().error("bus \"{}\": {}", config_.name, error);
+    open_failed(error);
     return Status::io_error;
   }
   // A few tries: a board that is just booting, or an emulator that is just starting.
@@ -185,15 +169,10 @@ Status ModbusServoBus::open() {
   sf.stamp_ns = now;
   feedback_.publish(sf);
   feedback_.take(last_feedback_);
-  failures_.reset();
-  worker_.start([this] { thread_main(); });
   return Status::ok;
 }
 
-void ModbusServoBus::close() {
-  const bool was_open = worker_.running();
-  worker_.stop();
-  if (was_open) log().info("{}", stats_line());
+void ModbusServoBus::disconnect() {
   if (ctx_) {
     if (link_up_) modbus_close(ctx_);
     link_up_ = false;
@@ -202,16 +181,8 @@ void ModbusServoBus::close() {
   }
 }
 
-Status ModbusServoBus::set_enabled(bool enabled) {
-  return worker_.set_enabled(enabled);
-}
-
-Status ModbusServoBus::write(const ServoFrame& frame) {
-  return worker_.write(frame);
-}
-
 Status ModbusServoBus::read(ServoFeedback& feedback) {
-  if (!worker_.running()) return Status::not_open;
+  if (!running()) return Status::not_open;
   if (!has_positions_) return Status::unsupported;
   feedback_.take(last_feedback_);
   feedback = last_feedback_.fb;
@@ -233,23 +204,17 @@ ServoCapabilities ModbusServoBus::capabilities() const {
   return c;
 }
 
-BusHealth ModbusServoBus::health() const {
-  BusHealth h;
-  h.frames_ok = stats_.frames_ok.load(std::memory_order_relaxed);
+void ModbusServoBus::health_counters(BusHealth& h) const {
   h.timeouts = stats_.timeouts.load(std::memory_order_relaxed);
   h.io_errors = stats_.io_errors.load(std::memory_order_relaxed);
   h.protocol_errors = stats_.crc_errors.load(std::memory_order_relaxed) +
                       stats_.bad_replies.load(std::memory_order_relaxed) +
                       stats_.exceptions.load(std::memory_order_relaxed);
-  h.reconnects = stats_.reconnects.load(std::memory_order_relaxed);
-  h.dropped_frames = stats_.dropped_frames.load(std::memory_order_relaxed);
-  failures_.report(h, monotonic_ns());
-  return h;
 }
 
 ModbusStats ModbusServoBus::stats() const {
   ModbusStats s;
-  s.frames_ok = stats_.frames_ok.load();
+  s.frames_ok = counters().frames_ok.load();
   s.requests = stats_.requests.load();
   s.retries = stats_.retries.load();
   s.timeouts = stats_.timeouts.load();
@@ -257,33 +222,20 @@ ModbusStats ModbusServoBus::stats() const {
   s.bad_replies = stats_.bad_replies.load();
   s.exceptions = stats_.exceptions.load();
   s.io_errors = stats_.io_errors.load();
-  s.reconnects = stats_.reconnects.load();
-  s.dropped_frames = stats_.dropped_frames.load();
+  s.reconnects = counters().reconnects.load();
+  s.dropped_frames = counters().dropped_frames.load();
   s.watchdog_trips = stats_.watchdog_trips.load();
   s.stale_heartbeats = stats_.stale_heartbeats.load();
   return s;
 }
 
-std::string ModbusServoBus::stats_line() const {
+std::string ModbusServoBus::stats_text() const {
   const ModbusStats s = stats();
   return fmt::format(
-      "bus \"{}\" ({}): {} frames ok, {} requests; timeouts {}, CRC errors {}, bad replies {}, exception replies {}, "
-      "io errors {}, reconnects {}, dropped frames {}, retries {}, watchdog trips {}, stale heartbeats {}",
-      config_.name, name(), s.frames_ok, s.requests, s.timeouts, s.crc_errors, s.bad_replies, s.exceptions,
-      s.io_errors, s.reconnects, s.dropped_frames, s.retries, s.watchdog_trips, s.stale_heartbeats);
-}
-
-void ModbusServoBus::log_limited(Kind kind, const std::string& message) {
-  if (const auto line = warnings_.admit(kind, monotonic_ns(), message)) log().warn("bus \"{}\": {}", config_.name, *line);
-}
-
-void ModbusServoBus::note_failure() {
-  failures_.note_failure(monotonic_ns());
-}
-
-void ModbusServoBus::note_success(bool frame_sent) {
-  failures_.note_success();
-  if (frame_sent) stats_.frames_ok.fetch_add(1, std::memory_order_relaxed);
+      "{} frames ok, {} requests; timeouts {}, CRC errors {}, bad replies {}, exception replies {}, io errors {}, "
+      "reconnects {}, dropped frames {}, retries {}, watchdog trips {}, stale heartbeats {}",
+      s.frames_ok, s.requests, s.timeouts, s.crc_errors, s.bad_replies, s.exceptions, s.io_errors, s.reconnects,
+      s.dropped_frames, s.retries, s.watchdog_trips, s.stale_heartbeats);
 }
 
 void ModbusServoBus::count(Fault f, int err, const Driver& d, const char* what) {
@@ -313,7 +265,7 @@ void ModbusServoBus::settle_and_flush() {
   const int fd = modbus_get_socket(ctx_);
   const int settle_ms = std::max(1, static_cast<int>(std::lround(config_.settle() * 1e3)));
   const std::int64_t give_up = monotonic_ns() + 4 * ns(config_.settle());
-  while (fd >= 0 && !worker_.stopping()) {
+  while (fd >= 0 && !stopping()) {
     pollfd p{fd, POLLIN | POLLRDHUP, 0};
     const int r = ::poll(&p, 1, settle_ms);
     if (r <= 0 || (p.revents & (POLLHUP | POLLERR | POLLNVAL | POLLRDHUP)) != 0) break;
@@ -331,10 +283,10 @@ bool ModbusServoBus::transact(const Driver& d, const char* what, bool newest_win
     if (t > 0) stats_.retries.fetch_add(1, std::memory_order_relaxed);
     stats_.requests.fetch_add(1, std::memory_order_relaxed);
     errno = 0;
-    failures_.request_started(monotonic_ns());
+    failures().request_started(monotonic_ns());
     const int rc = op();
     const int err = errno;
-    failures_.request_done();
+    failures().request_done();
     if (rc != -1) {
       timeouts_in_a_row_ = 0;
       return true;
@@ -344,7 +296,7 @@ bool ModbusServoBus::transact(const Driver& d, const char* what, bool newest_win
     count(f, err, d, what);
     if (f == Fault::io) {
       drop_link();
-      next_connect_ns_ = monotonic_ns();  // the first reconnect at once, then backing off
+      link_lost();  // the first reconnect at once, then backing off
       errno = err;
       return false;
     }
@@ -355,13 +307,13 @@ bool ModbusServoBus::transact(const Driver& d, const char* what, bool newest_win
       log_limited(Kind::reconnect, fmt::format("warning: {} timeouts in a row on {}; renewing the connection",
                                                timeouts_in_a_row_, name()));
       drop_link();
-      next_connect_ns_ = monotonic_ns();
+      link_lost();
       errno = err;
       return false;
     }
     const int code = exception_code(err);
     if (code >= 1 && code <= 3) break;  // illegal function, address or value: a retry gets the same
-    if (newest_wins && worker_.frame_pending()) break;  // a newer frame waits; it wins over a retry
+    if (newest_wins && frame_pending()) break;  // a newer frame waits; it wins over a retry
     errno = err;
   }
   return false;
@@ -483,37 +435,34 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
   return true;
 }
 
-bool ModbusServoBus::ensure_connected() {
-  if (link_up_) return true;
-  worker_.sleep_until(next_connect_ns_);
-  if (worker_.stopping()) return false;
-  std::string error;
-  failures_.request_started(monotonic_ns());
-  const bool ok = connect_link(error);
-  const int err = errno;
-  failures_.request_done();
-  if (ok) {
-    stats_.reconnects.fetch_add(1, std::memory_order_relaxed);
-    log_limited(Kind::reconnect, fmt::format("reconnected to {}{}", name(),
-                                             failed_connects_ ? fmt::format(" after {} failed attempt{}",
-                                                                            failed_connects_,
-                                                                            failed_connects_ == 1 ? "" : "s")
-                                                              : std::string()));
-    failed_connects_ = 0;
-    backoff_ns_ = 0;
-    return true;
-  }
-  if (classify(err) == Fault::timeout) stats_.timeouts.fetch_add(1, std::memory_order_relaxed);
+bool ModbusServoBus::connect(std::string& error) {
+  if (connect_link(error)) return true;
+  if (classify(errno) == Fault::timeout) stats_.timeouts.fetch_add(1, std::memory_order_relaxed);
   else stats_.io_errors.fetch_add(1, std::memory_order_relaxed);
   note_failure();
-  ++failed_connects_;
-  backoff_ns_ = backoff_ns_ == 0 ? ns(config_.reconnect_min_s) : std::min(2 * backoff_ns_, ns(config_.reconnect_max_s));
-  next_connect_ns_ = monotonic_ns() + backoff_ns_;
-  log_limited(Kind::io, fmt::format("warning: {}; next try in {:.0f} ms", error, static_cast<double>(backoff_ns_) * 1e-6));
   return false;
 }
 
-void ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
+void ModbusServoBus::reconnected() { log_limited(Kind::reconnect, reconnected_text()); }
+
+void ModbusServoBus::reconnect_failed(const std::string& error, std::int64_t wait_ns) {
+  log_limited(Kind::io, fmt::format("warning: {}; next try in {:.0f} ms", error, static_cast<double>(wait_ns) * 1e-6));
+}
+
+bool ModbusServoBus::outputs_stale(bool want) const {
+  if (!link_up_) return true;
+  for (const DriverState& d : drivers_)
+    if (!d.watchdog_armed || d.enabled != (want ? Known::on : Known::off)) return true;
+  return false;
+}
+
+bool ModbusServoBus::has_work(bool fresh, bool want) {
+  // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that
+  // refuses a request is asked again once a frame, not in a tight loop).
+  return fresh || (outputs_stale(want) && !(link_up_ && !last_cycle_ok_));
+}
+
+bool ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
   bool ok = true;
   const std::size_t n = config_.drivers.size();
   for (std::size_t i = 0; i < n && link_up_; ++i)
@@ -541,36 +490,15 @@ void ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
   }
   last_cycle_ok_ = ok && link_up_;
   if (last_cycle_ok_) note_success(fresh);
+  return true;
 }
 
-void ModbusServoBus::thread_main() {
-  ServoFrame frame{};
-  auto due = [&](bool want) {
-    if (!link_up_) return true;
-    for (const DriverState& d : drivers_)
-      if (!d.watchdog_armed || d.enabled != (want ? Known::on : Known::off)) return true;
-    return false;
-  };
-  for (;;) {
-    const auto turn = worker_.next(frame);
-    if (!turn) break;
-    const auto [seen, fresh, want] = *turn;
-    // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that
-    // refuses a request is asked again once a frame, not in a tight loop).
-    if (!fresh && (!due(want) || (link_up_ && !last_cycle_ok_))) {
-      worker_.wait(seen);
-      continue;
-    }
-    if (!ensure_connected()) {
-      if (fresh) stats_.dropped_frames.fetch_add(1, std::memory_order_relaxed);  // taken, never sent
-      continue;
-    }
-    cycle(frame, fresh, want);
-  }
+void ModbusServoBus::finish(ServoFrame& frame, bool cut_off) {
+  ThreadedServoBus::finish(frame, cut_off);
   // Closing: the loop's last frame still reaches the boards, and their outputs go off (nobody
   // commands them from now on; the watchdog would do the same, later).
-  const bool fresh = worker_.take(frame);
-  if (link_up_ && (fresh || due(false))) cycle(frame, fresh, false);
+  const bool fresh = take_frame(frame);
+  if (link_up_ && (fresh || outputs_stale(false))) cycle(frame, fresh, false);
 }
 
 }  // namespace papilio::hal::modbus

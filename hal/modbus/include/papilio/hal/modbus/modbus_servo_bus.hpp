@@ -6,7 +6,7 @@
 // thread of its own does the I/O: per frame, exactly one write-multiple-registers request per
 // board (never one per channel), then one read-input-registers request per board with feedback.
 // It retries, flushes after a timeout, reconnects with back-off, keeps the fault counters, and
-// logs with rate limiting. open() (before the loop) connects, checks every board answers, switches
+// logs with rate limiting (the thread, the back-off, health and the logs: hal::ThreadedServoBus). open() (before the loop) connects, checks every board answers, switches
 // the outputs off and arms each board's communication watchdog, so the servos fail safe if the
 // host dies. close() sends the last frame and switches the outputs off.
 #include <array>
@@ -16,13 +16,11 @@
 #include <string>
 #include <vector>
 
-#include "papilio/hal/bus_worker.hpp"
-#include "papilio/hal/failure_tracker.hpp"
-#include "papilio/hal/limited_warnings.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
-#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/servo_bus.hpp"
+#include "papilio/hal/threaded_servo_bus.hpp"
 
 typedef struct _modbus modbus_t;
 
@@ -45,30 +43,20 @@ struct ModbusStats {
   std::uint64_t stale_heartbeats = 0;///< times a board's heartbeat stood still
 };
 
-class ModbusServoBus final : public ServoBus {
+class ModbusServoBus final : public ThreadedServoBus {
  public:
   explicit ModbusServoBus(BusConfig config);
+  /// close() first: the bus thread is joined while the members it uses still live.
   ~ModbusServoBus() override;
   ModbusServoBus(const ModbusServoBus&) = delete;
   ModbusServoBus& operator=(const ModbusServoBus&) = delete;
 
-  Status open() override;
-  void close() override;
-  Status set_enabled(bool enabled) override;
-  Status write(const ServoFrame& frame) override;
   Status read(ServoFeedback& feedback) override;
   ServoCapabilities capabilities() const override;
-  BusHealth health() const override;
   std::string name() const override;
 
   ModbusStats stats() const;
-  /// Why open() failed, in words (empty after a successful open).
-  std::string open_error() const;
-  /// The counters as one line, e.g. for the end of a run.
-  std::string stats_line() const;
   const BusConfig& config() const { return config_; }
-  /// A frame is waiting in the mailbox that the bus thread has not taken yet (for benchmarks).
-  bool frame_pending() const { return worker_.frame_pending(); }
 
  private:
   enum class Known : std::uint8_t { unknown, off, on };
@@ -83,12 +71,24 @@ class ModbusServoBus final : public ServoBus {
   };
   enum class Kind { timeout, crc, bad_reply, exception, io, reconnect, rs485, watchdog, heartbeat, count };
 
+  // ThreadedServoBus's seam.
+  Status open_device() override;
+  bool connect(std::string& error) override;
+  void disconnect() override;
+  bool link_up() const override { return link_up_; }
+  bool has_work(bool fresh, bool want_enabled) override;
+  bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
+  void finish(ServoFrame& frame, bool cut_off) override;
+  void health_counters(BusHealth& h) const override;
+  std::string stats_text() const override;
+  void reconnected() override;
+  void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
+
   bool create_context(std::string& error);
   bool connect_link(std::string& error);
   void drop_link();
-  void thread_main();
-  bool ensure_connected();
-  void cycle(const ServoFrame& frame, bool have_frame, bool want_enabled);
+  /// The link is down, or a board's watchdog is not armed or its outputs are not as `want` says.
+  bool outputs_stale(bool want) const;
   /// One request with retries. False when it failed; `io` set when the link is gone.
   template <class Op>
   bool transact(const Driver& d, const char* what, bool newest_wins, Op&& op);
@@ -98,17 +98,13 @@ class ModbusServoBus final : public ServoBus {
   /// `now` becomes the time of the reply.
   bool read_feedback(std::size_t i, ServoFeedback& fb, std::int64_t& now);
   void settle_and_flush();
-  void note_success(bool frame_sent);
-  void note_failure();
   void count(Fault f, int err, const Driver& d, const char* what);
   void fail_open(Status& status, const std::string& why);
-  void log_limited(Kind kind, const std::string& message);
 
   BusConfig config_;
   WireBudget budget_;
   modbus_t* ctx_ = nullptr;
   bool link_up_ = false;
-  std::string open_error_;
   std::vector<DriverState> drivers_;
   std::vector<int> channel_offset_;
 
@@ -120,27 +116,16 @@ class ModbusServoBus final : public ServoBus {
   StampedFeedback last_feedback_{};  // the loop's copy
   bool has_positions_ = false;
 
-  // Counters: written by the bus thread, read from any thread.
+  // The Modbus bus's own counters (frames ok, reconnects and dropped frames are the base's):
+  // written by the bus thread, read from any thread.
   struct AtomicStats {
-    std::atomic<std::uint64_t> frames_ok{0}, requests{0}, retries{0}, timeouts{0}, crc_errors{0}, bad_replies{0},
-        exceptions{0}, io_errors{0}, reconnects{0}, dropped_frames{0}, watchdog_trips{0}, stale_heartbeats{0};
+    std::atomic<std::uint64_t> requests{0}, retries{0}, timeouts{0}, crc_errors{0}, bad_replies{0}, exceptions{0},
+        io_errors{0}, watchdog_trips{0}, stale_heartbeats{0};
   } stats_;
-  FailureTracker failures_;
   int timeouts_in_a_row_ = 0;                      // TCP: this many and the link is renewed
   int last_errno_ = 0;                             // of the last failed request
   bool last_cycle_ok_ = true;
-
-  // Reconnect back-off (bus thread).
-  std::int64_t next_connect_ns_ = 0;
-  std::int64_t backoff_ns_ = 0;
-  int failed_connects_ = 0;
-  bool ever_connected_ = false;
   bool rs485_warned_ = false;
-
-  LimitedWarnings<Kind> warnings_;  // bus thread, and open()
-
-  // Last, so it is destroyed first: its thread is joined while every member it uses still lives.
-  BusWorker worker_{stats_.dropped_frames};  // the loop hands frames and the enable to the bus thread
 };
 
 }  // namespace papilio::hal::modbus
