@@ -6,6 +6,7 @@ add_library(papilio_modbus STATIC
   src/backend.cpp
   src/bus_config.cpp
   src/errors.cpp
+  src/modbus_link.cpp
   src/modbus_servo_bus.cpp)
 target_include_directories(papilio_modbus PUBLIC include)
 target_link_libraries(papilio_modbus PUBLIC papilio_hal PkgConfig::MODBUS PRIVATE spdlog::spdlog fmt::fmt Threads::Threads)

@@ -2,16 +2,15 @@
 
 #include <fmt/format.h>
 #include <modbus/modbus.h>
-#include <poll.h>
 #include <spdlog/spdlog.h>
-#include <time.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
-#include <cstring>
 #include <thread>
 
+#include "modbus_link.hpp"
 #include "papilio/hal/clock.hpp"
 
 namespace papilio::hal::modbus {
@@ -19,11 +18,6 @@ namespace papilio::hal::modbus {
 namespace {
 
 constexpr std::uint32_t kStaleHeartbeatBit = 1u << 31;  // in ServoFeedback::fault_bits
-
-void set_timeout(modbus_t* ctx, double s, int (*setter)(modbus_t*, std::uint32_t, std::uint32_t)) {
-  const auto us = static_cast<std::uint64_t>(std::llround(std::max(s, 1e-4) * 1e6));
-  setter(ctx, static_cast<std::uint32_t>(us / 1000000), static_cast<std::uint32_t>(us % 1000000));
-}
 
 std::int64_t ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
@@ -34,6 +28,11 @@ ModbusServoBus::ModbusServoBus(BusConfig config)
     : ThreadedServoBus(Settings{config.name, config.reconnect_min_s, config.reconnect_max_s,
                                 ns(2.0 * config.response_timeout_s + 4.0 * config.settle() + 0.1)}),
       config_(std::move(config)) {
+  link_ = std::make_unique<ModbusLink>(
+      config_, failures(),
+      ModbusLink::Hooks{[this](Warning kind, const std::string& message) { log_limited(kind, message); },
+                        [this](const std::string& message) { log().warn("bus \"{}\": {}", bus_name(), message); },
+                        [this] { return frame_pending(); }, [this] { return stopping(); }});
   budget_ = wire_budget(config_);
   drivers_.resize(config_.drivers.size());
   int offset = 0;
@@ -48,74 +47,18 @@ ModbusServoBus::~ModbusServoBus() { close(); }
 
 std::string ModbusServoBus::name() const { return describe(config_); }
 
-bool ModbusServoBus::create_context(std::string& error) {
-  if (config_.transport == Transport::tcp) {
-    const std::string port = std::to_string(config_.tcp.port);
-    ctx_ = modbus_new_tcp_pi(config_.tcp.host.c_str(), port.c_str());
-  } else {
-    ctx_ = modbus_new_rtu(config_.rtu.device.c_str(), config_.rtu.baud, config_.rtu.parity, config_.rtu.data_bits,
-                          config_.rtu.stop_bits);
-  }
-  if (!ctx_) {
-    error = fmt::format("cannot set up {}: {}", name(), error_text(errno));
-    return false;
-  }
-  set_timeout(ctx_, config_.response_timeout_s, modbus_set_response_timeout);
-  set_timeout(ctx_, config_.byte_timeout_s, modbus_set_byte_timeout);
-  // papilio recovers by itself (flush, settle, reconnect), counting each step.
-  modbus_set_error_recovery(ctx_, MODBUS_ERROR_RECOVERY_NONE);
-  return true;
-}
+bool ModbusServoBus::link_up() const { return link_->up(); }
 
-bool ModbusServoBus::connect_link(std::string& error) {
-  errno = 0;
-  if (modbus_connect(ctx_) == -1) {
-    const int err = errno;
-    error = config_.transport == Transport::tcp
-                ? fmt::format("cannot connect to {}:{}: {}", config_.tcp.host, config_.tcp.port, error_text(err))
-                : fmt::format("cannot open {}: {}", config_.rtu.device, error_text(err));
-    errno = err;
-    return false;
-  }
-  if (config_.transport == Transport::rtu) {
-    const RtuSettings& r = config_.rtu;
-    if (r.rs485 != Rs485Mode::off && modbus_rtu_set_serial_mode(ctx_, MODBUS_RTU_RS485) == -1) {
-      const int err = errno;
-      if (r.rs485 == Rs485Mode::on) {
-        error = fmt::format("{} refused RS-485 mode ({}), and the config asks for it (rs485 = \"on\"). Fix: use a "
-                            "UART with kernel RS-485 support, or set rs485 = \"auto\"",
-                            r.device, error_text(err));
-        modbus_close(ctx_);
-        errno = err;
-        return false;
-      }
-      if (!rs485_warned_) {
-        rs485_warned_ = true;
-        log().warn("bus \"{}\": warning: {} has no kernel RS-485 mode (TIOCSRS485: {}); carrying on as a plain serial "
-                   "line. On a pty or an adapter that switches direction by itself that is right; on a half-duplex "
-                   "transceiver wired to RTS, set rts = \"up\" (or \"down\")",
-                   config_.name, r.device, error_text(err));
-      }
-    }
-    if (r.rts != RtsMode::none) {
-      const int mode = r.rts == RtsMode::up ? MODBUS_RTU_RTS_UP : MODBUS_RTU_RTS_DOWN;
-      if (modbus_rtu_set_rts(ctx_, mode) == -1)
-        log().warn("bus \"{}\": warning: cannot drive RTS on {}: {}", config_.name, r.device, error_text(errno));
-      if (r.rts_delay_us >= 0) modbus_rtu_set_rts_delay(ctx_, r.rts_delay_us);
-    }
-  }
-  link_up_ = true;
-  timeouts_in_a_row_ = 0;
-  return true;
-}
-
-void ModbusServoBus::drop_link() {
-  if (link_up_) modbus_close(ctx_);
-  link_up_ = false;
+void ModbusServoBus::forget_boards() {
   for (DriverState& d : drivers_) {
     d.enabled = Known::unknown;
     d.watchdog_armed = false;
   }
+}
+
+void ModbusServoBus::drop_link() {
+  link_->drop();
+  forget_boards();
 }
 
 void ModbusServoBus::fail_open(Status& status, const std::string& why) {
@@ -130,17 +73,17 @@ Status ModbusServoBus::open_device() {
     return Status::not_open;
   }
   std::string error;
-  if (!ctx_ && !create_context(error)) {
+  if (!link_->create(error)) {
     open_failed(error);
     return Status::io_error;
   }
   // A few tries: a board that is just booting, or an emulator that is just starting.
-  for (int attempt = 0; attempt < 3 && !link_up_; ++attempt) {
+  for (int attempt = 0; attempt < 3 && !link_->up(); ++attempt) {
     if (attempt > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(ns(config_.reconnect_min_s) << attempt));
-    if (!connect_link(error) && errno == EINVAL) break;  // a configuration problem: no point retrying
+    if (!link_->connect(error) && errno == EINVAL) break;  // a configuration problem: no point retrying
   }
   Status st = Status::ok;
-  if (!link_up_) {
+  if (!link_->up()) {
     st = errno == ETIMEDOUT ? Status::timeout : Status::io_error;
     fail_open(st, error + (config_.transport == Transport::tcp
                                ? ". Fix: check that the board is powered and on the network, and its host and port "
@@ -154,10 +97,10 @@ Status ModbusServoBus::open_device() {
   std::int64_t now = monotonic_ns();
   for (std::size_t i = 0; i < config_.drivers.size(); ++i) {
     const Driver& d = config_.drivers[i];
-    last_errno_ = 0;
+    link_->clear_last_errno();
     const bool ok = write_enable(i, false) && arm_watchdog(i) && read_feedback(i, sf.fb, now);
     if (!ok) {
-      const int err = last_errno_;
+      const int err = link_->last_errno();
       const Fault f = classify(err);
       st = f == Fault::timeout ? Status::timeout : f == Fault::io ? Status::io_error : Status::protocol_error;
       fail_open(st, fmt::format("unit {} on {} did not answer properly ({}: {}). Fix: check its unit_id ({}), "
@@ -172,14 +115,7 @@ Status ModbusServoBus::open_device() {
   return Status::ok;
 }
 
-void ModbusServoBus::disconnect() {
-  if (ctx_) {
-    if (link_up_) modbus_close(ctx_);
-    link_up_ = false;
-    modbus_free(ctx_);
-    ctx_ = nullptr;
-  }
-}
+void ModbusServoBus::disconnect() { link_->release(); }
 
 Status ModbusServoBus::read(ServoFeedback& feedback) {
   if (!running()) return Status::not_open;
@@ -205,23 +141,24 @@ ServoCapabilities ModbusServoBus::capabilities() const {
 }
 
 void ModbusServoBus::health_counters(BusHealth& h) const {
-  h.timeouts = stats_.timeouts.load(std::memory_order_relaxed);
-  h.io_errors = stats_.io_errors.load(std::memory_order_relaxed);
-  h.protocol_errors = stats_.crc_errors.load(std::memory_order_relaxed) +
-                      stats_.bad_replies.load(std::memory_order_relaxed) +
-                      stats_.exceptions.load(std::memory_order_relaxed);
+  const LinkCounters& l = link_->counters();
+  h.timeouts = l.timeouts.load(std::memory_order_relaxed);
+  h.io_errors = l.io_errors.load(std::memory_order_relaxed);
+  h.protocol_errors = l.crc_errors.load(std::memory_order_relaxed) + l.bad_replies.load(std::memory_order_relaxed) +
+                      l.exceptions.load(std::memory_order_relaxed);
 }
 
 ModbusStats ModbusServoBus::stats() const {
+  const LinkCounters& l = link_->counters();
   ModbusStats s;
   s.frames_ok = counters().frames_ok.load();
-  s.requests = stats_.requests.load();
-  s.retries = stats_.retries.load();
-  s.timeouts = stats_.timeouts.load();
-  s.crc_errors = stats_.crc_errors.load();
-  s.bad_replies = stats_.bad_replies.load();
-  s.exceptions = stats_.exceptions.load();
-  s.io_errors = stats_.io_errors.load();
+  s.requests = l.requests.load();
+  s.retries = l.retries.load();
+  s.timeouts = l.timeouts.load();
+  s.crc_errors = l.crc_errors.load();
+  s.bad_replies = l.bad_replies.load();
+  s.exceptions = l.exceptions.load();
+  s.io_errors = l.io_errors.load();
   s.reconnects = counters().reconnects.load();
   s.dropped_frames = counters().dropped_frames.load();
   s.watchdog_trips = stats_.watchdog_trips.load();
@@ -238,85 +175,17 @@ std::string ModbusServoBus::stats_text() const {
       s.dropped_frames, s.retries, s.watchdog_trips, s.stale_heartbeats);
 }
 
-void ModbusServoBus::count(Fault f, int err, const Driver& d, const char* what) {
-  Kind k = Kind::io;
-  switch (f) {
-    case Fault::timeout: stats_.timeouts.fetch_add(1, std::memory_order_relaxed); k = Kind::timeout; break;
-    case Fault::crc: stats_.crc_errors.fetch_add(1, std::memory_order_relaxed); k = Kind::crc; break;
-    case Fault::bad_reply: stats_.bad_replies.fetch_add(1, std::memory_order_relaxed); k = Kind::bad_reply; break;
-    case Fault::exception: stats_.exceptions.fetch_add(1, std::memory_order_relaxed); k = Kind::exception; break;
-    case Fault::io:
-    case Fault::none: stats_.io_errors.fetch_add(1, std::memory_order_relaxed); k = Kind::io; break;
-  }
-  note_failure();
-  std::string fix;
-  const int code = exception_code(err);
-  if (code >= 1 && code <= 3)
-    fix = fmt::format(". Fix: the board does not have what profile \"{}\" expects; check its registers against the "
-                      "board's manual (docs/modbus.md)",
-                      d.profile.name);
-  log_limited(k, fmt::format("warning: unit {}: {} ({}): {}{}", d.unit_id, to_string(f), what, error_text(err), fix));
-}
-
-void ModbusServoBus::settle_and_flush() {
-  // A reply that comes after its timeout must never be taken for the next request's (RTU has no
-  // transaction id to tell them apart): wait until the line has been quiet for the settle time,
-  // discarding what arrives, then flush.
-  const int fd = modbus_get_socket(ctx_);
-  const int settle_ms = std::max(1, static_cast<int>(std::lround(config_.settle() * 1e3)));
-  const std::int64_t give_up = monotonic_ns() + 4 * ns(config_.settle());
-  while (fd >= 0 && !stopping()) {
-    pollfd p{fd, POLLIN | POLLRDHUP, 0};
-    const int r = ::poll(&p, 1, settle_ms);
-    if (r <= 0 || (p.revents & (POLLHUP | POLLERR | POLLNVAL | POLLRDHUP)) != 0) break;
-    modbus_flush(ctx_);
-    if (monotonic_ns() > give_up) break;
-  }
-  modbus_flush(ctx_);
-}
-
 template <class Op>
-bool ModbusServoBus::transact(const Driver& d, const char* what, bool newest_wins, Op&& op) {
-  modbus_set_slave(ctx_, d.unit_id);
-  const int tries = 1 + std::max(0, config_.retries);
-  for (int t = 0; t < tries && link_up_; ++t) {
-    if (t > 0) stats_.retries.fetch_add(1, std::memory_order_relaxed);
-    stats_.requests.fetch_add(1, std::memory_order_relaxed);
-    errno = 0;
-    failures().request_started(monotonic_ns());
-    const int rc = op();
-    const int err = errno;
-    failures().request_done();
-    if (rc != -1) {
-      timeouts_in_a_row_ = 0;
-      return true;
-    }
-    last_errno_ = err;
-    const Fault f = classify(err);
-    count(f, err, d, what);
-    if (f == Fault::io) {
-      drop_link();
-      link_lost();  // the first reconnect at once, then backing off
-      errno = err;
-      return false;
-    }
-    if (f == Fault::timeout || f == Fault::bad_reply || f == Fault::crc) settle_and_flush();
-    if (f == Fault::timeout && config_.transport == Transport::tcp && config_.reconnect_after_timeouts > 0 &&
-        ++timeouts_in_a_row_ >= config_.reconnect_after_timeouts) {
-      // A TCP peer that went away without a reset answers nothing on this connection: renew it.
-      log_limited(Kind::reconnect, fmt::format("warning: {} timeouts in a row on {}; renewing the connection",
-                                               timeouts_in_a_row_, name()));
-      drop_link();
-      link_lost();
-      errno = err;
-      return false;
-    }
-    const int code = exception_code(err);
-    if (code >= 1 && code <= 3) break;  // illegal function, address or value: a retry gets the same
-    if (newest_wins && frame_pending()) break;  // a newer frame waits; it wins over a retry
-    errno = err;
+bool ModbusServoBus::request(const Driver& d, const char* what, bool newest_wins, Op&& op) {
+  const bool was_up = link_->up();
+  const bool ok = link_->transact(d, what, newest_wins, std::forward<Op>(op));
+  if (was_up && !link_->up()) {
+    // Gone or renewed: what the boards were set to is unknown, and the first reconnect comes at
+    // once, then backing off.
+    forget_boards();
+    link_lost();
   }
-  return false;
+  return ok;
 }
 
 bool ModbusServoBus::write_targets(std::size_t i, const ServoFrame& frame) {
@@ -329,8 +198,8 @@ bool ModbusServoBus::write_targets(std::size_t i, const ServoFrame& frame) {
         encode_target(d.profile, bc < frame.count ? frame.pulse_us[static_cast<std::size_t>(bc)] : 0.0);
   }
   // One write-multiple-registers request (function 16) for all of the board's channels.
-  return transact(d, "write targets", true, [&] {
-    return modbus_write_registers(ctx_, d.profile.target_register, d.channels, regs.data());
+  return request(d, "write targets", true, [&](modbus_t* ctx) {
+    return modbus_write_registers(ctx, d.profile.target_register, d.channels, regs.data());
   });
 }
 
@@ -341,13 +210,13 @@ bool ModbusServoBus::write_enable(std::size_t i, bool on) {
   switch (d.profile.enable) {
     case EnableKind::none: break;
     case EnableKind::holding_register:
-      ok = transact(d, on ? "enable outputs" : "disable outputs", false, [&] {
-        return modbus_write_register(ctx_, d.profile.enable_address, on ? d.profile.enable_on : d.profile.enable_off);
+      ok = request(d, on ? "enable outputs" : "disable outputs", false, [&](modbus_t* ctx) {
+        return modbus_write_register(ctx, d.profile.enable_address, on ? d.profile.enable_on : d.profile.enable_off);
       });
       break;
     case EnableKind::coil:
-      ok = transact(d, on ? "enable outputs" : "disable outputs", false,
-                    [&] { return modbus_write_bit(ctx_, d.profile.enable_address, on ? 1 : 0); });
+      ok = request(d, on ? "enable outputs" : "disable outputs", false,
+                   [&](modbus_t* ctx) { return modbus_write_bit(ctx, d.profile.enable_address, on ? 1 : 0); });
       break;
   }
   if (ok) st.enabled = on ? Known::on : Known::off;
@@ -362,8 +231,8 @@ bool ModbusServoBus::arm_watchdog(std::size_t i) {
     return true;
   }
   const auto ms = static_cast<std::uint16_t>(std::clamp<long>(std::lround(config_.watchdog_s * 1e3), 1, 65535));
-  const bool ok = transact(d, "arm watchdog", false,
-                           [&] { return modbus_write_register(ctx_, d.profile.watchdog_register, ms); });
+  const bool ok = request(d, "arm watchdog", false,
+                          [&](modbus_t* ctx) { return modbus_write_register(ctx, d.profile.watchdog_register, ms); });
   st.watchdog_armed = ok;
   return ok;
 }
@@ -383,8 +252,8 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
   }
   std::array<std::uint16_t, 125> regs{};
   // One read-input-registers request (function 4) for the board's fault bits, heartbeat and positions.
-  const bool ok = transact(d, "read feedback", false, [&] {
-    return modbus_read_input_registers(ctx_, span.first, span.count, regs.data());
+  const bool ok = request(d, "read feedback", false, [&](modbus_t* ctx) {
+    return modbus_read_input_registers(ctx, span.first, span.count, regs.data());
   });
   if (!ok) {
     invalidate();
@@ -399,7 +268,7 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
       if (!st.tripped) {
         st.tripped = true;
         stats_.watchdog_trips.fetch_add(1, std::memory_order_relaxed);
-        log_limited(Kind::watchdog, fmt::format("warning: unit {}: its communication watchdog tripped (outputs off); "
+        log_limited(Warning::watchdog, fmt::format("warning: unit {}: its communication watchdog tripped (outputs off); "
                                                 "re-arming it and restoring the outputs",
                                                 d.unit_id));
       }
@@ -419,7 +288,7 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
     } else if (now - st.heartbeat_changed_ns > ns(config_.heartbeat_timeout_s) && !st.heartbeat_stale) {
       st.heartbeat_stale = true;
       stats_.stale_heartbeats.fetch_add(1, std::memory_order_relaxed);
-      log_limited(Kind::heartbeat, fmt::format("warning: unit {}: its heartbeat stands still; its feedback is not "
+      log_limited(Warning::heartbeat, fmt::format("warning: unit {}: its heartbeat stands still; its feedback is not "
                                                "trusted until it moves again",
                                                d.unit_id));
     }
@@ -435,22 +304,16 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
   return true;
 }
 
-bool ModbusServoBus::connect(std::string& error) {
-  if (connect_link(error)) return true;
-  if (classify(errno) == Fault::timeout) stats_.timeouts.fetch_add(1, std::memory_order_relaxed);
-  else stats_.io_errors.fetch_add(1, std::memory_order_relaxed);
-  note_failure();
-  return false;
-}
+bool ModbusServoBus::connect(std::string& error) { return link_->reconnect(error); }
 
-void ModbusServoBus::reconnected() { log_limited(Kind::reconnect, reconnected_text()); }
+void ModbusServoBus::reconnected() { log_limited(Warning::reconnect, reconnected_text()); }
 
 void ModbusServoBus::reconnect_failed(const std::string& error, std::int64_t wait_ns) {
-  log_limited(Kind::io, fmt::format("warning: {}; next try in {:.0f} ms", error, static_cast<double>(wait_ns) * 1e-6));
+  log_limited(Warning::io, fmt::format("warning: {}; next try in {:.0f} ms", error, static_cast<double>(wait_ns) * 1e-6));
 }
 
 bool ModbusServoBus::outputs_stale(bool want) const {
-  if (!link_up_) return true;
+  if (!link_->up()) return true;
   for (const DriverState& d : drivers_)
     if (!d.watchdog_armed || d.enabled != (want ? Known::on : Known::off)) return true;
   return false;
@@ -459,20 +322,20 @@ bool ModbusServoBus::outputs_stale(bool want) const {
 bool ModbusServoBus::has_work(bool fresh, bool want) {
   // Nothing new, or a failed cycle with nothing new to send: wait for the loop (so a board that
   // refuses a request is asked again once a frame, not in a tight loop).
-  return fresh || (outputs_stale(want) && !(link_up_ && !last_cycle_ok_));
+  return fresh || (outputs_stale(want) && !(link_->up() && !last_cycle_ok_));
 }
 
 bool ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
   bool ok = true;
   const std::size_t n = config_.drivers.size();
-  for (std::size_t i = 0; i < n && link_up_; ++i)
+  for (std::size_t i = 0; i < n && link_->up(); ++i)
     if (!drivers_[i].watchdog_armed) ok = arm_watchdog(i) && ok;
   // Power off before new targets; power on only after them, so a board never jumps to stale ones.
-  for (std::size_t i = 0; i < n && link_up_; ++i)
+  for (std::size_t i = 0; i < n && link_->up(); ++i)
     if (!want && drivers_[i].enabled != Known::off) ok = write_enable(i, false) && ok;
   if (fresh)
-    for (std::size_t i = 0; i < n && link_up_; ++i) ok = write_targets(i, frame) && ok;
-  for (std::size_t i = 0; i < n && link_up_; ++i)
+    for (std::size_t i = 0; i < n && link_->up(); ++i) ok = write_targets(i, frame) && ok;
+  for (std::size_t i = 0; i < n && link_->up(); ++i)
     if (want && drivers_[i].enabled != Known::on) ok = write_enable(i, true) && ok;
   StampedFeedback sf;
   sf.fb.count = config_.total_channels();
@@ -481,14 +344,14 @@ bool ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
   for (std::size_t i = 0; i < n; ++i) {
     if (feedback_span(config_.drivers[i].profile, config_.drivers[i].channels).count == 0) continue;
     read_any = true;
-    if (link_up_) ok = read_feedback(i, sf.fb, now) && ok;
+    if (link_->up()) ok = read_feedback(i, sf.fb, now) && ok;
     else for (int c = 0; c < config_.drivers[i].channels; ++c) sf.fb.valid[static_cast<std::size_t>(channel_offset_[i] + c)] = false;
   }
   if (read_any) {
     sf.stamp_ns = now;
     feedback_.publish(sf);
   }
-  last_cycle_ok_ = ok && link_up_;
+  last_cycle_ok_ = ok && link_->up();
   if (last_cycle_ok_) note_success(fresh);
   return true;
 }
@@ -498,7 +361,7 @@ void ModbusServoBus::finish(ServoFrame& frame, bool cut_off) {
   // Closing: the loop's last frame still reaches the boards, and their outputs go off (nobody
   // commands them from now on; the watchdog would do the same, later).
   const bool fresh = take_frame(frame);
-  if (link_up_ && (fresh || outputs_stale(false))) cycle(frame, fresh, false);
+  if (link_->up() && (fresh || outputs_stale(false))) cycle(frame, fresh, false);
 }
 
 }  // namespace papilio::hal::modbus

@@ -6,9 +6,11 @@
 // thread of its own does the I/O: per frame, exactly one write-multiple-registers request per
 // board (never one per channel), then one read-input-registers request per board with feedback.
 // It retries, flushes after a timeout, reconnects with back-off, keeps the fault counters, and
-// logs with rate limiting (the thread, the back-off, health and the logs: hal::ThreadedServoBus). open() (before the loop) connects, checks every board answers, switches
-// the outputs off and arms each board's communication watchdog, so the servos fail safe if the
-// host dies. close() sends the last frame and switches the outputs off.
+// logs with rate limiting: the thread, the back-off, health and the logs are hal::ThreadedServoBus's,
+// the link's policy (retries, settle and flush, renewing a TCP link) is src/modbus_link.hpp's, and
+// what the boards are asked is this bus's. open() (before the loop) connects, checks every board
+// answers, switches the outputs off and arms each board's communication watchdog, so the servos
+// fail safe if the host dies. close() sends the last frame and switches the outputs off.
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -22,9 +24,9 @@
 #include "papilio/hal/servo_bus.hpp"
 #include "papilio/hal/threaded_servo_bus.hpp"
 
-typedef struct _modbus modbus_t;
-
 namespace papilio::hal::modbus {
+
+class ModbusLink;  // the link: libmodbus, retries, settle and flush (src/modbus_link.hpp)
 
 /// Counters by kind, beyond BusHealth's (which folds CRC errors, bad replies and exception replies
 /// into protocol_errors).
@@ -69,13 +71,11 @@ class ModbusServoBus final : public ThreadedServoBus {
     bool heartbeat_seen = false;
     bool heartbeat_stale = false;
   };
-  enum class Kind { timeout, crc, bad_reply, exception, io, reconnect, rs485, watchdog, heartbeat, count };
-
   // ThreadedServoBus's seam.
   Status open_device() override;
   bool connect(std::string& error) override;
   void disconnect() override;
-  bool link_up() const override { return link_up_; }
+  bool link_up() const override;
   bool has_work(bool fresh, bool want_enabled) override;
   bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
   void finish(ServoFrame& frame, bool cut_off) override;
@@ -84,27 +84,26 @@ class ModbusServoBus final : public ThreadedServoBus {
   void reconnected() override;
   void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
 
-  bool create_context(std::string& error);
-  bool connect_link(std::string& error);
+  /// What the boards were set to is unknown (the link went down).
+  void forget_boards();
+  /// Closes the link and forgets the boards' state.
   void drop_link();
   /// The link is down, or a board's watchdog is not armed or its outputs are not as `want` says.
   bool outputs_stale(bool want) const;
-  /// One request with retries. False when it failed; `io` set when the link is gone.
+  /// One request to board `d` through the link (ModbusLink::transact); a link that went down on it
+  /// is reconnected by the thread. False when it failed.
   template <class Op>
-  bool transact(const Driver& d, const char* what, bool newest_wins, Op&& op);
+  bool request(const Driver& d, const char* what, bool newest_wins, Op&& op);
   bool write_targets(std::size_t i, const ServoFrame& frame);
   bool write_enable(std::size_t i, bool on);
   bool arm_watchdog(std::size_t i);
   /// `now` becomes the time of the reply.
   bool read_feedback(std::size_t i, ServoFeedback& fb, std::int64_t& now);
-  void settle_and_flush();
-  void count(Fault f, int err, const Driver& d, const char* what);
   void fail_open(Status& status, const std::string& why);
 
   BusConfig config_;
   WireBudget budget_;
-  modbus_t* ctx_ = nullptr;
-  bool link_up_ = false;
+  std::unique_ptr<ModbusLink> link_;  // uses config_, so declared after it
   std::vector<DriverState> drivers_;
   std::vector<int> channel_offset_;
 
@@ -116,16 +115,12 @@ class ModbusServoBus final : public ThreadedServoBus {
   StampedFeedback last_feedback_{};  // the loop's copy
   bool has_positions_ = false;
 
-  // The Modbus bus's own counters (frames ok, reconnects and dropped frames are the base's):
-  // written by the bus thread, read from any thread.
+  // The boards' counters (the requests' are the link's; frames ok, reconnects and dropped frames
+  // the base's): written by the bus thread, read from any thread.
   struct AtomicStats {
-    std::atomic<std::uint64_t> requests{0}, retries{0}, timeouts{0}, crc_errors{0}, bad_replies{0}, exceptions{0},
-        io_errors{0}, watchdog_trips{0}, stale_heartbeats{0};
+    std::atomic<std::uint64_t> watchdog_trips{0}, stale_heartbeats{0};
   } stats_;
-  int timeouts_in_a_row_ = 0;                      // TCP: this many and the link is renewed
-  int last_errno_ = 0;                             // of the last failed request
   bool last_cycle_ok_ = true;
-  bool rs485_warned_ = false;
 };
 
 }  // namespace papilio::hal::modbus
