@@ -44,6 +44,7 @@ Status ThreadedServoBus::open() {
   open_error_.clear();
   const Status st = open_device();
   if (st != Status::ok) return st;
+  feedback_.take(last_feedback_);  // the reading open_device() published, if any
   failures_.reset();
   worker_.start([this] { run(); });
   return Status::ok;
@@ -59,6 +60,15 @@ void ThreadedServoBus::close() {
 Status ThreadedServoBus::set_enabled(bool enabled) { return worker_.set_enabled(enabled); }
 
 Status ThreadedServoBus::write(const ServoFrame& frame) { return worker_.write(frame); }
+
+Status ThreadedServoBus::read(ServoFeedback& feedback) {
+  if (!worker_.running()) return Status::not_open;
+  if (!settings_.has_feedback) return Status::unsupported;
+  feedback_.take(last_feedback_);
+  feedback = last_feedback_.fb;
+  feedback.age_ns = monotonic_ns() - last_feedback_.stamp_ns;
+  return Status::ok;
+}
 
 BusHealth ThreadedServoBus::health() const {
   BusHealth h;
@@ -99,6 +109,8 @@ void ThreadedServoBus::note_success(bool frame_sent) {
 }
 
 void ThreadedServoBus::link_lost() { next_connect_ns_ = monotonic_ns(); }
+
+void ThreadedServoBus::reconnect_failed(const std::string&, std::int64_t) {}
 
 void ThreadedServoBus::finish(ServoFrame&, bool cut_off) {
   if (cut_off) counters_.dropped_frames.fetch_add(1, std::memory_order_relaxed);  // taken, never sent

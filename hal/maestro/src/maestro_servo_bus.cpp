@@ -21,7 +21,7 @@ std::int64_t ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e
 MaestroServoBus::MaestroServoBus(BusConfig config, std::unique_ptr<UsbSeam> seam)
     // One request cannot legitimately take longer than its timeout (twice, with the settle after it).
     : ThreadedServoBus(Settings{config.name, config.reconnect_min_s, config.reconnect_max_s,
-                                ns(4.0 * config.response_timeout_s + 0.1)}),
+                                ns(4.0 * config.response_timeout_s + 0.1), config.feedback}),
       config_(std::move(config)),
       seam_(std::move(seam)) {
   budget_ = frame_budget(config_);
@@ -87,7 +87,6 @@ Status MaestroServoBus::open_device() {
     link_up_ = false;
     return Status::io_error;
   }
-  feedback_.take(last_feedback_);
   return Status::ok;
 }
 
@@ -98,13 +97,9 @@ void MaestroServoBus::disconnect() {
 }
 
 Status MaestroServoBus::read(ServoFeedback& feedback) {
-  if (!running()) return Status::not_open;
-  if (!config_.feedback) return Status::unsupported;
-  feedback_.take(last_feedback_);
-  feedback = last_feedback_.fb;
-  feedback.fault_bits |= unread_errors_.exchange(0, std::memory_order_acq_rel);
-  feedback.age_ns = monotonic_ns() - last_feedback_.stamp_ns;
-  return Status::ok;
+  const Status st = ThreadedServoBus::read(feedback);
+  if (st == Status::ok) feedback.fault_bits |= unread_errors_.exchange(0, std::memory_order_acq_rel);
+  return st;
 }
 
 ServoCapabilities MaestroServoBus::capabilities() const {
@@ -118,23 +113,15 @@ ServoCapabilities MaestroServoBus::capabilities() const {
 }
 
 void MaestroServoBus::health_counters(BusHealth& h) const {
-  h.timeouts = stats_.timeouts.load(std::memory_order_relaxed);
-  h.io_errors = stats_.io_errors.load(std::memory_order_relaxed);
-  h.protocol_errors = stats_.stalls.load(std::memory_order_relaxed);
+  h.timeouts = counts_.relaxed<&MaestroStats::timeouts>();
+  h.io_errors = counts_.relaxed<&MaestroStats::io_errors>();
+  h.protocol_errors = counts_.relaxed<&MaestroStats::stalls>();
 }
 
 MaestroStats MaestroServoBus::stats() const {
   MaestroStats s;
-  s.frames_ok = counters().frames_ok.load();
-  s.requests = stats_.requests.load();
-  s.retries = stats_.retries.load();
-  s.timeouts = stats_.timeouts.load();
-  s.stalls = stats_.stalls.load();
-  s.io_errors = stats_.io_errors.load();
-  s.reconnects = counters().reconnects.load();
-  s.dropped_frames = counters().dropped_frames.load();
-  s.device_errors = stats_.device_errors.load();
-  s.serial_timeouts = stats_.serial_timeouts.load();
+  counts_.copy_to(s);
+  copy_counters_to(s);
   return s;
 }
 
@@ -150,18 +137,17 @@ template <class Op>
 bool MaestroServoBus::transact(const char* what, Op&& op) {
   const int tries = 1 + std::max(0, config_.retries);
   for (int t = 0; t < tries && link_up_; ++t) {
-    if (t > 0) stats_.retries.fetch_add(1, std::memory_order_relaxed);
+    if (t > 0) counts_.add<&MaestroStats::retries>();
     failures().request_started(monotonic_ns());
     const Status s = op();
     failures().request_done();
-    stats_.requests.fetch_add(static_cast<std::uint64_t>(std::max(1, link_->requests_of_last_call())),
-                              std::memory_order_relaxed);
+    counts_.add<&MaestroStats::requests>(static_cast<std::uint64_t>(std::max(1, link_->requests_of_last_call())));
     if (s == Status::ok) return true;
     if (s == Status::unsupported) return true;  // the link cannot (serial: the timeout is the device's setting)
     note_failure();
     const std::string why = link_->last_error();
     if (s == Status::io_error) {
-      stats_.io_errors.fetch_add(1, std::memory_order_relaxed);
+      counts_.add<&MaestroStats::io_errors>();
       log_limited(Kind::io, fmt::format("warning: {}: {}; reconnecting", what, why));
       link_->disconnect();
       link_up_ = false;
@@ -169,10 +155,10 @@ bool MaestroServoBus::transact(const char* what, Op&& op) {
       return false;
     }
     if (s == Status::timeout) {
-      stats_.timeouts.fetch_add(1, std::memory_order_relaxed);
+      counts_.add<&MaestroStats::timeouts>();
       log_limited(Kind::timeout, fmt::format("warning: {}: timeout: {}", what, why));
     } else {
-      stats_.stalls.fetch_add(1, std::memory_order_relaxed);
+      counts_.add<&MaestroStats::stalls>();
       log_limited(Kind::stall, fmt::format("warning: {}: {}", what, why));
     }
     if (frame_pending()) break;  // a newer frame waits; it wins over a retry
@@ -196,9 +182,9 @@ bool MaestroServoBus::read_feedback(ServoFeedback& fb) {
   fb.fault_bits = errors;
   if (errors != 0) {
     unread_errors_.fetch_or(errors, std::memory_order_acq_rel);
-    stats_.device_errors.fetch_add(1, std::memory_order_relaxed);
+    counts_.add<&MaestroStats::device_errors>();
     const bool timed_out = (errors & error::serial_timeout) != 0;
-    if (timed_out) stats_.serial_timeouts.fetch_add(1, std::memory_order_relaxed);
+    if (timed_out) counts_.add<&MaestroStats::serial_timeouts>();
     log_limited(Kind::device_error,
                 fmt::format("warning: the Maestro reported {} (error register 0x{:04x}), cleared; its servos went home, "
                             "the next frame sets them again{}",
@@ -227,7 +213,7 @@ bool MaestroServoBus::cycle(const ServoFrame& frame, bool, bool want) {
     if (link_up_) ok = read_feedback(sf.fb) && ok;
     else sf.fb.count = config_.channels;  // every reading invalid
     sf.stamp_ns = monotonic_ns();
-    feedback_.publish(sf);
+    publish_feedback(sf);
   }
   last_cycle_ok_ = ok && link_up_;
   if (last_cycle_ok_) note_success(true);
@@ -236,7 +222,7 @@ bool MaestroServoBus::cycle(const ServoFrame& frame, bool, bool want) {
 
 bool MaestroServoBus::connect(std::string&) {
   if (link_->connect() != Status::ok) {
-    stats_.io_errors.fetch_add(1, std::memory_order_relaxed);
+    counts_.add<&MaestroStats::io_errors>();
     note_failure();
     log_limited(Kind::io, fmt::format("warning: {}", link_->last_error()));
     return false;
@@ -249,8 +235,6 @@ bool MaestroServoBus::connect(std::string&) {
 }
 
 void MaestroServoBus::reconnected() { log_limited(Kind::reconnect, reconnected_text()); }
-
-void MaestroServoBus::reconnect_failed(const std::string&, std::int64_t) {}  // connect() logged why
 
 void MaestroServoBus::finish(ServoFrame& frame, bool cut_off) {
   ThreadedServoBus::finish(frame, cut_off);

@@ -87,8 +87,8 @@ bool ModbusLink::connect(std::string& error) {
 
 bool ModbusLink::reconnect(std::string& error) {
   if (connect(error)) return true;
-  if (classify(errno) == Fault::timeout) counters_.timeouts.fetch_add(1, std::memory_order_relaxed);
-  else counters_.io_errors.fetch_add(1, std::memory_order_relaxed);
+  if (classify(errno) == Fault::timeout) counters_.add<&ModbusStats::timeouts>();
+  else counters_.add<&ModbusStats::io_errors>();
   failures_.note_failure(monotonic_ns());
   return false;
 }
@@ -110,12 +110,12 @@ void ModbusLink::release() {
 void ModbusLink::count(Fault f, int err, const Driver& d, const char* what) {
   Warning k = Warning::io;
   switch (f) {
-    case Fault::timeout: counters_.timeouts.fetch_add(1, std::memory_order_relaxed); k = Warning::timeout; break;
-    case Fault::crc: counters_.crc_errors.fetch_add(1, std::memory_order_relaxed); k = Warning::crc; break;
-    case Fault::bad_reply: counters_.bad_replies.fetch_add(1, std::memory_order_relaxed); k = Warning::bad_reply; break;
-    case Fault::exception: counters_.exceptions.fetch_add(1, std::memory_order_relaxed); k = Warning::exception; break;
+    case Fault::timeout: counters_.add<&ModbusStats::timeouts>(); k = Warning::timeout; break;
+    case Fault::crc: counters_.add<&ModbusStats::crc_errors>(); k = Warning::crc; break;
+    case Fault::bad_reply: counters_.add<&ModbusStats::bad_replies>(); k = Warning::bad_reply; break;
+    case Fault::exception: counters_.add<&ModbusStats::exceptions>(); k = Warning::exception; break;
     case Fault::io:
-    case Fault::none: counters_.io_errors.fetch_add(1, std::memory_order_relaxed); k = Warning::io; break;
+    case Fault::none: counters_.add<&ModbusStats::io_errors>(); k = Warning::io; break;
   }
   failures_.note_failure(monotonic_ns());
   std::string fix;

@@ -19,26 +19,22 @@
 #include <functional>
 #include <string>
 
+#include "papilio/hal/atomic_counters.hpp"
 #include "papilio/hal/clock.hpp"
 #include "papilio/hal/failure_tracker.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
+#include "papilio/hal/modbus/modbus_servo_bus.hpp"
 
 namespace papilio::hal::modbus {
 
 /// The kinds of warning a Modbus bus logs, the link's and the boards', each rate-limited on its own.
 enum class Warning { timeout, crc, bad_reply, exception, io, reconnect, rs485, watchdog, heartbeat, count };
 
-/// The link's requests by outcome: written by the bus thread, read from any thread.
-struct LinkCounters {
-  std::atomic<std::uint64_t> requests{0};  ///< retries included
-  std::atomic<std::uint64_t> retries{0};
-  std::atomic<std::uint64_t> timeouts{0};
-  std::atomic<std::uint64_t> crc_errors{0};
-  std::atomic<std::uint64_t> bad_replies{0};
-  std::atomic<std::uint64_t> exceptions{0};
-  std::atomic<std::uint64_t> io_errors{0};  ///< link failures, failed reconnects included
-};
+/// The link's requests by outcome (ModbusStats's fields of them).
+using LinkCounters = AtomicCounters<ModbusStats, &ModbusStats::requests, &ModbusStats::retries, &ModbusStats::timeouts,
+                                    &ModbusStats::crc_errors, &ModbusStats::bad_replies, &ModbusStats::exceptions,
+                                    &ModbusStats::io_errors>;
 
 class ModbusLink {
  public:
@@ -105,8 +101,8 @@ bool ModbusLink::transact(const Driver& d, const char* what, bool newest_wins, O
   modbus_set_slave(ctx_, d.unit_id);
   const int tries = 1 + std::max(0, config_.retries);
   for (int t = 0; t < tries && up_; ++t) {
-    if (t > 0) counters_.retries.fetch_add(1, std::memory_order_relaxed);
-    counters_.requests.fetch_add(1, std::memory_order_relaxed);
+    if (t > 0) counters_.add<&ModbusStats::retries>();
+    counters_.add<&ModbusStats::requests>();
     errno = 0;
     failures_.request_started(monotonic_ns());
     const int rc = op(ctx_);

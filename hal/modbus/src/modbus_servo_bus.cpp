@@ -21,12 +21,17 @@ constexpr std::uint32_t kStaleHeartbeatBit = 1u << 31;  // in ServoFeedback::fau
 
 std::int64_t ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
+bool any_board_reports_positions(const BusConfig& c) {
+  return std::any_of(c.drivers.begin(), c.drivers.end(), [](const Driver& d) { return d.profile.has_position(); });
+}
+
 }  // namespace
 
 ModbusServoBus::ModbusServoBus(BusConfig config)
     // One request cannot legitimately take longer than its timeout plus the settle after it.
     : ThreadedServoBus(Settings{config.name, config.reconnect_min_s, config.reconnect_max_s,
-                                ns(2.0 * config.response_timeout_s + 4.0 * config.settle() + 0.1)}),
+                                ns(2.0 * config.response_timeout_s + 4.0 * config.settle() + 0.1),
+                                any_board_reports_positions(config)}),
       config_(std::move(config)) {
   link_ = std::make_unique<ModbusLink>(
       config_, failures(),
@@ -39,7 +44,6 @@ ModbusServoBus::ModbusServoBus(BusConfig config)
   for (const Driver& d : config_.drivers) {
     channel_offset_.push_back(offset);
     offset += d.channels;
-    has_positions_ = has_positions_ || d.profile.has_position();
   }
 }
 
@@ -110,27 +114,17 @@ Status ModbusServoBus::open_device() {
     }
   }
   sf.stamp_ns = now;
-  feedback_.publish(sf);
-  feedback_.take(last_feedback_);
+  publish_feedback(sf);
   return Status::ok;
 }
 
 void ModbusServoBus::disconnect() { link_->release(); }
 
-Status ModbusServoBus::read(ServoFeedback& feedback) {
-  if (!running()) return Status::not_open;
-  if (!has_positions_) return Status::unsupported;
-  feedback_.take(last_feedback_);
-  feedback = last_feedback_.fb;
-  feedback.age_ns = monotonic_ns() - last_feedback_.stamp_ns;
-  return Status::ok;
-}
-
 ServoCapabilities ModbusServoBus::capabilities() const {
   ServoCapabilities c;
   c.channels = config_.total_channels();
   c.max_update_hz = budget_.max_update_hz;
-  c.has_feedback = has_positions_;
+  c.has_feedback = any_board_reports_positions(config_);
   c.has_watchdog = config_.watchdog_s > 0.0;
   c.pulse_resolution_us = 0.0;
   for (const Driver& d : config_.drivers) {
@@ -142,27 +136,17 @@ ServoCapabilities ModbusServoBus::capabilities() const {
 
 void ModbusServoBus::health_counters(BusHealth& h) const {
   const LinkCounters& l = link_->counters();
-  h.timeouts = l.timeouts.load(std::memory_order_relaxed);
-  h.io_errors = l.io_errors.load(std::memory_order_relaxed);
-  h.protocol_errors = l.crc_errors.load(std::memory_order_relaxed) + l.bad_replies.load(std::memory_order_relaxed) +
-                      l.exceptions.load(std::memory_order_relaxed);
+  h.timeouts = l.relaxed<&ModbusStats::timeouts>();
+  h.io_errors = l.relaxed<&ModbusStats::io_errors>();
+  h.protocol_errors = l.relaxed<&ModbusStats::crc_errors>() + l.relaxed<&ModbusStats::bad_replies>() +
+                      l.relaxed<&ModbusStats::exceptions>();
 }
 
 ModbusStats ModbusServoBus::stats() const {
-  const LinkCounters& l = link_->counters();
   ModbusStats s;
-  s.frames_ok = counters().frames_ok.load();
-  s.requests = l.requests.load();
-  s.retries = l.retries.load();
-  s.timeouts = l.timeouts.load();
-  s.crc_errors = l.crc_errors.load();
-  s.bad_replies = l.bad_replies.load();
-  s.exceptions = l.exceptions.load();
-  s.io_errors = l.io_errors.load();
-  s.reconnects = counters().reconnects.load();
-  s.dropped_frames = counters().dropped_frames.load();
-  s.watchdog_trips = stats_.watchdog_trips.load();
-  s.stale_heartbeats = stats_.stale_heartbeats.load();
+  link_->counters().copy_to(s);
+  board_counts_.copy_to(s);
+  copy_counters_to(s);
   return s;
 }
 
@@ -267,7 +251,7 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
     if ((faults & p.watchdog_fault_bit) != 0) {
       if (!st.tripped) {
         st.tripped = true;
-        stats_.watchdog_trips.fetch_add(1, std::memory_order_relaxed);
+        board_counts_.add<&ModbusStats::watchdog_trips>();
         log_limited(Warning::watchdog, fmt::format("warning: unit {}: its communication watchdog tripped (outputs off); "
                                                 "re-arming it and restoring the outputs",
                                                 d.unit_id));
@@ -287,7 +271,7 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
       st.heartbeat_stale = false;
     } else if (now - st.heartbeat_changed_ns > ns(config_.heartbeat_timeout_s) && !st.heartbeat_stale) {
       st.heartbeat_stale = true;
-      stats_.stale_heartbeats.fetch_add(1, std::memory_order_relaxed);
+      board_counts_.add<&ModbusStats::stale_heartbeats>();
       log_limited(Warning::heartbeat, fmt::format("warning: unit {}: its heartbeat stands still; its feedback is not "
                                                "trusted until it moves again",
                                                d.unit_id));
@@ -349,7 +333,7 @@ bool ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
   }
   if (read_any) {
     sf.stamp_ns = now;
-    feedback_.publish(sf);
+    publish_feedback(sf);
   }
   last_cycle_ok_ = ok && link_->up();
   if (last_cycle_ok_) note_success(fresh);

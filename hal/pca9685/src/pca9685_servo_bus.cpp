@@ -87,8 +87,6 @@ void Pca9685ServoBus::disconnect() {
   if (transport_) transport_->close();
 }
 
-Status Pca9685ServoBus::read(ServoFeedback&) { return running() ? Status::unsupported : Status::not_open; }
-
 ServoCapabilities Pca9685ServoBus::capabilities() const {
   ServoCapabilities c;
   c.channels = config_.channels;
@@ -100,21 +98,15 @@ ServoCapabilities Pca9685ServoBus::capabilities() const {
 }
 
 void Pca9685ServoBus::health_counters(BusHealth& h) const {
-  h.timeouts = stats_.timeouts.load(std::memory_order_relaxed);
-  h.io_errors = stats_.io_errors.load(std::memory_order_relaxed) + stats_.gone.load(std::memory_order_relaxed);
-  h.protocol_errors = stats_.nacks.load(std::memory_order_relaxed) + stats_.busy.load(std::memory_order_relaxed);
+  h.timeouts = counts_.relaxed<&Pca9685Stats::timeouts>();
+  h.io_errors = counts_.relaxed<&Pca9685Stats::io_errors>() + counts_.relaxed<&Pca9685Stats::gone>();
+  h.protocol_errors = counts_.relaxed<&Pca9685Stats::nacks>() + counts_.relaxed<&Pca9685Stats::busy>();
 }
 
 Pca9685Stats Pca9685ServoBus::stats() const {
   Pca9685Stats s;
-  s.frames_ok = counters().frames_ok.load();
-  s.nacks = stats_.nacks.load();
-  s.timeouts = stats_.timeouts.load();
-  s.busy = stats_.busy.load();
-  s.io_errors = stats_.io_errors.load();
-  s.gone = stats_.gone.load();
-  s.reconnects = counters().reconnects.load();
-  s.dropped_frames = counters().dropped_frames.load();
+  counts_.copy_to(s);
+  copy_counters_to(s);
   std::lock_guard<std::mutex> lock(transport_stats_mutex_);
   s.transport = transport_stats_;
   return s;
@@ -122,22 +114,21 @@ Pca9685Stats Pca9685ServoBus::stats() const {
 
 std::string Pca9685ServoBus::stats_text() const {
   const Pca9685Stats s = stats();
-  return fmt::format(
-      "{} frames ok; NACKs {}, timeouts {}, busy {}, io errors {}, unplugged {}, reconnects {}, dropped frames {}; {} I2C "
-      "transactions, {} retries, {} reports, {} status polls, {} busy replies, {} cancels",
-      s.frames_ok, s.nacks, s.timeouts, s.busy, s.io_errors, s.gone, s.reconnects, s.dropped_frames,
-      s.transport.transactions, s.transport.retries, s.transport.reports, s.transport.status_polls,
-      s.transport.busy_replies, s.transport.cancels);
+  const I2cTransportStats& t = s.transport;
+  return fmt::format("{} frames ok; NACKs {}, timeouts {}, busy {}, io errors {}, unplugged {}, reconnects {}, dropped "
+                     "frames {}; {} I2C transactions, {} retries, {} reports, {} status polls, {} busy replies, {} cancels",
+                     s.frames_ok, s.nacks, s.timeouts, s.busy, s.io_errors, s.gone, s.reconnects, s.dropped_frames,
+                     t.transactions, t.retries, t.reports, t.status_polls, t.busy_replies, t.cancels);
 }
 
 void Pca9685ServoBus::count(I2cResult r) {
   switch (r) {
     case I2cResult::ok: return;
-    case I2cResult::nack: stats_.nacks.fetch_add(1, std::memory_order_relaxed); break;
-    case I2cResult::timeout: stats_.timeouts.fetch_add(1, std::memory_order_relaxed); break;
-    case I2cResult::busy: stats_.busy.fetch_add(1, std::memory_order_relaxed); break;
-    case I2cResult::gone: stats_.gone.fetch_add(1, std::memory_order_relaxed); break;
-    case I2cResult::io_error: stats_.io_errors.fetch_add(1, std::memory_order_relaxed); break;
+    case I2cResult::nack: counts_.add<&Pca9685Stats::nacks>(); break;
+    case I2cResult::timeout: counts_.add<&Pca9685Stats::timeouts>(); break;
+    case I2cResult::busy: counts_.add<&Pca9685Stats::busy>(); break;
+    case I2cResult::gone: counts_.add<&Pca9685Stats::gone>(); break;
+    case I2cResult::io_error: counts_.add<&Pca9685Stats::io_errors>(); break;
   }
   note_failure();
 }

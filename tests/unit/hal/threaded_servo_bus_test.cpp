@@ -30,6 +30,7 @@ class FakeBus final : public ThreadedServoBus {
   ServoCapabilities capabilities() const override { return {}; }
   std::string name() const override { return "fake device"; }
   using ThreadedServoBus::counters;
+  using ThreadedServoBus::frame_pending;
 
   Status open_status = Status::ok;  // set before open()
   std::atomic<int> connects_to_fail{0};

@@ -2,10 +2,10 @@
 // hal::ThreadedServoBus: what every servo bus with an I/O thread of its own (Modbus, Maestro,
 // PCA9685) does the same way, after ros2_control's hardware_interface::SystemInterface. The base
 // owns the lifecycle (open, close), the bus thread (through BusWorker) and its loop, the reconnect
-// back-off, the health counters and their folding into BusHealth, open_error(), stats_line(), the
-// rate-limited warnings and the logger. A derived bus supplies only what its device does, through
-// the protected virtuals below; the loop's calls (write, set_enabled, health, and the derived
-// read) stay wait-free and allocation-free.
+// back-off, the feedback mailbox behind read(), the health counters and their folding into
+// BusHealth, open_error(), stats_line(), the rate-limited warnings and the logger. A derived bus
+// supplies only what its device does, through the protected virtuals below; the loop's calls
+// (write, set_enabled, read, health) stay wait-free and allocation-free.
 //
 // The states, and what each means for servo POWER:
 //
@@ -44,6 +44,7 @@
 
 #include "papilio/hal/bus_worker.hpp"
 #include "papilio/hal/failure_tracker.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/servo_bus.hpp"
 
@@ -60,7 +61,8 @@ class ThreadedServoBus : public ServoBus {
   ThreadedServoBus(const ThreadedServoBus&) = delete;
   ThreadedServoBus& operator=(const ThreadedServoBus&) = delete;
 
-  /// Before the loop: open_device(), then the bus thread. Ok at once when open already.
+  /// Before the loop: open_device(), the reading it published for read(), then the bus thread. Ok
+  /// at once when open already.
   Status open() final;
   /// Ends the bus thread (its finish() leaves the outputs off), logs stats_line() if the bus was
   /// open, then disconnect(). Safe to call twice.
@@ -69,6 +71,9 @@ class ThreadedServoBus : public ServoBus {
   Status set_enabled(bool enabled) final;
   /// The loop's newest frame, handed to the thread: wait-free, never touches the wire.
   Status write(const ServoFrame& frame) final;
+  /// The newest feedback the thread published, aged: wait-free. `unsupported` where the device
+  /// gives none (Settings::has_feedback).
+  Status read(ServoFeedback& feedback) override;
   /// The counters and how long the bus has been failing: wait-free (atomics).
   BusHealth health() const final;
 
@@ -76,8 +81,6 @@ class ThreadedServoBus : public ServoBus {
   std::string open_error() const { return open_error_; }
   /// The counters as one line, for the end of a run: `bus "NAME" (DESCRIPTION): ` and stats_text().
   std::string stats_line() const;
-  /// A frame is waiting in the mailbox that the bus thread has not taken yet (for benchmarks).
-  bool frame_pending() const { return worker_.frame_pending(); }
 
  protected:
   /// What the base needs of a bus's config.
@@ -86,6 +89,12 @@ class ThreadedServoBus : public ServoBus {
     double reconnect_min_s = 0.05;    ///< back-off after a lost link: doubles from here ...
     double reconnect_max_s = 2.0;     ///< ... up to here
     std::int64_t stuck_after_ns = 0;  ///< a request on the wire longer than this counts as failing
+    bool has_feedback = false;        ///< the device reports positions: read() gives them
+  };
+  /// One reading of the device, and when it was taken (monotonic_ns()).
+  struct StampedFeedback {
+    ServoFeedback fb{};
+    std::int64_t stamp_ns = 0;
   };
   /// The counters every threaded bus keeps. health() and the derived stats() read them.
   struct Counters {
@@ -128,11 +137,12 @@ class ThreadedServoBus : public ServoBus {
   virtual void health_counters(BusHealth& h) const = 0;
   /// stats_line()'s counters, after `bus "NAME" (DESCRIPTION): `.
   virtual std::string stats_text() const = 0;
-  /// The bus thread, connect() went through: logs it (e.g. reconnected_text(), rate-limited).
-  virtual void reconnected() = 0;
-  /// The bus thread, connect() failed and the next try is `wait_ns` away: logs it (or nothing, where
-  /// connect() or its requests did).
-  virtual void reconnect_failed(const std::string& error, std::int64_t wait_ns) = 0;
+  /// The bus thread, connect() went through: logs it (e.g. reconnected_text(), rate-limited). By
+  /// default no line.
+  virtual void reconnected() {}
+  /// The bus thread, connect() failed and the next try is `wait_ns` away: logs it. By default no
+  /// line (a bus whose connect() says why itself).
+  virtual void reconnect_failed(const std::string& error, std::int64_t wait_ns);
 
   // ---- What the base offers a derived bus ----
 
@@ -145,6 +155,8 @@ class ThreadedServoBus : public ServoBus {
     static_assert(static_cast<std::size_t>(Kind::count) <= kWarningKinds, "more kinds of warning than the base keeps");
     log_limited_slot(static_cast<std::size_t>(kind), message);
   }
+  /// The bus thread, and open_device(): hands the loop a new reading (read() returns the newest).
+  void publish_feedback(const StampedFeedback& reading) { feedback_.publish(reading); }
   /// open_device() failed: `why` is open_error(), and logged as an error.
   void open_failed(const std::string& why);
   /// open_device() refused without a log line: `why` is open_error().
@@ -160,8 +172,20 @@ class ThreadedServoBus : public ServoBus {
   void note_success(bool frame_sent);
   /// The bus thread saw the link go down: the first reconnect comes at once, then backing off.
   void link_lost();
+  /// The base's counters, for the derived bus's stats().
   const Counters& counters() const { return counters_; }
+  /// Copies the base's counters into a derived bus's stats struct (its frames_ok, reconnects and
+  /// dropped_frames fields), one load each.
+  template <class Stats>
+  void copy_counters_to(Stats& s) const {
+    s.frames_ok = counters_.frames_ok.load();
+    s.reconnects = counters_.reconnects.load();
+    s.dropped_frames = counters_.dropped_frames.load();
+  }
 
+  /// A frame is waiting in the mailbox that the bus thread has not taken yet: a retry of the frame
+  /// being sent gives way to it (public on a bus that benchmarks watch it).
+  bool frame_pending() const { return worker_.frame_pending(); }
   /// Between open() and close(): the bus thread runs.
   bool running() const { return worker_.running(); }
   /// True once close() asked the thread to end: for waits and retries to cut short.
@@ -185,6 +209,8 @@ class ThreadedServoBus : public ServoBus {
   Counters counters_;            // bus thread and loop: atomics
   FailureTracker failures_;      // bus thread and loop: atomics
   LimitedWarnings<WarningSlot> warnings_;  // bus thread, and open()
+  LatestMailbox<StampedFeedback> feedback_;  // the bus thread publishes, read() takes
+  StampedFeedback last_feedback_{};          // read()'s copy (the loop's)
 
   // Reconnect back-off (bus thread).
   std::int64_t next_connect_ns_ = 0;

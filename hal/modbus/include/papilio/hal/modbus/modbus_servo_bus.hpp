@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-#include "papilio/hal/latest_mailbox.hpp"
+#include "papilio/hal/atomic_counters.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
 #include "papilio/hal/servo_bus.hpp"
@@ -50,14 +50,13 @@ class ModbusServoBus final : public ThreadedServoBus {
   explicit ModbusServoBus(BusConfig config);
   /// close() first: the bus thread is joined while the members it uses still live.
   ~ModbusServoBus() override;
-  ModbusServoBus(const ModbusServoBus&) = delete;
-  ModbusServoBus& operator=(const ModbusServoBus&) = delete;
 
-  Status read(ServoFeedback& feedback) override;
   ServoCapabilities capabilities() const override;
   std::string name() const override;
 
   ModbusStats stats() const;
+  /// A frame is waiting in the mailbox that the bus thread has not taken yet (for benchmarks).
+  using ThreadedServoBus::frame_pending;
   const BusConfig& config() const { return config_; }
 
  private:
@@ -71,25 +70,23 @@ class ModbusServoBus final : public ThreadedServoBus {
     bool heartbeat_seen = false;
     bool heartbeat_stale = false;
   };
-  // ThreadedServoBus's seam.
+
+  // ThreadedServoBus's seam, by phase, each with what it uses.
+  // open() and close(): the link, then each board's outputs off, watchdog armed, where it stands.
   Status open_device() override;
-  bool connect(std::string& error) override;
+  void fail_open(Status& status, const std::string& why);
   void disconnect() override;
   bool link_up() const override;
-  bool has_work(bool fresh, bool want_enabled) override;
-  bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
-  void finish(ServoFrame& frame, bool cut_off) override;
-  void health_counters(BusHealth& h) const override;
-  std::string stats_text() const override;
+  // The bus thread's reconnect: the link's (ModbusLink::reconnect), and its log lines.
+  bool connect(std::string& error) override;
   void reconnected() override;
   void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
-
-  /// What the boards were set to is unknown (the link went down).
-  void forget_boards();
-  /// Closes the link and forgets the boards' state.
-  void drop_link();
+  // The bus thread's turn: watchdogs, outputs off, targets, outputs on, feedback.
+  bool has_work(bool fresh, bool want_enabled) override;
   /// The link is down, or a board's watchdog is not armed or its outputs are not as `want` says.
   bool outputs_stale(bool want) const;
+  bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
+  void finish(ServoFrame& frame, bool cut_off) override;
   /// One request to board `d` through the link (ModbusLink::transact); a link that went down on it
   /// is reconnected by the thread. False when it failed.
   template <class Op>
@@ -99,7 +96,13 @@ class ModbusServoBus final : public ThreadedServoBus {
   bool arm_watchdog(std::size_t i);
   /// `now` becomes the time of the reply.
   bool read_feedback(std::size_t i, ServoFeedback& fb, std::int64_t& now);
-  void fail_open(Status& status, const std::string& why);
+  /// What the boards were set to is unknown (the link went down).
+  void forget_boards();
+  /// Closes the link and forgets the boards' state.
+  void drop_link();
+  // The counters, for health() and stats_line().
+  void health_counters(BusHealth& h) const override;
+  std::string stats_text() const override;
 
   BusConfig config_;
   WireBudget budget_;
@@ -107,19 +110,9 @@ class ModbusServoBus final : public ThreadedServoBus {
   std::vector<DriverState> drivers_;
   std::vector<int> channel_offset_;
 
-  struct StampedFeedback {
-    ServoFeedback fb{};
-    std::int64_t stamp_ns = 0;  // when it was read
-  };
-  LatestMailbox<StampedFeedback> feedback_;
-  StampedFeedback last_feedback_{};  // the loop's copy
-  bool has_positions_ = false;
-
   // The boards' counters (the requests' are the link's; frames ok, reconnects and dropped frames
-  // the base's): written by the bus thread, read from any thread.
-  struct AtomicStats {
-    std::atomic<std::uint64_t> watchdog_trips{0}, stale_heartbeats{0};
-  } stats_;
+  // the base's).
+  AtomicCounters<ModbusStats, &ModbusStats::watchdog_trips, &ModbusStats::stale_heartbeats> board_counts_;
   bool last_cycle_ok_ = true;
 };
 

@@ -21,6 +21,7 @@
 #include <mutex>
 #include <string>
 
+#include "papilio/hal/atomic_counters.hpp"
 #include "papilio/hal/pca9685/bus_config.hpp"
 #include "papilio/hal/servo_bus.hpp"
 #include "papilio/hal/threaded_servo_bus.hpp"
@@ -46,11 +47,8 @@ class Pca9685ServoBus final : public ThreadedServoBus {
   explicit Pca9685ServoBus(BusConfig config, std::unique_ptr<I2cTransport> transport = nullptr);
   /// close() first: the bus thread is joined while the members it uses still live.
   ~Pca9685ServoBus() override;
-  Pca9685ServoBus(const Pca9685ServoBus&) = delete;
-  Pca9685ServoBus& operator=(const Pca9685ServoBus&) = delete;
 
-  /// The PCA9685 gives no feedback: always `unsupported`.
-  Status read(ServoFeedback& feedback) override;
+  // read(): the PCA9685 gives no feedback, so always `unsupported` once open.
   ServoCapabilities capabilities() const override;
   std::string name() const override;
 
@@ -58,34 +56,36 @@ class Pca9685ServoBus final : public ThreadedServoBus {
   const BusConfig& config() const { return config_; }
 
  private:
-  // ThreadedServoBus's seam.
+  // ThreadedServoBus's seam, by phase, each with what it uses.
+  // open() and close(): the chip initialised with its outputs off; every output off at close.
   Status open_device() override;
-  bool connect(std::string& error) override;
   void disconnect() override;
   bool link_up() const override { return link_up_; }
+  /// Opens the adapter and initialises the chip (outputs off first); false with `error` when not.
+  bool init_chip(std::string& error);
+  // The bus thread's reopen of a lost adapter: init_chip() again, and its log lines.
+  bool connect(std::string& error) override;
+  void reconnected() override;
+  void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
+  // The bus thread's turn: one 65-byte write of every channel.
   bool has_work(bool fresh, bool want_enabled) override;
   bool cycle(const ServoFrame& frame, bool fresh, bool want_enabled) override;
   void finish(ServoFrame& frame, bool cut_off) override;
-  void health_counters(BusHealth& h) const override;
-  std::string stats_text() const override;
-  void reconnected() override;
-  void reconnect_failed(const std::string& error, std::int64_t wait_ns) override;
-
-  /// Opens the adapter and initialises the chip (outputs off first); false with `error` when not.
-  bool init_chip(std::string& error);
   bool send(const ServoFrame& frame, bool enabled);
   void count(I2cResult r);
+  // The counters, for health() and stats_line().
+  void health_counters(BusHealth& h) const override;
+  std::string stats_text() const override;
 
   BusConfig config_;
   std::unique_ptr<I2cTransport> transport_;
   int prescale_ = 0;
   bool link_up_ = false;   // bus thread (and open/close)
 
-  // The PCA9685's own counters (frames ok, reconnects and dropped frames are the base's): written
-  // by the bus thread, read from any thread.
-  struct AtomicStats {
-    std::atomic<std::uint64_t> nacks{0}, timeouts{0}, busy{0}, io_errors{0}, gone{0};
-  } stats_;
+  // The PCA9685's own counters (frames ok, reconnects and dropped frames are the base's).
+  AtomicCounters<Pca9685Stats, &Pca9685Stats::nacks, &Pca9685Stats::timeouts, &Pca9685Stats::busy,
+                 &Pca9685Stats::io_errors, &Pca9685Stats::gone>
+      counts_;
   mutable std::mutex transport_stats_mutex_;
   I2cTransportStats transport_stats_{};
   std::int64_t last_retry_log_ns_ = 0;
