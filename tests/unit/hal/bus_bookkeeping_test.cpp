@@ -119,8 +119,9 @@ TEST(BusThreadSignal, AStopAtAnyMomentEndsTheThreadsWait) {
     go.store(round, std::memory_order_release);
     while (at_ticket.load(std::memory_order_acquire) < round) {
     }
-    for (volatile int spin = 0; spin < round % 16; spin = spin + 1) {  // sweeps the moment across ticket()
-    }
+    // A busy wait that sweeps the moment across ticket(); the fence (a compiler barrier) keeps the
+    // optimiser from dropping it.
+    for (int spin = 0; spin < round % 16; ++spin) std::atomic_signal_fence(std::memory_order_seq_cst);
     sig.stop();
     const auto limit = std::chrono::steady_clock::now() + std::chrono::seconds(2);
     while (done.load(std::memory_order_acquire) < round) {
