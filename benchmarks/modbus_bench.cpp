@@ -50,10 +50,11 @@ void pin_to(int cpu) {
 // both measurements see the same CPU (the core never idles between requests in either).
 class Companion {
  public:
-  Companion() : thread_([this] {
-      pin_to(kHostCpu);
-      while (!stop_.load(std::memory_order_relaxed)) sched_yield();
-    }) {}
+  Companion()
+      : thread_([this] {
+          pin_to(kHostCpu);
+          while (!stop_.load(std::memory_order_relaxed)) sched_yield();
+        }) {}
   ~Companion() {
     stop_ = true;
     thread_.join();
@@ -162,7 +163,8 @@ void BM_BareLibmodbus(benchmark::State& state) {
   const auto before = board().emulator.stats();
   const auto t0 = std::chrono::steady_clock::now();
   for (auto _ : state) {
-    for (int c = 0; c < kChannels; ++c) regs[c] = static_cast<std::uint16_t>(1000 + (frames + static_cast<std::uint64_t>(c)) % 1000);
+    for (int c = 0; c < kChannels; ++c)
+      regs[c] = static_cast<std::uint16_t>(1000 + (frames + static_cast<std::uint64_t>(c)) % 1000);
     if (modbus_write_registers(ctx, 0, kChannels, regs) != kChannels) state.SkipWithError("write failed");
     if (feedback && modbus_read_input_registers(ctx, 0, 2 + kChannels, in) != 2 + kChannels)
       state.SkipWithError("read failed");
@@ -199,7 +201,8 @@ void BM_PapilioModbusServoBus(benchmark::State& state) {
   const auto t0 = std::chrono::steady_clock::now();
   for (auto _ : state) {
     for (int c = 0; c < kChannels; ++c)
-      f.pulse_us[static_cast<std::size_t>(c)] = 1000.0 + static_cast<double>((k + static_cast<std::uint64_t>(c)) % 1000);
+      f.pulse_us[static_cast<std::size_t>(c)] =
+          1000.0 + static_cast<double>((k + static_cast<std::uint64_t>(c)) % 1000);
     while (bus.frame_pending()) sched_yield();  // the bus thread runs whenever it can
     bus.write(f);
     ++k;
@@ -338,7 +341,8 @@ int main(int argc, char** argv) {
   if (opt.listing) return 0;
   auto& r = results();
   std::printf("\nModbus TCP loopback, one board of %d channels (papilio's emulator):\n", kChannels);
-  for (const auto& [stack, bare] : {std::pair<std::string, std::string>{"papilio", "bare"}, {"papilio+fb", "bare+fb"}}) {
+  for (const auto& [stack, bare] :
+       {std::pair<std::string, std::string>{"papilio", "bare"}, {"papilio+fb", "bare+fb"}}) {
     if (!r.count(stack) || !r.count(bare)) continue;
     std::printf("  %-11s %8.0f frames/s   bare libmodbus %8.0f frames/s   ratio %.3f   wire %.0f bytes a tick "
                 "(bare: %.0f)\n",
@@ -356,8 +360,7 @@ int main(int argc, char** argv) {
     }
     std::printf("  interleaved, %d rounds of %g s each%s: papilio %.0f frames/s, bare %.0f frames/s, median ratio "
                 "%.3f\n",
-                opt.rounds, opt.round_ms * 1e-3, fb ? " (with feedback)" : "", i.papilio_hz, i.bare_hz,
-                i.median_ratio);
+                opt.rounds, opt.round_ms * 1e-3, fb ? " (with feedback)" : "", i.papilio_hz, i.bare_hz, i.median_ratio);
   }
   const mb::WireBudget rtu = [] {
     mb::BusConfig c = bus_config(true);

@@ -9,9 +9,7 @@ namespace papilio::configfile {
 
 namespace {
 
-std::string location(const std::string& file, int line) {
-  return line > 0 ? fmt::format("{}:{}", file, line) : file;
-}
+std::string location(const std::string& file, int line) { return line > 0 ? fmt::format("{}:{}", file, line) : file; }
 
 std::string type_name(const toml::node& n) {
   switch (n.type()) {
@@ -92,13 +90,11 @@ namespace {
 double number_of(const ConfigSection& s, std::string_view key, const toml::node& n, std::string_view what) {
   if (auto d = n.value_exact<double>()) return *d;
   if (auto i = n.value_exact<int64_t>()) return static_cast<double>(*i);
-  s.fail(key, fmt::format("must be {}, but it is {}. Fix: write a number, e.g. {} = 1.5", what,
-                          type_name(n), key));
+  s.fail(key, fmt::format("must be {}, but it is {}. Fix: write a number, e.g. {} = 1.5", what, type_name(n), key));
 }
 }  // namespace
 
-double ConfigSection::get_double(std::string_view key, double fallback, double min, double max,
-                                 std::string_view unit) {
+double ConfigSection::get_double(std::string_view key, double fallback, double min, double max, std::string_view unit) {
   return get_optional_double(key, min, max, unit).value_or(fallback);
 }
 
@@ -108,8 +104,8 @@ std::optional<double> ConfigSection::get_optional_double(std::string_view key, d
   if (!n) return std::nullopt;
   const double v = number_of(*this, key, *n, "a number");
   if (!std::isfinite(v) || v < min || v > max)
-    fail(key, fmt::format("{} is out of range. Fix: use a value from {} to {}", with_unit(v, unit),
-                          show(min), with_unit(max, unit)));
+    fail(key, fmt::format("{} is out of range. Fix: use a value from {} to {}", with_unit(v, unit), show(min),
+                          with_unit(max, unit)));
   return v;
 }
 
@@ -118,8 +114,8 @@ long long ConfigSection::get_int(std::string_view key, long long fallback, long 
   if (!n) return fallback;
   const auto v = n->value_exact<int64_t>();
   if (!v)
-    fail(key, fmt::format("must be a whole number, but it is {}. Fix: write e.g. {} = {}", type_name(*n),
-                          key, fallback));
+    fail(key,
+         fmt::format("must be a whole number, but it is {}. Fix: write e.g. {} = {}", type_name(*n), key, fallback));
   if (*v < min || *v > max)
     fail(key, fmt::format("{} is out of range. Fix: use a whole number from {} to {}", *v, min, max));
   return *v;
@@ -167,8 +163,8 @@ Vec3 vec3_of(const ConfigSection& s, std::string_view key, const toml::node& n, 
   for (int i = 0; i < 3; ++i) {
     v[i] = number_of(s, key, *a->get(static_cast<std::size_t>(i)), "three numbers [x, y, z]");
     if (!std::isfinite(v[i]) || v[i] < min || v[i] > max)
-      s.fail(key, fmt::format("component {} = {} is out of range. Fix: keep each of x, y, z from {} to {}",
-                              "xyz"[i], show(v[i]), show(min), with_unit(max, unit)));
+      s.fail(key, fmt::format("component {} = {} is out of range. Fix: keep each of x, y, z from {} to {}", "xyz"[i],
+                              show(v[i]), show(min), with_unit(max, unit)));
   }
   return v;
 }
@@ -185,31 +181,29 @@ std::optional<std::vector<Vec3>> ConfigSection::get_vec3_list(std::string_view k
   const toml::node* n = find(key);
   if (!n) return std::nullopt;
   const toml::array* a = n->as_array();
-  if (!a)
-    fail(key, fmt::format("must be a list of points [[x, y, z], ...], but it is {}", type_name(*n)));
+  if (!a) fail(key, fmt::format("must be a list of points [[x, y, z], ...], but it is {}", type_name(*n)));
   if (a->size() < min_count)
-    fail(key, fmt::format("needs at least {} point{}, but has {}", min_count, min_count == 1 ? "" : "s",
-                          a->size()));
+    fail(key, fmt::format("needs at least {} point{}, but has {}", min_count, min_count == 1 ? "" : "s", a->size()));
   std::vector<Vec3> out;
   for (const toml::node& item : *a) out.push_back(vec3_of(*this, key, item, min, max, unit));
   return out;
 }
 
-std::array<double, 2> ConfigSection::get_range(std::string_view key, std::array<double, 2> fallback,
-                                               double min, double max, std::string_view unit) {
+std::array<double, 2> ConfigSection::get_range(std::string_view key, std::array<double, 2> fallback, double min,
+                                               double max, std::string_view unit) {
   const toml::node* n = find(key);
   if (!n) return fallback;
   const toml::array* a = n->as_array();
   if (!a || a->size() != 2)
-    fail(key, fmt::format("must be two numbers [low, high]. Fix: write e.g. {} = [{}, {}]", key,
-                          show(fallback[0]), show(fallback[1])));
+    fail(key, fmt::format("must be two numbers [low, high]. Fix: write e.g. {} = [{}, {}]", key, show(fallback[0]),
+                          show(fallback[1])));
   std::array<double, 2> r{number_of(*this, key, *a->get(0), "two numbers [low, high]"),
                           number_of(*this, key, *a->get(1), "two numbers [low, high]")};
   if (!(r[0] < r[1]))
     fail(key, fmt::format("low ({}) must be below high ({}). Fix: swap them", show(r[0]), show(r[1])));
   if (r[0] < min || r[1] > max)
-    fail(key, fmt::format("[{}, {}] is out of range. Fix: keep both from {} to {}", show(r[0]), show(r[1]),
-                          show(min), with_unit(max, unit)));
+    fail(key, fmt::format("[{}, {}] is out of range. Fix: keep both from {} to {}", show(r[0]), show(r[1]), show(min),
+                          with_unit(max, unit)));
   return r;
 }
 

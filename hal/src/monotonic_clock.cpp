@@ -1,5 +1,6 @@
-#include <cerrno>
 #include <time.h>
+
+#include <cerrno>
 
 #include "papilio/hal/clock.hpp"
 

@@ -91,9 +91,9 @@ void ThreadedServoBus::open_failed(const std::string& why) {
 
 std::string ThreadedServoBus::reconnected_text() const {
   return fmt::format("reconnected to {}{}", name(),
-                     failed_connects_ ? fmt::format(" after {} failed attempt{}", failed_connects_,
-                                                    failed_connects_ == 1 ? "" : "s")
-                                      : std::string());
+                     failed_connects_
+                         ? fmt::format(" after {} failed attempt{}", failed_connects_, failed_connects_ == 1 ? "" : "s")
+                         : std::string());
 }
 
 void ThreadedServoBus::log_limited_slot(std::size_t kind, const std::string& message) {

@@ -234,8 +234,7 @@ void MaestroDevice::execute(std::vector<std::uint8_t>& reply) {
       const int count = p[1], first = p[2];
       if (count < 1 || first + count > channels_) return bad();
       ++stats_.set_multiple_targets;
-      for (int i = 0; i < count; ++i)
-        set_target(first + i, value14(p[3 + 2 * i], p[4 + 2 * i]));
+      for (int i = 0; i < count; ++i) set_target(first + i, value14(p[3 + 2 * i], p[4 + 2 * i]));
       break;
     }
     case mm::command::get_position: {

@@ -37,8 +37,8 @@ struct MaestroSerialEmulator::Impl {
   MaestroSerialEmulatorOptions o;
   mutable std::mutex mutex;
   MaestroDevice device;
-  int fd = -1;        // what the emulator reads and writes (the pty master, or the tty)
-  int slave = -1;     // the pty slave, held open so the master never sees a hang-up between runs
+  int fd = -1;     // what the emulator reads and writes (the pty master, or the tty)
+  int slave = -1;  // the pty slave, held open so the master never sees a hang-up between runs
   std::string path;
 
   explicit Impl(MaestroSerialEmulatorOptions opt) : o(std::move(opt)), device(o.model, o.device) {}

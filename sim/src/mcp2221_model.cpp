@@ -105,7 +105,8 @@ Mcp2221Model::Reply Mcp2221Model::status(std::span<const std::uint8_t> r) {
   }
   out[kStatusTransferredLo] = static_cast<std::uint8_t>(done & 0xFF);
   out[kStatusTransferredLo + 1] = static_cast<std::uint8_t>(done >> 8);
-  out[kStatusBufferCount] = static_cast<std::uint8_t>(std::min<std::size_t>(buffer_.size() - std::min(buffer_.size(), fetched_), 255));
+  out[kStatusBufferCount] =
+      static_cast<std::uint8_t>(std::min<std::size_t>(buffer_.size() - std::min(buffer_.size(), fetched_), 255));
   out[kStatusDivider] = divider_;
   out[kStatusAddressLo] = address8_;
   out[kStatusAck] = ack_failed_ ? kAckFailMask : 0;
@@ -142,7 +143,7 @@ Mcp2221Model::Reply Mcp2221Model::write(std::span<const std::uint8_t> r) {
 void Mcp2221Model::begin(std::span<const std::uint8_t> r) {
   command_ = r[0];
   requested_ = static_cast<std::uint16_t>(r[1] | (r[2] << 8));  // bytes 1-2: the length (Table 3-20)
-  address8_ = r[3];                                              // byte 3: the 8-bit address
+  address8_ = r[3];                                             // byte 3: the 8-bit address
   buffer_.clear();
   fetched_ = 0;
   transferred_ = 0;

@@ -32,7 +32,7 @@ std::int64_t now_ns() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
 
-constexpr std::int64_t kStepNs = 1000000;  // the plants' 1 ms step
+constexpr std::int64_t kStepNs = 1000000;      // the plants' 1 ms step
 constexpr std::uint16_t kClampedBit = 0x0002;  // fault bit: a target outside the servo's travel
 
 enum class Injected { none, silent, drop, exception, delay, corrupt, garbage, disconnect };
@@ -176,7 +176,8 @@ struct ModbusEmulator::Impl {
 
   void set_enable_register(Board& b, bool on) {
     const mb::Profile& p = b.d.profile;
-    if (p.enable == mb::EnableKind::holding_register) b.map->tab_registers[p.enable_address] = on ? p.enable_on : p.enable_off;
+    if (p.enable == mb::EnableKind::holding_register)
+      b.map->tab_registers[p.enable_address] = on ? p.enable_on : p.enable_off;
     if (p.enable == mb::EnableKind::coil) b.map->tab_bits[p.enable_address] = on ? 1 : 0;
   }
 
@@ -209,8 +210,10 @@ struct ModbusEmulator::Impl {
     const mb::Profile& p = b.d.profile;
     std::uint16_t* in = b.map->tab_input_registers;
     if (p.fault_register >= 0)
-      in[p.fault_register] = static_cast<std::uint16_t>((b.tripped ? p.watchdog_fault_bit : 0) | (b.clamped ? kClampedBit : 0));
-    if (p.heartbeat_register >= 0) in[p.heartbeat_register] = static_cast<std::uint16_t>(((now - start_ns) / kStepNs) & 0xFFFF);
+      in[p.fault_register] =
+          static_cast<std::uint16_t>((b.tripped ? p.watchdog_fault_bit : 0) | (b.clamped ? kClampedBit : 0));
+    if (p.heartbeat_register >= 0)
+      in[p.heartbeat_register] = static_cast<std::uint16_t>(((now - start_ns) / kStepNs) & 0xFFFF);
     if (p.position_register >= 0)
       for (int c = 0; c < b.d.channels; ++c)
         in[p.position_register + c] = mb::encode_target(p, b.plants[static_cast<std::size_t>(c)].position_us());
@@ -259,8 +262,9 @@ struct ModbusEmulator::Impl {
   void send_raw(int fd, const std::uint8_t* data, int n) {
     int done = 0;
     while (done < n) {
-      const ssize_t w = o.transport == mb::Transport::tcp ? ::send(fd, data + done, static_cast<std::size_t>(n - done), MSG_NOSIGNAL)
-                                                          : ::write(fd, data + done, static_cast<std::size_t>(n - done));
+      const ssize_t w = o.transport == mb::Transport::tcp
+                            ? ::send(fd, data + done, static_cast<std::size_t>(n - done), MSG_NOSIGNAL)
+                            : ::write(fd, data + done, static_cast<std::size_t>(n - done));
       if (w < 0 && errno == EINTR) continue;
       if (w <= 0) return;
       done += static_cast<int>(w);
@@ -386,7 +390,7 @@ struct ModbusEmulator::Impl {
   void serve_fd(int fd) {
     modbus_set_socket(ctx, fd);
     std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH > MODBUS_RTU_MAX_ADU_LENGTH ? MODBUS_TCP_MAX_ADU_LENGTH
-                                                                              : MODBUS_RTU_MAX_ADU_LENGTH];
+                                                                             : MODBUS_RTU_MAX_ADU_LENGTH];
     const int rc = modbus_receive(ctx, query);
     if (rc > 0) {
       handle(fd, query, rc);

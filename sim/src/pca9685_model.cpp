@@ -10,7 +10,9 @@ namespace {
 bool is_pwm(std::uint8_t a) { return (a >= kLed0OnL && a <= kLed15OffH) || (a >= kAllLedOnL && a <= kAllLedOffH); }
 bool is_reserved(std::uint8_t a) { return a > kLed15OffH && a < kAllLedOnL; }
 // Bits 7:5 of the _H registers are reserved and read as zero (Table 7).
-std::uint8_t mask_for(std::size_t index, std::uint8_t v) { return (index % 2 == 1) ? static_cast<std::uint8_t>(v & 0x1F) : v; }
+std::uint8_t mask_for(std::size_t index, std::uint8_t v) {
+  return (index % 2 == 1) ? static_cast<std::uint8_t>(v & 0x1F) : v;
+}
 }  // namespace
 
 Pca9685Model::Pca9685Model(Pca9685ModelParams params) : params_(params) {

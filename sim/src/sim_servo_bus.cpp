@@ -24,7 +24,8 @@ void SimServoBus::advance() {
     last_ns_ += kPlantStepNs;
     for (int c = 0; c < params_.channels; ++c) {
       auto& plant = plants_[static_cast<std::size_t>(c)];
-      const double target = channel_dead_[static_cast<std::size_t>(c)] ? plant.position_us() : targets_[static_cast<std::size_t>(c)];
+      const double target =
+          channel_dead_[static_cast<std::size_t>(c)] ? plant.position_us() : targets_[static_cast<std::size_t>(c)];
       plant.step(1e-3, target, power && !channel_dead_[static_cast<std::size_t>(c)]);
     }
   }

@@ -1,8 +1,7 @@
-// docs/contracts.md, "The tick allocates nothing and never blocks": the steady-state tick allocates no memory. This binary replaces the global
-// operator new/delete with counting versions (malloc/free underneath), builds the default sculpture
-// from config/sim.toml in lockstep, runs it past start-up, and then counts the allocations of
-// 10,000 ticks through ControlLoop::run (1,000 under qemu-user and the sanitizers,
-// support/slow_builds.hpp).
+// docs/contracts.md, "The tick allocates nothing and never blocks": the steady-state tick allocates no memory. This
+// binary replaces the global operator new/delete with counting versions (malloc/free underneath), builds the default
+// sculpture from config/sim.toml in lockstep, runs it past start-up, and then counts the allocations of 10,000 ticks
+// through ControlLoop::run (1,000 under qemu-user and the sanitizers, support/slow_builds.hpp).
 //
 // Under AddressSanitizer this works unchanged: a program's own operator new takes precedence over
 // the sanitizer runtime's, and the malloc/free underneath are still ASan's, so leaks, overflows and
@@ -19,13 +18,13 @@
 #include <string>
 #include <vector>
 
+#include "../support/slow_builds.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
-#include "../support/slow_builds.hpp"
 
 namespace {
 // 100 s of steady flight at 100 Hz natively; 10 s under qemu or the sanitizers.
@@ -75,7 +74,9 @@ void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return cou
 void* operator new(std::size_t n, std::align_val_t a) { return counted_aligned_or_throw(n, a); }
 void* operator new[](std::size_t n, std::align_val_t a) { return counted_aligned_or_throw(n, a); }
 void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept { return counted_aligned(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept { return counted_aligned(n, a); }
+void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+  return counted_aligned(n, a);
+}
 
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete[](void* p) noexcept { std::free(p); }
@@ -165,7 +166,8 @@ struct World {
     model = std::make_unique<flight::FlightModel>(s.flight);
     model->set_manual_speed(s.manual_speed);
     model->set_tempo(s.tempo);
-    for (const auto& b : s.buses) buses.push_back(std::make_unique<sim::SimServoBus>(clock, *b.config_as<sim::SimBusParams>(), &relay));
+    for (const auto& b : s.buses)
+      buses.push_back(std::make_unique<sim::SimServoBus>(clock, *b.config_as<sim::SimBusParams>(), &relay));
     control::Sculpture sc;
     sc.flight = model.get();
     sc.joints = s.joints;
@@ -295,7 +297,8 @@ namespace {
 // loop's nominal time through an observer, as run's driver does.
 class Advancing final : public control::TickObserver {
  public:
-  Advancing(app::Hardware& w, const control::ControlLoop*& loop, std::int64_t period) : w_(w), loop_(loop), period_(period) {}
+  Advancing(app::Hardware& w, const control::ControlLoop*& loop, std::int64_t period)
+      : w_(w), loop_(loop), period_(period) {}
   void on_tick(const control::TickSample& s) override {
     w_.advance_to(loop_->loop_elapsed_ns() + period_);
     ++ticks;

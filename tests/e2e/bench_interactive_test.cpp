@@ -10,13 +10,13 @@
 #include <filesystem>
 #include <fstream>
 
-#include "../support/regex.hpp"
 #include "../integration/modbus/modbus_support.hpp"
+#include "../support/paths.hpp"
 #include "../support/process.hpp"
+#include "../support/regex.hpp"
 #include "../unit/bench/bench_support.hpp"
 #include "papilio/app/bench/files.hpp"
 #include "papilio/app/config/settings.hpp"
-#include "../support/paths.hpp"
 
 namespace {
 
@@ -104,8 +104,8 @@ TEST(BenchInteractive, KeysJogMarkAndSaveAndTheTerminalIsRestoredOnQuit) {
   ASSERT_TRUE(t.shows_re(R"(> left_fore_flap)", screen)) << screen;
   t.keys({"Right", "Right", "Right", "PPage"});
   // Its row: pulse 1565.0 and the feedback of the simulated servo following it.
-  ASSERT_TRUE(t.shows_re(R"(> left_fore_flap +1 +722\.0 +1505\.0 +2500\.0 +no +-70\.\.90 +1565\.0 +156[0-9]\.[0-9])", screen,
-                         20s))
+  ASSERT_TRUE(t.shows_re(R"(> left_fore_flap +1 +722\.0 +1505\.0 +2500\.0 +no +-70\.\.90 +1565\.0 +156[0-9]\.[0-9])",
+                         screen, 20s))
       << screen;
   EXPECT_NE(screen.find("power ON"), std::string::npos) << "held while the bench holds it\n" << screen;
   ASSERT_TRUE(t.shows("state: holding", screen)) << screen;
@@ -199,10 +199,12 @@ class Pty {
   void type(const std::string& bytes) { (void)!::write(master_, bytes.data(), bytes.size()); }
   bool wait_exit(int& code) {
     int status = 0;
-    const bool done = eventually([&] {
-      output();  // keep draining, or the program blocks writing to a full terminal
-      return waitpid(pid_, &status, WNOHANG) == pid_;
-    }, 20s);
+    const bool done = eventually(
+        [&] {
+          output();  // keep draining, or the program blocks writing to a full terminal
+          return waitpid(pid_, &status, WNOHANG) == pid_;
+        },
+        20s);
     if (!done) return false;
     exited_ = true;
     code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);

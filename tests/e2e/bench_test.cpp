@@ -6,13 +6,13 @@
 #include <filesystem>
 #include <fstream>
 
-#include "../support/regex.hpp"
 #include "../integration/modbus/modbus_support.hpp"
+#include "../support/paths.hpp"
 #include "../support/process.hpp"
+#include "../support/regex.hpp"
 #include "../unit/bench/bench_support.hpp"
 #include "papilio/app/bench/files.hpp"
 #include "papilio/app/config/settings.hpp"
-#include "../support/paths.hpp"
 
 namespace {
 

@@ -1,4 +1,5 @@
 // The papilio command as a user runs it: exit codes, errors, trace contract, determinism.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -6,11 +7,9 @@
 #include <fstream>
 #include <sstream>
 
-#include <fmt/format.h>
-
-#include "../support/regex.hpp"
-#include "../support/process.hpp"
 #include "../support/paths.hpp"
+#include "../support/process.hpp"
+#include "../support/regex.hpp"
 
 namespace {
 
@@ -89,9 +88,8 @@ TEST(Cli, CheckAcceptsTheDefaultConfig) {
 
 TEST(Cli, UnwritableTraceIsARuntimeFailure) {
   TempDir dir;
-  const auto r = papilio({"run", "--config", kSim, "--fast", "--duration", "1", "--trace",
-                          "/nonexistent-folder/t.csv"},
-                         dir);
+  const auto r =
+      papilio({"run", "--config", kSim, "--fast", "--duration", "1", "--trace", "/nonexistent-folder/t.csv"}, dir);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("/nonexistent-folder/t.csv"), std::string::npos) << r.err;
 }
@@ -138,12 +136,17 @@ TEST(Cli, SameSeedGivesByteIdenticalTracesAndAnotherSeedDoesNot) {
   const auto a = dir / "a.csv", b = dir / "b.csv", c = dir / "c.csv";
   // 20 s of flight natively, 5 s under qemu or the sanitizers; a trace holds about 34 kB a second.
   const std::string seconds = std::to_string(papilio::testing::slow_build_share(20, 4));
-  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--trace", a.string()}, dir).exit_code, 0);
-  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--trace", b.string()}, dir).exit_code, 0);
   ASSERT_EQ(
-      papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--seed", "7", "--trace", c.string()}, dir)
-          .exit_code,
+      papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--trace", a.string()}, dir).exit_code,
       0);
+  ASSERT_EQ(
+      papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--trace", b.string()}, dir).exit_code,
+      0);
+  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", seconds, "--seed", "7", "--trace",
+                     c.string()},
+                    dir)
+                .exit_code,
+            0);
   const std::string ta = read_file(a), tb = read_file(b), tc = read_file(c);
   EXPECT_GT(ta.size(), 100000u);
   EXPECT_TRUE(ta == tb) << "two runs with the same seed differ";
@@ -153,7 +156,9 @@ TEST(Cli, SameSeedGivesByteIdenticalTracesAndAnotherSeedDoesNot) {
 TEST(Cli, RealTimeRunMatchesLockstepRun) {
   TempDir dir;
   const auto fast = dir / "fast.csv", slow = dir / "slow.csv";
-  ASSERT_EQ(papilio({"run", "--config", kSim, "--fast", "-q", "--duration", "1", "--trace", fast.string()}, dir).exit_code, 0);
+  ASSERT_EQ(
+      papilio({"run", "--config", kSim, "--fast", "-q", "--duration", "1", "--trace", fast.string()}, dir).exit_code,
+      0);
   ASSERT_EQ(papilio({"run", "--config", kSim, "-q", "--duration", "1", "--trace", slow.string()}, dir).exit_code, 0);
   EXPECT_TRUE(read_file(fast) == read_file(slow)) << "pacing changed the trace";
 }
@@ -293,7 +298,8 @@ TEST(Cli, EveryNumericOptionOfEverySubcommandRefusesNaNAndInfinity) {
       EXPECT_TRUE(r.err.find("not a finite number") != std::string::npos ||
                   r.err.find("not a whole number") != std::string::npos ||
                   r.err.find("out of range") != std::string::npos)
-          << what << "\n" << r.err;
+          << what << "\n"
+          << r.err;
       ++walked;
     }
   }

@@ -7,10 +7,10 @@
 #include <cmath>
 #include <set>
 
+#include "../support/paths.hpp"
+#include "../support/slow_builds.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/flight/model.hpp"
-#include "../support/slow_builds.hpp"
-#include "../support/paths.hpp"
 
 namespace {
 

@@ -6,15 +6,15 @@
 #include <map>
 #include <sstream>
 
+#include "../support/paths.hpp"
 #include "../support/process.hpp"
 #include "../support/trace.hpp"
-#include "../support/paths.hpp"
 
 namespace {
 
+using papilio::testing::kJoints;
 using papilio::testing::run_process;
 using papilio::testing::TempDir;
-using papilio::testing::kJoints;
 using papilio::testing::Trace;
 
 Trace load(const std::filesystem::path& p) { return papilio::testing::load_trace(p); }
@@ -26,9 +26,9 @@ TEST(Sculpture, EstopCutsPowerOnTheNextTickAndNothingMovesUntilReset) {
   TempDir dir;
   const auto trace = dir / "e.csv";
   // Pressed at 10 s, a reset at 12 s while still held (refused), released at 13 s, reset at 14 s.
-  const auto r = run_process({kBin, "run", "--config", kSim, "--fast", "-q", "--duration", "25", "--trace", trace.string(),
-                              "--sim-event", "10:estop", "--sim-event", "12:reset", "--sim-event", "13:release",
-                              "--sim-event", "14:reset"},
+  const auto r = run_process({kBin, "run", "--config", kSim, "--fast", "-q", "--duration", "25", "--trace",
+                              trace.string(), "--sim-event", "10:estop", "--sim-event", "12:reset", "--sim-event",
+                              "13:release", "--sim-event", "14:reset"},
                              dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const Trace t = load(trace);
@@ -70,7 +70,8 @@ TEST(Sculpture, EstopCutsPowerOnTheNextTickAndNothingMovesUntilReset) {
 TEST(Sculpture, SigtermParksAndExitsZero) {
   TempDir dir;
   const auto trace = dir / "s.csv";
-  const auto r = run_process({kBin, "run", "--config", kSim, "-q", "--trace", trace.string()}, dir.path(), 3500, SIGTERM);
+  const auto r =
+      run_process({kBin, "run", "--config", kSim, "-q", "--trace", trace.string()}, dir.path(), 3500, SIGTERM);
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("ended parked (stop requested)"), std::string::npos) << r.out;
   const Trace t = load(trace);
@@ -84,8 +85,8 @@ TEST(Sculpture, SigtermParksAndExitsZero) {
 TEST(Sculpture, DeadBusEndsInAControlledStopWithExitOne) {
   TempDir dir;
   const auto trace = dir / "d.csv";
-  const auto r = run_process({kBin, "run", "--config", kSim, "--fast", "-q", "--duration", "30", "--trace", trace.string(),
-                              "--sim-event", "8:bus-dead"},
+  const auto r = run_process({kBin, "run", "--config", kSim, "--fast", "-q", "--duration", "30", "--trace",
+                              trace.string(), "--sim-event", "8:bus-dead"},
                              dir.path());
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("bus \"servos\" stopped answering"), std::string::npos) << r.err;
@@ -104,8 +105,9 @@ TEST(Sculpture, DeadBusEndsInAControlledStopWithExitOne) {
 TEST(Sculpture, SixtySecondsReachEveryKeypointWithEveryServoTracking) {
   TempDir dir;
   const auto trace = dir / "f.csv";
-  const auto r = run_process({kBin, "run", "--config", kSim, "--fast", "-q", "--duration", "60", "--trace", trace.string()},
-                             dir.path());
+  const auto r =
+      run_process({kBin, "run", "--config", kSim, "--fast", "-q", "--duration", "60", "--trace", trace.string()},
+                  dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("6 of 6 reached"), std::string::npos) << r.out;
   const Trace t = load(trace);
@@ -123,7 +125,8 @@ TEST(Sculpture, SixtySecondsReachEveryKeypointWithEveryServoTracking) {
   // The servos cannot follow 10 Hz: the limiter slowed the whole butterfly.
   double tempo_min = 1.0;
   for (std::size_t i = 0; i < t.rows.size(); ++i)
-    if (t.str(i, "state") == "running" && t.num(i, "t_s") > 20) tempo_min = std::min(tempo_min, t.num(i, "limit_tempo_scale"));
+    if (t.str(i, "state") == "running" && t.num(i, "t_s") > 20)
+      tempo_min = std::min(tempo_min, t.num(i, "limit_tempo_scale"));
   EXPECT_LT(tempo_min, 0.2);
 }
 
@@ -137,7 +140,9 @@ TEST(Sculpture, AServoThatStopsFollowingEndsInAControlledStop) {
                               "10:dead:left_fore_flap"},
                              dir.path());
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("joint \"left_fore_flap\" was on average more than [safety] tracking_error_deg"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("joint \"left_fore_flap\" was on average more than [safety] tracking_error_deg"),
+            std::string::npos)
+      << r.err;
   EXPECT_NE(r.out.find("ended parked (a servo is not following)"), std::string::npos) << r.out;
 }
 

@@ -8,6 +8,7 @@
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
+#include <toml++/toml.h>
 
 #include <algorithm>
 #include <atomic>
@@ -17,17 +18,16 @@
 #include <mutex>
 #include <string>
 #include <thread>
-#include <toml++/toml.h>
 #include <vector>
 
 #include "../integration/modbus/modbus_support.hpp"
+#include "../support/paths.hpp"
 #include "../support/process.hpp"
 #include "papilio/app/config/settings.hpp"
-#include "papilio/app/run/service.hpp"
 #include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/service.hpp"
 #include "papilio/app/run/status.hpp"
 #include "papilio/control/loop.hpp"
-#include "../support/paths.hpp"
 
 namespace papilio::app {
 namespace {
@@ -56,13 +56,13 @@ class RecordingNotifier final : public ServiceNotifier {
 
 TEST(WatchdogDecision, PetsOnlyWhenTheTickAdvancedAndWasNotAStall) {
   const std::int64_t stall = 100 * kMs;
-  EXPECT_TRUE(watchdog_should_pet(-1, {0, 0}, stall));           // the first tick
-  EXPECT_TRUE(watchdog_should_pet(5, {6, 0}, stall));            // advanced, on time
-  EXPECT_TRUE(watchdog_should_pet(5, {6, stall}, stall));        // late, but not a stall
-  EXPECT_FALSE(watchdog_should_pet(-1, {-1, 0}, stall));         // no tick yet
-  EXPECT_FALSE(watchdog_should_pet(6, {6, 0}, stall));           // the loop has not ticked since
-  EXPECT_FALSE(watchdog_should_pet(7, {6, 0}, stall));           // never backwards
-  EXPECT_FALSE(watchdog_should_pet(5, {6, stall + 1}, stall));   // the newest tick was a stall
+  EXPECT_TRUE(watchdog_should_pet(-1, {0, 0}, stall));          // the first tick
+  EXPECT_TRUE(watchdog_should_pet(5, {6, 0}, stall));           // advanced, on time
+  EXPECT_TRUE(watchdog_should_pet(5, {6, stall}, stall));       // late, but not a stall
+  EXPECT_FALSE(watchdog_should_pet(-1, {-1, 0}, stall));        // no tick yet
+  EXPECT_FALSE(watchdog_should_pet(6, {6, 0}, stall));          // the loop has not ticked since
+  EXPECT_FALSE(watchdog_should_pet(7, {6, 0}, stall));          // never backwards
+  EXPECT_FALSE(watchdog_should_pet(5, {6, stall + 1}, stall));  // the newest tick was a stall
 }
 
 TEST(Watchdog, PetsAtHalfThePeriodAndNeverWithoutAWatchdog) {
@@ -200,9 +200,7 @@ TEST(StatusCommand, PrintsAFreshFileAndRefusesMissingDeadOrStaleOnes) {
   info.bus_names = {"servos"};
   info.bus_types = {"modbus-rtu"};
   const auto file = dir / "status.toml";
-  {
-    std::ofstream(file) << format_status(s, info, 1000, 3725.0);
-  }
+  { std::ofstream(file) << format_status(s, info, 1000, 3725.0); }
 
   ::testing::internal::CaptureStdout();
   EXPECT_EQ(print_status(file, 1001), 0);
@@ -225,9 +223,7 @@ TEST(StatusCommand, PrintsAFreshFileAndRefusesMissingDeadOrStaleOnes) {
   if (child == 0) _exit(0);
   waitpid(child, nullptr, 0);
   info.pid = child;
-  {
-    std::ofstream(file) << format_status(s, info, 1000, 1.0);
-  }
+  { std::ofstream(file) << format_status(s, info, 1000, 1.0); }
   ::testing::internal::CaptureStderr();
   EXPECT_EQ(print_status(file, 1001), 1);
   EXPECT_NE(::testing::internal::GetCapturedStderr().find("no papilio service is running"), std::string::npos);
@@ -352,7 +348,8 @@ TEST(ServiceEndToEnd, ARealRunTalksToSystemdAndPapilioStatusReadsIt) {
   // what this tests.
   const auto config = dir / "sim.toml";
   papilio::testing::modbus::write_text(config, papilio::testing::modbus::edited_config("sim.toml", {}));
-  papilio::testing::modbus::Child run({PAPILIO_BINARY, "run", "--config", config.string(), "--quiet"}, dir.path(), "run");
+  papilio::testing::modbus::Child run({PAPILIO_BINARY, "run", "--config", config.string(), "--quiet"}, dir.path(),
+                                      "run");
   unsetenv("NOTIFY_SOCKET");
   unsetenv("WATCHDOG_USEC");
   unsetenv("RUNTIME_DIRECTORY");

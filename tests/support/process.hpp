@@ -92,8 +92,7 @@ inline std::string emulator_prefix() {
 /// Starts `args` (args[0] the program) with stdout and stderr to files in `dir`. When
 /// `signal_after_ms` > 0, sends `sig` after that delay (times emulation_slowdown()). Waits for the exit.
 inline ProcessResult run_process(const std::vector<std::string>& args, const std::filesystem::path& dir,
-                                 int signal_after_ms = 0, int sig = SIGINT,
-                                 const std::filesystem::path& cwd = {}) {
+                                 int signal_after_ms = 0, int sig = SIGINT, const std::filesystem::path& cwd = {}) {
   const auto out_path = dir / "stdout.txt";
   const auto err_path = dir / "stderr.txt";
   const pid_t pid = fork();

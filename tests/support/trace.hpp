@@ -43,7 +43,7 @@ inline Trace load_trace(const std::filesystem::path& p) {
   return t;
 }
 
-inline const std::vector<std::string> kJoints{"thorax_pitch",   "left_fore_flap", "right_fore_flap", "left_hind_flap",
+inline const std::vector<std::string> kJoints{"thorax_pitch",    "left_fore_flap", "right_fore_flap", "left_hind_flap",
                                               "right_hind_flap", "left_feather",   "right_feather",   "left_sweep",
                                               "right_sweep",     "abdomen"};
 

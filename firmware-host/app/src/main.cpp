@@ -11,12 +11,12 @@
 #include <string>
 
 #include "papilio/app/cli/numbers.hpp"
-#include "papilio/app/config/check.hpp"
 #include "papilio/app/commands.hpp"
+#include "papilio/app/config/check.hpp"
 #include "papilio/app/config/settings.hpp"
-#include "papilio/app/tools/plot.hpp"
 #include "papilio/app/run/run.hpp"
 #include "papilio/app/run/service.hpp"
+#include "papilio/app/tools/plot.hpp"
 
 #ifndef PAPILIO_VERSION
 #define PAPILIO_VERSION "0.0.0"
@@ -97,7 +97,8 @@ int run_main(int argc, char** argv) {
   auto* plot = app.add_subcommand("plot", "Draw a trace CSV as an SVG: the five angles, top and side views");
   plot->add_option("trace", plot_in, "Trace CSV from papilio run --trace")->required()->check(CLI::ExistingFile);
   plot->add_option("--out,-o", plot_out, "SVG to write")->required();
-  plot->add_option("--cycles", plot_opt.cycles, "Flapping cycles in the angle panel")->check(papilio::app::finite_number(0.5, 50.0));
+  plot->add_option("--cycles", plot_opt.cycles, "Flapping cycles in the angle panel")
+      ->check(papilio::app::finite_number(0.5, 50.0));
   plot->add_option("--title", plot_opt.title, "Title of the picture");
 
   int command_exit = -1;  // set by subcommands that register themselves

@@ -19,7 +19,8 @@ std::int64_t LatencyHistogram::percentile(double q) const {
   std::uint64_t seen = 0;
   for (int b = 0; b <= kBins; ++b) {
     seen += bins_[static_cast<std::size_t>(b)];
-    if (seen >= std::max<std::uint64_t>(rank, 1)) return b == kBins ? max_ : std::min<std::int64_t>((b + 1) * 1000LL, max_);
+    if (seen >= std::max<std::uint64_t>(rank, 1))
+      return b == kBins ? max_ : std::min<std::int64_t>((b + 1) * 1000LL, max_);
   }
   return max_;
 }

@@ -34,10 +34,8 @@ double to_degrees(const JointSpec& j, const Calibration& c, double us) {
   const double lo = c.reversed ? -j.max_deg : j.min_deg;
   const double hi = c.reversed ? -j.min_deg : j.max_deg;
   double d;
-  if (us >= c.center_us)
-    d = c.max_us > c.center_us ? (us - c.center_us) / (c.max_us - c.center_us) * hi : 0.0;
-  else
-    d = c.min_us < c.center_us ? (us - c.center_us) / (c.min_us - c.center_us) * lo : 0.0;
+  if (us >= c.center_us) d = c.max_us > c.center_us ? (us - c.center_us) / (c.max_us - c.center_us) * hi : 0.0;
+  else d = c.min_us < c.center_us ? (us - c.center_us) / (c.min_us - c.center_us) * lo : 0.0;
   return c.reversed ? -d : d;
 }
 

@@ -22,7 +22,8 @@ int owner_of(const flight::ManeuverParams& m, flight::Angle a) {
 }
 }  // namespace
 
-MotionLimiter::MotionLimiter(const std::vector<JointSpec>& joints, const flight::ManeuverParams& m, LimiterParams params)
+MotionLimiter::MotionLimiter(const std::vector<JointSpec>& joints, const flight::ManeuverParams& m,
+                             LimiterParams params)
     : params_(params) {
   for (const JointSpec& j : joints) {
     const flight::AngleParams& a = m.angle[static_cast<int>(j.source)];

@@ -10,7 +10,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // The time warp aims just under each velocity limit, leaving the guard nothing to clip.
 constexpr double kWarpMargin = 0.98;
-}
+}  // namespace
 
 namespace {
 LimiterParams sampled(LimiterParams l, double period_s) {
@@ -127,8 +127,7 @@ void ControlLoop::advance_joint_maneuver(double dt) {
   const double warp = std::clamp(lo <= hi ? hi : std::min(lo, hi), 0.0, 1.0);
   if (warp < 1.0) {
     trial_ = joint_maneuver_;
-    for (int k = 0; k < substeps_; ++k)
-      trial_.step(dt * warp, speed_inputs_[static_cast<std::size_t>(k)], tempo);
+    for (int k = 0; k < substeps_; ++k) trial_.step(dt * warp, speed_inputs_[static_cast<std::size_t>(k)], tempo);
   }
   joint_maneuver_ = trial_;
   warp_ = warp;
@@ -144,7 +143,7 @@ void ControlLoop::command_joints() {
       case SafetyState::homing:
       case SafetyState::stopping:
       case SafetyState::parked: want = ramp_.at(j, t_ramp); break;  // parked: the ramp's end
-      default: want = guards_[j].position(); break;  // hold
+      default: want = guards_[j].position(); break;                 // hold
     }
     if (st == SafetyState::estop) {
       // Power is cut: the command follows the servos to where they stopped, so the frame waiting
@@ -190,7 +189,8 @@ void ControlLoop::fill_sample() {
   sample_.target = f.path().target();
   sample_.position = fs.position_m;
   sample_.velocity = fs.velocity_mps;
-  for (int a = 0; a < flight::kAngleCount; ++a) sample_.angles_deg[static_cast<std::size_t>(a)] = flight::rad2deg(fs.angles.v[static_cast<std::size_t>(a)]);
+  for (int a = 0; a < flight::kAngleCount; ++a)
+    sample_.angles_deg[static_cast<std::size_t>(a)] = flight::rad2deg(fs.angles.v[static_cast<std::size_t>(a)]);
   sample_.keypoint = f.path().index();
   sample_.heading_deg = flight::rad2deg(fs.heading_rad);
   sample_.flap_hz = f.maneuver().flap_frequency_hz();

@@ -31,7 +31,8 @@ bool SafetyIo::open(double period_s, std::string& error) {
   // What the device says once open, as the config's frame_rate_bound_hz() said before.
   for (std::size_t b = 0; b < s_.buses.size(); ++b) {
     const double most = s_.buses[b]->capabilities().max_update_hz;
-    if (const auto excess = rate_excess(period_s, most, b < s_.bus_names.size() ? s_.bus_names[b] : s_.buses[b]->name())) {
+    if (const auto excess =
+            rate_excess(period_s, most, b < s_.bus_names.size() ? s_.bus_names[b] : s_.buses[b]->name())) {
       error = fmt::format("{}. Fix: raise period_s to at least {:.4g} s", *excess, 1.0 / most);
       return false;
     }

@@ -13,13 +13,16 @@ constexpr double kCd3 = -7.9518e-6, kCd2 = 1.1527e-3, kCd1 = 6.3148e-3, kCd0 = 0
 constexpr double kCl2 = -9.5953e-4, kCl1 = 0.090635, kCl0 = -0.34182;
 
 template <typename T>
-T paper_cl(T a_deg) { return (T(kCl2) * a_deg + T(kCl1)) * a_deg + T(kCl0); }
+T paper_cl(T a_deg) {
+  return (T(kCl2) * a_deg + T(kCl1)) * a_deg + T(kCl0);
+}
 template <typename T>
-T paper_cd(T a_deg) { return ((T(kCd3) * a_deg + T(kCd2)) * a_deg + T(kCd1)) * a_deg + T(kCd0); }
+T paper_cd(T a_deg) {
+  return ((T(kCd3) * a_deg + T(kCd2)) * a_deg + T(kCd1)) * a_deg + T(kCd0);
+}
 
 // Odd polynomial fitted (Lawson-weighted least squares) to atan on [0, 1].
-constexpr float kAtan[6] = {0.99997722f, -0.33262283f, 0.19354039f,
-                            -0.11642649f, 0.05264734f, -0.01171913f};
+constexpr float kAtan[6] = {0.99997722f, -0.33262283f, 0.19354039f, -0.11642649f, 0.05264734f, -0.01171913f};
 
 // Written with selects and a clamped divisor so it inlines into the vectorised kernel.
 inline float atan_quadrant1(float y, float x) {
@@ -51,8 +54,7 @@ Coefficients coefficients(LiftModel model, double alpha_rad) {
 
 float atan_first_quadrant(float y, float x) { return atan_quadrant1(y, x); }
 
-Vec3 triangle_force(const Vec3& V, const Vec3& n, const Vec3& t, double area, LiftModel model,
-                    double rho) {
+Vec3 triangle_force(const Vec3& V, const Vec3& n, const Vec3& t, double area, LiftModel model, double rho) {
   const double speed = V.norm();
   if (speed == 0.0) return Vec3::Zero();
   const double vn = V.dot(n);

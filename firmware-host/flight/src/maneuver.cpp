@@ -146,8 +146,8 @@ void Maneuver::step(double dt, double speed_norm, double tempo) {
     const double arg = acc.phase + deg2rad(p.phase_deg);
     const double level = acc.level.value();
     angles_.v[i] = half_amp * level * std::cos(arg) + deg2rad(p.mean_deg);
-    rates_.v[i] = half_amp * (level_rate[source_[i]] * std::cos(arg) -
-                              level * std::sin(arg) * kTwoPi * acc.freq.value());
+    rates_.v[i] =
+        half_amp * (level_rate[source_[i]] * std::cos(arg) - level * std::sin(arg) * kTwoPi * acc.freq.value());
   }
 }
 
@@ -161,9 +161,7 @@ double Maneuver::tempo_scale() const {
 }
 
 double Maneuver::flap_frequency_hz() const { return acc_[source_[1]].freq.value(); }
-double Maneuver::flap_amplitude_pp_deg() const {
-  return params_.angle[1].amp_pp_deg * acc_[source_[1]].level.value();
-}
+double Maneuver::flap_amplitude_pp_deg() const { return params_.angle[1].amp_pp_deg * acc_[source_[1]].level.value(); }
 double Maneuver::flap_phase() const { return acc_[source_[1]].phase; }
 std::uint64_t Maneuver::flap_cycles() const { return acc_[source_[1]].cycles; }
 

@@ -49,8 +49,7 @@ struct WingPose {
   Mat3 rotation;
   Vec3 omega;
 };
-WingPose left_wing_pose(double psi, double gamma, double zeta, double psi_dot, double gamma_dot,
-                        double zeta_dot) {
+WingPose left_wing_pose(double psi, double gamma, double zeta, double psi_dot, double gamma_dot, double zeta_dot) {
   const Mat3 rz = rot_z(psi);
   const Mat3 rzx = rz * rot_x(gamma);
   return {rzx * rot_y(zeta),
@@ -101,8 +100,7 @@ Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) co
 void FlightModel::step() {
   const double dt = params_.dt_s;
   const double speed = state_.velocity_mps.norm();
-  speed_input_ = manual_speed_ ? std::clamp(*manual_speed_, 0.0, 1.0)
-                               : speed / params_.maneuver.u_max_mps;
+  speed_input_ = manual_speed_ ? std::clamp(*manual_speed_, 0.0, 1.0) : speed / params_.maneuver.u_max_mps;
   maneuver_.step(dt, speed_input_, tempo_);
   state_.angles = maneuver_.angles();
   state_.rates = maneuver_.rates();
@@ -111,13 +109,11 @@ void FlightModel::step() {
   const double beta = state_.angles[Angle::beta];
   const Mat3 yaw = rot_z(state_.heading_rad);
   const Mat3 body = yaw * rot_y(beta);
-  const Vec3 body_omega =
-      state_.yaw_rate_radps * Vec3::UnitZ() + state_.rates[Angle::beta] * (yaw * Vec3::UnitY());
+  const Vec3 body_omega = state_.yaw_rate_radps * Vec3::UnitZ() + state_.rates[Angle::beta] * (yaw * Vec3::UnitY());
 
   forces_.aero_n = aerodynamic_force(body, body_omega);
   forces_.vortex_n = params_.vortex_gain_n * vortex_.curl(state_.position_m, state_.t_s);
-  forces_.preferred_mps2 = preferred_acceleration(state_.position_m, path_.target(),
-                                                  params_.attraction_force_n, mass_,
+  forces_.preferred_mps2 = preferred_acceleration(state_.position_m, path_.target(), params_.attraction_force_n, mass_,
                                                   params_.sensory_range_m);
 
   // The paper writes (ΣF + F_vor + g)/m; g is an acceleration, so it is added after the division.

@@ -15,9 +15,9 @@ std::uint64_t splitmix64(std::uint64_t& state) {
 namespace {
 
 // The twelve cube-edge gradients of improved noise, padded to sixteen as in Perlin's reference.
-constexpr double kGrad[16][3] = {{1, 1, 0}, {-1, 1, 0}, {1, -1, 0}, {-1, -1, 0}, {1, 0, 1},  {-1, 0, 1},
-                                 {1, 0, -1}, {-1, 0, -1}, {0, 1, 1}, {0, -1, 1}, {0, 1, -1}, {0, -1, -1},
-                                 {1, 1, 0}, {0, -1, 1}, {-1, 1, 0}, {0, -1, -1}};
+constexpr double kGrad[16][3] = {{1, 1, 0},  {-1, 1, 0},  {1, -1, 0}, {-1, -1, 0}, {1, 0, 1},  {-1, 0, 1},
+                                 {1, 0, -1}, {-1, 0, -1}, {0, 1, 1},  {0, -1, 1},  {0, 1, -1}, {0, -1, -1},
+                                 {1, 1, 0},  {0, -1, 1},  {-1, 1, 0}, {0, -1, -1}};
 
 double fade(double t) { return t * t * t * (t * (t * 6.0 - 15.0) + 10.0); }
 
@@ -67,7 +67,7 @@ double ImprovedNoise::value_and_gradient(const Vec3& q, Vec3& gradient) const {
 
   const int A = perm_[X] + Y, AA = perm_[A] + Z, AB = perm_[A + 1] + Z;
   const int B = perm_[X + 1] + Y, BA = perm_[B] + Z, BB = perm_[B + 1] + Z;
-  const int h[8] = {perm_[AA], perm_[BA], perm_[AB], perm_[BB],
+  const int h[8] = {perm_[AA],     perm_[BA],     perm_[AB],     perm_[BB],
                     perm_[AA + 1], perm_[BA + 1], perm_[AB + 1], perm_[BB + 1]};
   // Corner c = (i, j, k) with i = bit 0, j = bit 1, k = bit 2.
   Vec3 g[8];
@@ -80,8 +80,8 @@ double ImprovedNoise::value_and_gradient(const Vec3& q, Vec3& gradient) const {
   // Trilinear blend written as a polynomial in (u, v, w), which makes the gradient exact.
   const auto [k0, k1, k2, k3, k4, k5, k6, k7] = trilinear(n);
   const auto gk = trilinear(g);
-  gradient = gk[0] + u * gk[1] + v * gk[2] + w * gk[3] + u * v * gk[4] + v * w * gk[5] + w * u * gk[6] +
-             u * v * w * gk[7];
+  gradient =
+      gk[0] + u * gk[1] + v * gk[2] + w * gk[3] + u * v * gk[4] + v * w * gk[5] + w * u * gk[6] + u * v * w * gk[7];
   gradient.x() += du * (k1 + k4 * v + k6 * w + k7 * v * w);
   gradient.y() += dv * (k2 + k5 * w + k4 * u + k7 * w * u);
   gradient.z() += dw * (k3 + k6 * u + k5 * v + k7 * u * v);

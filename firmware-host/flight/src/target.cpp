@@ -9,8 +9,7 @@ double attraction_ramp(double d) {
   return d * (15.0 / 8.0 - d2 * (10.0 / 8.0 - d2 * (3.0 / 8.0)));
 }
 
-Vec3 preferred_acceleration(const Vec3& position, const Vec3& target, double force_n, double mass_kg,
-                            double range_m) {
+Vec3 preferred_acceleration(const Vec3& position, const Vec3& target, double force_n, double mass_kg, double range_m) {
   const Vec3 r = target - position;  // q - p: toward the target (the paper's p - q points away)
   const double dist = r.norm();
   // Beyond the sensory range there is no pull at all (the paper's prose, not its clamp).

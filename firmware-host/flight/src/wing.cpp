@@ -21,18 +21,16 @@ using Outline = std::vector<Eigen::Vector2d>;
 // star-shaped about the root (the polar angle grows monotonically), so a fan from the root
 // triangulates them without overlap.
 Outline monarch_fore() {
-  return {{0.05, 0.02}, {0.08, 0.25}, {0.08, 0.5},   {0.05, 0.75},  {0.0, 0.92},
-          {-0.08, 1.0}, {-0.18, 0.98}, {-0.3, 0.85}, {-0.4, 0.68},  {-0.46, 0.5},
-          {-0.48, 0.32}, {-0.42, 0.16}, {-0.3, 0.05}, {-0.15, 0.0}};
+  return {{0.05, 0.02}, {0.08, 0.25}, {0.08, 0.5},  {0.05, 0.75},  {0.0, 0.92},   {-0.08, 1.0}, {-0.18, 0.98},
+          {-0.3, 0.85}, {-0.4, 0.68}, {-0.46, 0.5}, {-0.48, 0.32}, {-0.42, 0.16}, {-0.3, 0.05}, {-0.15, 0.0}};
 }
 Outline monarch_hind() {
-  return {{0.05, 0.05},  {0.1, 0.3},    {0.05, 0.5},   {-0.05, 0.62}, {-0.2, 0.68}, {-0.35, 0.64},
+  return {{0.05, 0.05},  {0.1, 0.3},    {0.05, 0.5},  {-0.05, 0.62}, {-0.2, 0.68}, {-0.35, 0.64},
           {-0.48, 0.52}, {-0.55, 0.36}, {-0.55, 0.2}, {-0.45, 0.06}, {-0.3, 0.0}};
 }
 Outline swallowtail_fore() {
-  return {{0.05, 0.02},  {0.08, 0.3},   {0.06, 0.6},  {0.02, 0.85},  {-0.05, 1.0},
-          {-0.14, 1.02}, {-0.22, 0.95}, {-0.3, 0.8},  {-0.36, 0.6},  {-0.38, 0.4},
-          {-0.34, 0.2},  {-0.25, 0.06}, {-0.12, 0.0}};
+  return {{0.05, 0.02}, {0.08, 0.3},  {0.06, 0.6},  {0.02, 0.85}, {-0.05, 1.0},  {-0.14, 1.02}, {-0.22, 0.95},
+          {-0.3, 0.8},  {-0.36, 0.6}, {-0.38, 0.4}, {-0.34, 0.2}, {-0.25, 0.06}, {-0.12, 0.0}};
 }
 Outline swallowtail_hind() {  // with the tail between 155° and 162°
   return {{0.05, 0.05},  {0.08, 0.3},  {0.0, 0.5},   {-0.15, 0.6}, {-0.3, 0.58}, {-0.42, 0.5},
@@ -41,8 +39,7 @@ Outline swallowtail_hind() {  // with the tail between 155° and 162°
 
 double polyline_fan_area(const Outline& o) {
   double a = 0.0;
-  for (std::size_t k = 0; k + 1 < o.size(); ++k)
-    a += 0.5 * std::abs(o[k].x() * o[k + 1].y() - o[k].y() * o[k + 1].x());
+  for (std::size_t k = 0; k + 1 < o.size(); ++k) a += 0.5 * std::abs(o[k].x() * o[k + 1].y() - o[k].y() * o[k + 1].x());
   return a;
 }
 
@@ -61,8 +58,8 @@ Outline coarsen(Outline outline, int count) {
   Outline coarse;
   const int n = count + 1;
   for (int k = 0; k < n; ++k) {
-    const std::size_t idx = static_cast<std::size_t>(
-        std::lround(static_cast<double>(k) * static_cast<double>(outline.size() - 1) / (n - 1)));
+    const std::size_t idx = static_cast<std::size_t>(std::lround(static_cast<double>(k) *
+                                                                 static_cast<double>(outline.size() - 1) / (n - 1)));
     coarse.push_back(outline[idx]);
   }
   return coarse;

@@ -235,8 +235,8 @@ std::unique_ptr<Line> GpiodBank::request(const LineSpec& spec, const ResolvedLin
     const std::string holder = seam_->consumer(where.chip_path, where.offset);
     throw GpioError(fmt::format("[{}] {} is already in use{}. Fix: stop the program that holds it (gpioinfo shows "
                                 "each line's user), or wire this to another line and change [{}] line",
-                                spec.key, where.describe(),
-                                holder.empty() ? "" : fmt::format(" by \"{}\"", holder), spec.key));
+                                spec.key, where.describe(), holder.empty() ? "" : fmt::format(" by \"{}\"", holder),
+                                spec.key));
   }
   if (is_denial(error)) permission_denied(spec, where.chip_path, error);
   throw GpioError(fmt::format("[{}] cannot request {}: {}. Fix: check that no kernel driver or device-tree overlay "

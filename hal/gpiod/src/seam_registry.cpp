@@ -24,9 +24,7 @@ bool register_libgpiod(SeamMaker maker, const char* api) {
   return true;
 }
 
-std::unique_ptr<Seam> make_libgpiod_seam() {
-  return registered().maker ? registered().maker() : nullptr;
-}
+std::unique_ptr<Seam> make_libgpiod_seam() { return registered().maker ? registered().maker() : nullptr; }
 
 std::string linked_libgpiod_api() { return registered().api; }
 

@@ -108,8 +108,9 @@ class SeamV1 final : public Seam {
     }
     gpiod_line_request_config cfg{};
     cfg.consumer = r.consumer.c_str();
-    cfg.request_type = r.output ? GPIOD_LINE_REQUEST_DIRECTION_OUTPUT
-                                : r.edges ? GPIOD_LINE_REQUEST_EVENT_BOTH_EDGES : GPIOD_LINE_REQUEST_DIRECTION_INPUT;
+    cfg.request_type = r.output  ? GPIOD_LINE_REQUEST_DIRECTION_OUTPUT
+                       : r.edges ? GPIOD_LINE_REQUEST_EVENT_BOTH_EDGES
+                                 : GPIOD_LINE_REQUEST_DIRECTION_INPUT;
     cfg.flags = r.output ? 0 : bias_flags(r.bias);
     if (gpiod_line_request(line, &cfg, r.initial_high ? 1 : 0) != 0) {
       error = errno;

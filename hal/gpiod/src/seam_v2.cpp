@@ -24,7 +24,8 @@ using SettingsPtr = std::unique_ptr<gpiod_line_settings, Freer<gpiod_line_settin
 using LineConfigPtr = std::unique_ptr<gpiod_line_config, Freer<gpiod_line_config, gpiod_line_config_free>>;
 using RequestConfigPtr = std::unique_ptr<gpiod_request_config, Freer<gpiod_request_config, gpiod_request_config_free>>;
 using RequestPtr = std::unique_ptr<gpiod_line_request, Freer<gpiod_line_request, gpiod_line_request_release>>;
-using BufferPtr = std::unique_ptr<gpiod_edge_event_buffer, Freer<gpiod_edge_event_buffer, gpiod_edge_event_buffer_free>>;
+using BufferPtr =
+    std::unique_ptr<gpiod_edge_event_buffer, Freer<gpiod_edge_event_buffer, gpiod_edge_event_buffer_free>>;
 
 gpiod_line_bias bias_of(Bias b) {
   switch (b) {

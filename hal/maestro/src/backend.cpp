@@ -41,7 +41,8 @@ std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::st
                        "00123456-if00\" (`papilio devices` lists them), or a UART such as \"/dev/serial0\"");
     c.baud = static_cast<int>(b.get_int("baud", c.baud, 9600, 230400));
     if (c.baud != 9600 && c.baud != 19200 && c.baud != 38400 && c.baud != 57600 && c.baud != 115200 && c.baud != 230400)
-      b.fail("baud", fmt::format("{} is not a standard rate. Fix: 9600, 19200, 38400, 57600, 115200 or 230400", c.baud));
+      b.fail("baud",
+             fmt::format("{} is not a standard rate. Fix: 9600, 19200, 38400, 57600, 115200 or 230400", c.baud));
     const std::string protocol = b.get_choice("protocol", "compact", {"compact", "pololu"});
     const int number = static_cast<int>(b.get_int("device_number", mm::kDefaultDeviceNumber, 0, 127));
     if (protocol == "compact" && b.has("device_number"))
@@ -61,7 +62,8 @@ std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::st
   c.servo_period_s = b.get_double("servo_period_ms", c.servo_period_s * 1e3, 3.0, 100.0, "ms") * 1e-3;
   c.max_update_hz = b.get_optional_double("max_update_hz", 1.0, 1000.0, "Hz").value_or(0.0);
   // The serial timeout: 10 ms units, 0..655.35 s (USB SDK, PARAMETER_SERIAL_TIMEOUT).
-  c.serial_timeout_s = b.get_double("serial_timeout_ms", usb ? c.serial_timeout_s * 1e3 : 0.0, 0.0, 655350.0, "ms") * 1e-3;
+  c.serial_timeout_s =
+      b.get_double("serial_timeout_ms", usb ? c.serial_timeout_s * 1e3 : 0.0, 0.0, 655350.0, "ms") * 1e-3;
   const double one_fault = (1 + c.retries) * c.response_timeout_s + c.servo_period_s;
   if (c.serial_timeout_s > 0.0 && c.serial_timeout_s < one_fault)
     b.fail("serial_timeout_ms", fmt::format("{:g} ms would trip on a single lost reply ({} tr{} of response_timeout_ms "

@@ -43,7 +43,8 @@ std::string describe(const BusConfig& c) {
   if (c.link == Link::usb)
     return fmt::format("maestro-usb {}{}", model, c.serial_number.empty() ? "" : " serial " + c.serial_number);
   return fmt::format("maestro-serial {} {} baud ({}, {})", c.device, c.baud, model,
-                     c.device_number >= 0 ? fmt::format("Pololu protocol, device {}", c.device_number) : "compact protocol");
+                     c.device_number >= 0 ? fmt::format("Pololu protocol, device {}", c.device_number)
+                                          : "compact protocol");
 }
 
 }  // namespace papilio::hal::maestro

@@ -48,7 +48,8 @@ class LibusbSeam final : public UsbSeam {
     for (ssize_t i = 0; i < n; ++i) {
       libusb_device_descriptor d{};
       if (libusb_get_device_descriptor(devs[i], &d) != 0 || d.idVendor != vendor_id) continue;
-      UsbDeviceInfo info{d.idVendor, d.idProduct, {}, libusb_get_bus_number(devs[i]), libusb_get_device_address(devs[i])};
+      UsbDeviceInfo info{
+          d.idVendor, d.idProduct, {}, libusb_get_bus_number(devs[i]), libusb_get_device_address(devs[i])};
       libusb_device_handle* h = nullptr;
       if (d.iSerialNumber != 0 && libusb_open(devs[i], &h) == 0) {  // the serial number needs an open device
         unsigned char text[128] = {};
@@ -113,7 +114,8 @@ std::string usb_error_text(int code) {
   std::string name = usb_error_name(code);
   switch (code) {
     case LIBUSB_ERROR_ACCESS:
-      return "access denied (" + name + "). Fix: install the udev rule and replug the Maestro: sudo cp "
+      return "access denied (" + name +
+             "). Fix: install the udev rule and replug the Maestro: sudo cp "
              "packaging/udev/60-papilio-maestro.rules /etc/udev/rules.d/ && sudo udevadm control --reload && "
              "sudo udevadm trigger (docs/maestro.md, \"udev\")";
     case LIBUSB_ERROR_NO_DEVICE: return "the Maestro is gone: unplugged or reset (" + name + ")";

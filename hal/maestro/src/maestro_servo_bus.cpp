@@ -45,7 +45,8 @@ bool MaestroServoBus::prepare_device() {
       return false;
   const std::uint16_t units = serial_timeout_units(config_.serial_timeout_s);
   bool ok = true;
-  if (config_.link == Link::usb) ok = transact("arm the serial timeout", [&] { return link_->arm_serial_timeout(units); });
+  if (config_.link == Link::usb)
+    ok = transact("arm the serial timeout", [&] { return link_->arm_serial_timeout(units); });
   return ok;
 }
 
@@ -127,10 +128,11 @@ MaestroStats MaestroServoBus::stats() const {
 
 std::string MaestroServoBus::stats_text() const {
   const MaestroStats s = stats();
-  return fmt::format("{} frames ok, {} requests; timeouts {}, stalls {}, io errors {}, reconnects {}, dropped frames {}, "
-                     "retries {}, device errors {}, serial timeouts {}",
-                     s.frames_ok, s.requests, s.timeouts, s.stalls, s.io_errors, s.reconnects, s.dropped_frames, s.retries,
-                     s.device_errors, s.serial_timeouts);
+  return fmt::format(
+      "{} frames ok, {} requests; timeouts {}, stalls {}, io errors {}, reconnects {}, dropped frames {}, "
+      "retries {}, device errors {}, serial timeouts {}",
+      s.frames_ok, s.requests, s.timeouts, s.stalls, s.io_errors, s.reconnects, s.dropped_frames, s.retries,
+      s.device_errors, s.serial_timeouts);
 }
 
 template <class Op>
@@ -171,7 +173,8 @@ bool MaestroServoBus::read_feedback(ServoFeedback& fb) {
   std::uint16_t errors = 0;
   const auto n = static_cast<std::size_t>(config_.channels);
   fb.count = config_.channels;
-  if (!transact("read positions and errors", [&] { return link_->read_state(std::span(positions).first(n), errors); })) {
+  if (!transact("read positions and errors",
+                [&] { return link_->read_state(std::span(positions).first(n), errors); })) {
     for (std::size_t c = 0; c < n; ++c) fb.valid[c] = false;
     return false;
   }
@@ -185,12 +188,12 @@ bool MaestroServoBus::read_feedback(ServoFeedback& fb) {
     counts_.add<&MaestroStats::device_errors>();
     const bool timed_out = (errors & error::serial_timeout) != 0;
     if (timed_out) counts_.add<&MaestroStats::serial_timeouts>();
-    log_limited(Kind::device_error,
-                fmt::format("warning: the Maestro reported {} (error register 0x{:04x}), cleared; its servos went home, "
-                            "the next frame sets them again{}",
-                            describe_errors(errors), errors,
-                            timed_out ? ". Its serial timeout tripped: frames came too slowly (raise serial_timeout_ms)"
-                                      : ""));
+    log_limited(
+        Kind::device_error,
+        fmt::format("warning: the Maestro reported {} (error register 0x{:04x}), cleared; its servos went home, "
+                    "the next frame sets them again{}",
+                    describe_errors(errors), errors,
+                    timed_out ? ". Its serial timeout tripped: frames came too slowly (raise serial_timeout_ms)" : ""));
   }
   return true;
 }

@@ -104,8 +104,8 @@ bool parse_variables_errors(std::span<const std::uint8_t> b, std::uint16_t& erro
 
 std::string describe_errors(std::uint16_t e) {
   static constexpr std::array<std::string_view, 9> kNames{
-      "serial signal error", "serial overrun",     "serial buffer full",
-      "serial CRC error",    "serial protocol error", "serial timeout",
+      "serial signal error", "serial overrun",          "serial buffer full",
+      "serial CRC error",    "serial protocol error",   "serial timeout",
       "script stack error",  "script call stack error", "script program counter error"};
   std::string s;
   for (std::size_t bit = 0; bit < 16; ++bit) {

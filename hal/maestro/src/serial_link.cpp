@@ -44,14 +44,15 @@ class SerialLink final : public MaestroLink {
       const int err = errno;
       return fail(Status::io_error,
                   fmt::format("cannot open {}: {}{}", c_.device, std::strerror(err),
-                              err == EACCES ? ". Fix: add yourself to the dialout group (sudo adduser $USER dialout, "
-                                              "then log in again), or install packaging/udev/60-papilio-maestro.rules"
-                                            : err == ENOENT ? ". Fix: check the device path; `papilio devices` lists the "
-                                                              "serial ports by their /dev/serial/by-id names"
-                                                            : ""));
+                              err == EACCES   ? ". Fix: add yourself to the dialout group (sudo adduser $USER dialout, "
+                                                "then log in again), or install packaging/udev/60-papilio-maestro.rules"
+                              : err == ENOENT ? ". Fix: check the device path; `papilio devices` lists the "
+                                                "serial ports by their /dev/serial/by-id names"
+                                              : ""));
     }
     termios t{};
-    if (::tcgetattr(fd_, &t) != 0) return fail_close(fmt::format("{} is not a serial port: {}", c_.device, std::strerror(errno)));
+    if (::tcgetattr(fd_, &t) != 0)
+      return fail_close(fmt::format("{} is not a serial port: {}", c_.device, std::strerror(errno)));
     ::cfmakeraw(&t);
     t.c_cflag |= CLOCAL | CREAD;
     t.c_cflag &= ~static_cast<tcflag_t>(CSTOPB | PARENB | CRTSCTS);
@@ -60,7 +61,8 @@ class SerialLink final : public MaestroLink {
     const speed_t b = baud_constant(c_.baud);
     ::cfsetispeed(&t, b);
     ::cfsetospeed(&t, b);
-    if (::tcsetattr(fd_, TCSANOW, &t) != 0) return fail_close(fmt::format("cannot set {} to raw {} baud: {}", c_.device, c_.baud, std::strerror(errno)));
+    if (::tcsetattr(fd_, TCSANOW, &t) != 0)
+      return fail_close(fmt::format("cannot set {} to raw {} baud: {}", c_.device, c_.baud, std::strerror(errno)));
     ::tcflush(fd_, TCIOFLUSH);
     // It answers: Get Errors (which also clears what an earlier run left).
     std::uint16_t errors = 0;

@@ -30,7 +30,8 @@ class UsbLink final : public MaestroLink {
     handle_.reset();
     requests_ = 0;
     std::vector<UsbDeviceInfo> all;
-    if (const int rc = seam_->list(kVendorId, all); rc < 0) return fail(status_of(rc), "cannot list USB devices: " + usb_error_text(rc));
+    if (const int rc = seam_->list(kVendorId, all); rc < 0)
+      return fail(status_of(rc), "cannot list USB devices: " + usb_error_text(rc));
     std::vector<UsbDeviceInfo> found;
     std::string serials;
     for (const UsbDeviceInfo& d : all) {
@@ -57,12 +58,13 @@ class UsbLink final : public MaestroLink {
                                                 "model (or leave it out)",
                                                 d.serial_number, info(m).name, info(*c_.model).key));
     if (c_.channels > info(m).channels)
-      return fail(Status::io_error, fmt::format("the config uses {} channels, the {} has {}. Fix: channels = {} at most, "
-                                                "or a bigger Maestro",
-                                                c_.channels, info(m).name, info(m).channels, info(m).channels));
+      return fail(Status::io_error,
+                  fmt::format("the config uses {} channels, the {} has {}. Fix: channels = {} at most, "
+                              "or a bigger Maestro",
+                              c_.channels, info(m).name, info(m).channels, info(m).channels));
     if (const int rc = seam_->open(d, handle_); rc < 0 || !handle_)
-      return fail(status_of(rc), fmt::format("cannot open the {} (bus {} device {}): {}", info(m).name, d.bus, d.address,
-                                             usb_error_text(rc)));
+      return fail(status_of(rc), fmt::format("cannot open the {} (bus {} device {}): {}", info(m).name, d.bus,
+                                             d.address, usb_error_text(rc)));
     model_ = m;
     serial_ = d.serial_number;
     // It answers: its error register (cleared, so old errors do not count against this run).

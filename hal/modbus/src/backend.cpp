@@ -22,10 +22,10 @@ namespace {
 
 // The keys a driver (or a single-driver bus) may set.
 const std::vector<std::string_view> kDriverKeys{
-    "unit_id",         "channels",       "profile",          "target_register", "target_unit",   "center_us",
-    "us_per_deg",      "no_pulse_value", "enable",           "enable_address",  "enable_on",     "enable_off",
-    "watchdog_register", "fault_register", "heartbeat_register", "position_register", "watchdog_fault_bit",
-    "feedback",        "max_channels"};
+    "unit_id",           "channels",           "profile",           "target_register", "target_unit",
+    "center_us",         "us_per_deg",         "no_pulse_value",    "enable",          "enable_address",
+    "enable_on",         "enable_off",         "watchdog_register", "fault_register",  "heartbeat_register",
+    "position_register", "watchdog_fault_bit", "feedback",          "max_channels"};
 
 int get_register(ConfigSection& s, std::string_view key, int fallback, bool optional) {
   return static_cast<int>(s.get_int(key, fallback, optional ? -1 : 0, 65535));
@@ -45,8 +45,8 @@ mb::Driver read_driver(ConfigSection& s, bool rtu) {
   d.profile = *p;
   mb::Profile& pr = d.profile;
   if (!s.has("unit_id"))
-    s.fail("unit_id", fmt::format("is missing. Fix: the board's {} address, e.g. unit_id = 1",
-                                  rtu ? "slave" : "unit identifier"));
+    s.fail("unit_id",
+           fmt::format("is missing. Fix: the board's {} address, e.g. unit_id = 1", rtu ? "slave" : "unit identifier"));
   // RTU: 0 is the broadcast address, which never answers; 248..255 are reserved (Modbus over Serial
   // Line V1.02, 2.2). TCP: the MBAP header's one-byte unit identifier.
   d.unit_id = static_cast<int>(s.get_int("unit_id", 1, rtu ? 1 : 0, rtu ? 247 : 255));
@@ -59,8 +59,8 @@ mb::Driver read_driver(ConfigSection& s, bool rtu) {
   pr.target_register = get_register(s, "target_register", pr.target_register, false);
   if (pr.target_register + d.channels - 1 > 65535)
     s.fail("target_register", "leaves no room for every channel below register 65535. Fix: lower it");
-  const std::string unit = s.get_choice("target_unit", pr.target_unit == mb::TargetUnit::pulse_us ? "us" : "0.1deg",
-                                        {"us", "0.1deg"});
+  const std::string unit =
+      s.get_choice("target_unit", pr.target_unit == mb::TargetUnit::pulse_us ? "us" : "0.1deg", {"us", "0.1deg"});
   const bool unit_changed = (unit == "0.1deg") != (pr.target_unit == mb::TargetUnit::tenth_degree);
   pr.target_unit = unit == "us" ? mb::TargetUnit::pulse_us : mb::TargetUnit::tenth_degree;
   pr.center_us = s.get_double("center_us", pr.center_us, 100.0, 3000.0, "µs");
@@ -70,15 +70,20 @@ mb::Driver read_driver(ConfigSection& s, bool rtu) {
     pr.pulse_resolution_us = pr.target_unit == mb::TargetUnit::pulse_us ? 1.0 : 0.1 * pr.us_per_degree;
   }
   pr.no_pulse_value = static_cast<std::uint16_t>(s.get_int("no_pulse_value", pr.no_pulse_value, 0, 65535));
-  const std::string enable = s.get_choice(
-      "enable", pr.enable == mb::EnableKind::coil ? "coil" : pr.enable == mb::EnableKind::none ? "none" : "register",
-      {"register", "coil", "none"});
-  pr.enable = enable == "coil" ? mb::EnableKind::coil : enable == "none" ? mb::EnableKind::none : mb::EnableKind::holding_register;
+  const std::string enable = s.get_choice("enable",
+                                          pr.enable == mb::EnableKind::coil   ? "coil"
+                                          : pr.enable == mb::EnableKind::none ? "none"
+                                                                              : "register",
+                                          {"register", "coil", "none"});
+  pr.enable = enable == "coil"   ? mb::EnableKind::coil
+              : enable == "none" ? mb::EnableKind::none
+                                 : mb::EnableKind::holding_register;
   pr.enable_address = get_register(s, "enable_address", pr.enable_address, false);
   pr.enable_on = static_cast<std::uint16_t>(s.get_int("enable_on", pr.enable_on, 0, 65535));
   pr.enable_off = static_cast<std::uint16_t>(s.get_int("enable_off", pr.enable_off, 0, 65535));
   if (pr.enable == mb::EnableKind::holding_register && pr.enable_on == pr.enable_off)
-    s.fail("enable_on", "equals enable_off, so the outputs could never be switched. Fix: enable_on = 1, enable_off = 0");
+    s.fail("enable_on",
+           "equals enable_off, so the outputs could never be switched. Fix: enable_on = 1, enable_off = 0");
   pr.watchdog_register = get_register(s, "watchdog_register", pr.watchdog_register, true);
   pr.watchdog_fault_bit = static_cast<std::uint16_t>(s.get_int("watchdog_fault_bit", pr.watchdog_fault_bit, 0, 65535));
   const bool feedback = s.get_bool("feedback", true);
@@ -102,10 +107,10 @@ mb::Driver read_driver(ConfigSection& s, bool rtu) {
                                          "register",
                                          pr.enable_address, pr.target_register, pr.target_register + d.channels - 1));
   if (pr.watchdog_register >= 0 && inside_targets(pr.watchdog_register))
-    s.fail("watchdog_register", fmt::format("{} is one of the target registers ({} .. {}). Fix: use the board's "
-                                            "watchdog register, or -1 if it has none",
-                                            pr.watchdog_register, pr.target_register,
-                                            pr.target_register + d.channels - 1));
+    s.fail("watchdog_register",
+           fmt::format("{} is one of the target registers ({} .. {}). Fix: use the board's "
+                       "watchdog register, or -1 if it has none",
+                       pr.watchdog_register, pr.target_register, pr.target_register + d.channels - 1));
   return d;
 }
 
@@ -147,10 +152,10 @@ std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::st
     // Inside a reply the characters follow each other; the byte timeout must outlast a few of them.
     const double min_byte = 3.0 * c.rtu.bits_per_char() / c.rtu.baud;
     if (c.byte_timeout_s < min_byte)
-      b.fail("byte_timeout_ms", fmt::format("{:g} ms is shorter than three characters at {} baud ({:.2f} ms). Fix: "
-                                            "byte_timeout_ms = {:g}",
-                                            c.byte_timeout_s * 1e3, c.rtu.baud, min_byte * 1e3,
-                                            std::ceil(min_byte * 1e4) / 10.0));
+      b.fail("byte_timeout_ms",
+             fmt::format("{:g} ms is shorter than three characters at {} baud ({:.2f} ms). Fix: "
+                         "byte_timeout_ms = {:g}",
+                         c.byte_timeout_s * 1e3, c.rtu.baud, min_byte * 1e3, std::ceil(min_byte * 1e4) / 10.0));
   }
   c.settle_s = b.get_double("settle_ms", c.response_timeout_s * 1e3, 0.0, 10000.0, "ms") * 1e-3;
   c.retries = static_cast<int>(b.get_int("retries", c.retries, 0, 5));
@@ -160,14 +165,12 @@ std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::st
   if (c.watchdog_s > 0.0 && c.watchdog_s < one_fault)
     b.fail("watchdog_ms", fmt::format("{:g} ms would trip on a single lost reply ({} tr{} of response_timeout_ms + "
                                       "settle_ms = {:g} ms). Fix: watchdog_ms = {:g}, or shorter timeouts",
-                                      c.watchdog_s * 1e3, 1 + c.retries, c.retries == 0 ? "y" : "ies",
-                                      one_fault * 1e3, std::ceil(one_fault * 2e3 / 50.0) * 50.0));
+                                      c.watchdog_s * 1e3, 1 + c.retries, c.retries == 0 ? "y" : "ies", one_fault * 1e3,
+                                      std::ceil(one_fault * 2e3 / 50.0) * 50.0));
   c.reconnect_min_s = b.get_double("reconnect_min_ms", c.reconnect_min_s * 1e3, 1.0, 60000.0, "ms") * 1e-3;
   c.reconnect_max_s = b.get_double("reconnect_max_ms", c.reconnect_max_s * 1e3, 1.0, 600000.0, "ms") * 1e-3;
-  if (c.reconnect_max_s < c.reconnect_min_s)
-    b.fail("reconnect_max_ms", "is below reconnect_min_ms. Fix: swap them");
-  c.heartbeat_timeout_s =
-      b.get_double("heartbeat_timeout_ms", c.heartbeat_timeout_s * 1e3, 1.0, 60000.0, "ms") * 1e-3;
+  if (c.reconnect_max_s < c.reconnect_min_s) b.fail("reconnect_max_ms", "is below reconnect_min_ms. Fix: swap them");
+  c.heartbeat_timeout_s = b.get_double("heartbeat_timeout_ms", c.heartbeat_timeout_s * 1e3, 1.0, 60000.0, "ms") * 1e-3;
   c.max_update_hz = b.get_optional_double("max_update_hz", 1.0, 10000.0, "Hz").value_or(0.0);
 
   auto tables = b.section_array("driver");
@@ -201,8 +204,8 @@ std::shared_ptr<const BusBackendConfig> read_bus(ConfigSection& b, const std::st
 
 void register_backends(BusBackendRegistry& registry) {
   const auto make = make_bus_from<ModbusServoBus, mb::BusConfig>;
-  registry.add({"modbus-tcp", "Modbus TCP servo boards (libmodbus), one or more unit ids on a link", "Modbus",
-                read_bus, make});
+  registry.add({"modbus-tcp", "Modbus TCP servo boards (libmodbus), one or more unit ids on a link", "Modbus", read_bus,
+                make});
   registry.add({"modbus-rtu", "Modbus RTU servo boards on an RS-485 line (libmodbus)", "Modbus", read_bus, make});
 }
 

@@ -37,8 +37,8 @@ double BusConfig::frame_rate_bound_hz() const { return wire_budget(*this).max_up
 
 std::vector<std::string> BusConfig::describe() const {
   const WireBudget budget = wire_budget(*this);
-  std::vector<std::string> lines{
-      modbus::describe(*this) + (watchdog_s > 0 ? fmt::format(", watchdog {:g} ms", watchdog_s * 1e3) : "")};
+  std::vector<std::string> lines{modbus::describe(*this) +
+                                 (watchdog_s > 0 ? fmt::format(", watchdog {:g} ms", watchdog_s * 1e3) : "")};
   for (const Driver& d : drivers)
     lines.push_back(fmt::format("unit {}: {} channels, profile {}", d.unit_id, d.channels, d.profile.name));
   lines.push_back(fmt::format("{} → {:g} frames/s", budget.explain, budget.computed_hz));
@@ -131,8 +131,7 @@ WireBudget wire_budget(const BusConfig& c) {
   const double turnaround = b.requests_per_frame * c.turnaround_s;
   std::string what = fmt::format("{} request{} a frame (write {} register{}{}), {} bytes", b.requests_per_frame,
                                  b.requests_per_frame == 1 ? "" : "s", write_regs, write_regs == 1 ? "" : "s",
-                                 reads ? fmt::format(", read {}", read_regs) : "",
-                                 b.request_bytes + b.response_bytes);
+                                 reads ? fmt::format(", read {}", read_regs) : "", b.request_bytes + b.response_bytes);
   if (rtu) {
     const double char_s = c.rtu.bits_per_char() / static_cast<double>(c.rtu.baud);
     const double chars = wire_bytes * char_s;

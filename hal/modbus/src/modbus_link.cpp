@@ -110,12 +110,27 @@ void ModbusLink::release() {
 void ModbusLink::count(Fault f, int err, const Driver& d, const char* what) {
   Warning k = Warning::io;
   switch (f) {
-    case Fault::timeout: counters_.add<&ModbusStats::timeouts>(); k = Warning::timeout; break;
-    case Fault::crc: counters_.add<&ModbusStats::crc_errors>(); k = Warning::crc; break;
-    case Fault::bad_reply: counters_.add<&ModbusStats::bad_replies>(); k = Warning::bad_reply; break;
-    case Fault::exception: counters_.add<&ModbusStats::exceptions>(); k = Warning::exception; break;
+    case Fault::timeout:
+      counters_.add<&ModbusStats::timeouts>();
+      k = Warning::timeout;
+      break;
+    case Fault::crc:
+      counters_.add<&ModbusStats::crc_errors>();
+      k = Warning::crc;
+      break;
+    case Fault::bad_reply:
+      counters_.add<&ModbusStats::bad_replies>();
+      k = Warning::bad_reply;
+      break;
+    case Fault::exception:
+      counters_.add<&ModbusStats::exceptions>();
+      k = Warning::exception;
+      break;
     case Fault::io:
-    case Fault::none: counters_.add<&ModbusStats::io_errors>(); k = Warning::io; break;
+    case Fault::none:
+      counters_.add<&ModbusStats::io_errors>();
+      k = Warning::io;
+      break;
   }
   failures_.note_failure(monotonic_ns());
   std::string fix;
@@ -124,7 +139,8 @@ void ModbusLink::count(Fault f, int err, const Driver& d, const char* what) {
     fix = fmt::format(". Fix: the board does not have what profile \"{}\" expects; check its registers against the "
                       "board's manual (docs/modbus.md)",
                       d.profile.name);
-  hooks_.warn_limited(k, fmt::format("warning: unit {}: {} ({}): {}{}", d.unit_id, to_string(f), what, error_text(err), fix));
+  hooks_.warn_limited(k, fmt::format("warning: unit {}: {} ({}): {}{}", d.unit_id, to_string(f), what, error_text(err),
+                                     fix));
 }
 
 void ModbusLink::settle_and_flush() {

@@ -124,14 +124,15 @@ bool ModbusLink::transact(const Driver& d, const char* what, bool newest_wins, O
     if (f == Fault::timeout && config_.transport == Transport::tcp && config_.reconnect_after_timeouts > 0 &&
         ++timeouts_in_a_row_ >= config_.reconnect_after_timeouts) {
       // A TCP peer that went away without a reset answers nothing on this connection: renew it.
-      hooks_.warn_limited(Warning::reconnect, fmt::format("warning: {} timeouts in a row on {}; renewing the connection",
-                                                          timeouts_in_a_row_, describe(config_)));
+      hooks_.warn_limited(Warning::reconnect,
+                          fmt::format("warning: {} timeouts in a row on {}; renewing the connection",
+                                      timeouts_in_a_row_, describe(config_)));
       drop();
       errno = err;
       return false;
     }
     const int code = exception_code(err);
-    if (code >= 1 && code <= 3) break;  // illegal function, address or value: a retry gets the same
+    if (code >= 1 && code <= 3) break;                     // illegal function, address or value: a retry gets the same
     if (newest_wins && hooks_.newer_frame_waits()) break;  // a newer frame waits; it wins over a retry
     errno = err;
   }

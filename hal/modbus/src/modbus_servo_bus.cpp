@@ -252,9 +252,10 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
       if (!st.tripped) {
         st.tripped = true;
         board_counts_.add<&ModbusStats::watchdog_trips>();
-        log_limited(Warning::watchdog, fmt::format("warning: unit {}: its communication watchdog tripped (outputs off); "
-                                                "re-arming it and restoring the outputs",
-                                                d.unit_id));
+        log_limited(Warning::watchdog,
+                    fmt::format("warning: unit {}: its communication watchdog tripped (outputs off); "
+                                "re-arming it and restoring the outputs",
+                                d.unit_id));
       }
       st.enabled = Known::unknown;  // re-sent in the next frame when power is wanted
       st.watchdog_armed = false;
@@ -273,8 +274,8 @@ bool ModbusServoBus::read_feedback(std::size_t i, ServoFeedback& fb, std::int64_
       st.heartbeat_stale = true;
       board_counts_.add<&ModbusStats::stale_heartbeats>();
       log_limited(Warning::heartbeat, fmt::format("warning: unit {}: its heartbeat stands still; its feedback is not "
-                                               "trusted until it moves again",
-                                               d.unit_id));
+                                                  "trusted until it moves again",
+                                                  d.unit_id));
     }
     if (st.heartbeat_stale) fb.fault_bits |= kStaleHeartbeatBit;
   }
@@ -293,7 +294,8 @@ bool ModbusServoBus::connect(std::string& error) { return link_->reconnect(error
 void ModbusServoBus::reconnected() { log_limited(Warning::reconnect, reconnected_text()); }
 
 void ModbusServoBus::reconnect_failed(const std::string& error, std::int64_t wait_ns) {
-  log_limited(Warning::io, fmt::format("warning: {}; next try in {:.0f} ms", error, static_cast<double>(wait_ns) * 1e-6));
+  log_limited(Warning::io,
+              fmt::format("warning: {}; next try in {:.0f} ms", error, static_cast<double>(wait_ns) * 1e-6));
 }
 
 bool ModbusServoBus::outputs_stale(bool want) const {
@@ -329,7 +331,9 @@ bool ModbusServoBus::cycle(const ServoFrame& frame, bool fresh, bool want) {
     if (feedback_span(config_.drivers[i].profile, config_.drivers[i].channels).count == 0) continue;
     read_any = true;
     if (link_->up()) ok = read_feedback(i, sf.fb, now) && ok;
-    else for (int c = 0; c < config_.drivers[i].channels; ++c) sf.fb.valid[static_cast<std::size_t>(channel_offset_[i] + c)] = false;
+    else
+      for (int c = 0; c < config_.drivers[i].channels; ++c)
+        sf.fb.valid[static_cast<std::size_t>(channel_offset_[i] + c)] = false;
   }
   if (read_any) {
     sf.stamp_ns = now;

@@ -72,7 +72,8 @@ void register_backends(BusBackendRegistry& registry) {
   const auto make = make_bus_from<Pca9685ServoBus, pc::BusConfig>;
   registry.add({"pca9685-mcp2221", "a PCA9685 servo board on an MCP2221A USB-to-I2C bridge (hidapi)", "PCA9685",
                 read_bus, make});
-  registry.add({"pca9685-i2c", "a PCA9685 servo board on a kernel I2C adapter (/dev/i2c-N)", "PCA9685", read_bus, make});
+  registry.add({"pca9685-i2c", "a PCA9685 servo board on a kernel I2C adapter (/dev/i2c-N)", "PCA9685", read_bus,
+                make});
 }
 
 }  // namespace papilio::hal::pca9685

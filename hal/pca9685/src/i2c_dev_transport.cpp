@@ -113,8 +113,8 @@ I2cResult I2cDevTransport::run(std::uint8_t address, i2c_msg* msgs, int count, c
       break;
     }
   }
-  const char* fix = r == I2cResult::nack ? ". Fix: check the PCA9685's wiring and power, and its address (the A0-A5 "
-                                           "jumpers; address in the [[bus]])"
+  const char* fix = r == I2cResult::nack   ? ". Fix: check the PCA9685's wiring and power, and its address (the A0-A5 "
+                                             "jumpers; address in the [[bus]])"
                     : r == I2cResult::gone ? ". Fix: plug the adapter in again"
                                            : "";
   error_ = fmt::format("{} to 0x{:02X} on {} failed: {}{}", what, address, settings_.device, std::strerror(err), fix);

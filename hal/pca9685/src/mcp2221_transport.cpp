@@ -146,8 +146,8 @@ I2cResult Mcp2221Transport::exchange(const Report& report, Report& reply) {
   ++stats_.reports;
   if (port_->write(out.data(), out.size()) < 0) {
     open_ = false;
-    return fail(I2cResult::gone, fmt::format("writing to {} failed ({}): the MCP2221A is gone", opened_path_,
-                                             port_->error()));
+    return fail(I2cResult::gone,
+                fmt::format("writing to {} failed ({}): the MCP2221A is gone", opened_path_, port_->error()));
   }
   const auto deadline = Clock::now() + std::chrono::duration<double>(settings_.reply_timeout_s);
   for (;;) {
@@ -158,8 +158,8 @@ I2cResult Mcp2221Transport::exchange(const Report& report, Report& reply) {
     const int n = port_->read(reply.data(), reply.size(), static_cast<int>(left));
     if (n < 0) {
       open_ = false;
-      return fail(I2cResult::gone, fmt::format("reading from {} failed ({}): the MCP2221A is gone", opened_path_,
-                                               port_->error()));
+      return fail(I2cResult::gone,
+                  fmt::format("reading from {} failed ({}): the MCP2221A is gone", opened_path_, port_->error()));
     }
     if (n > 0 && reply[0] == report[0]) return I2cResult::ok;
     // n == 0: nothing yet. Another echo: a late reply to a command that timed out; skip it.

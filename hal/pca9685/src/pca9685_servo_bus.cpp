@@ -12,8 +12,8 @@ namespace papilio::hal::pca9685 {
 
 namespace {
 
-constexpr std::int64_t kLogEveryNs = 2000000000LL;      // reconnect attempts: one line per 2 s at most
-constexpr std::int64_t kStuckAfterNs = 1000000000LL;    // a transaction this long is a hung adapter
+constexpr std::int64_t kLogEveryNs = 2000000000LL;    // reconnect attempts: one line per 2 s at most
+constexpr std::int64_t kStuckAfterNs = 1000000000LL;  // a transaction this long is a hung adapter
 
 }  // namespace
 
@@ -72,8 +72,8 @@ Status Pca9685ServoBus::open_device() {
     open_failed(fmt::format("{}: {}", name(), error));
     return Status::io_error;
   }
-  log().info("bus \"{}\": {} ready: prescale {} ({:.2f} Hz), {:.2f} µs per count", config_.name,
-             transport_->describe(), prescale_, config_.actual_pwm_hz(), count_us(config_.oscillator_hz, prescale_));
+  log().info("bus \"{}\": {} ready: prescale {} ({:.2f} Hz), {:.2f} µs per count", config_.name, transport_->describe(),
+             prescale_, config_.actual_pwm_hz(), count_us(config_.oscillator_hz, prescale_));
   return Status::ok;
 }
 
@@ -115,10 +115,11 @@ Pca9685Stats Pca9685ServoBus::stats() const {
 std::string Pca9685ServoBus::stats_text() const {
   const Pca9685Stats s = stats();
   const I2cTransportStats& t = s.transport;
-  return fmt::format("{} frames ok; NACKs {}, timeouts {}, busy {}, io errors {}, unplugged {}, reconnects {}, dropped "
-                     "frames {}; {} I2C transactions, {} retries, {} reports, {} status polls, {} busy replies, {} cancels",
-                     s.frames_ok, s.nacks, s.timeouts, s.busy, s.io_errors, s.gone, s.reconnects, s.dropped_frames,
-                     t.transactions, t.retries, t.reports, t.status_polls, t.busy_replies, t.cancels);
+  return fmt::format(
+      "{} frames ok; NACKs {}, timeouts {}, busy {}, io errors {}, unplugged {}, reconnects {}, dropped "
+      "frames {}; {} I2C transactions, {} retries, {} reports, {} status polls, {} busy replies, {} cancels",
+      s.frames_ok, s.nacks, s.timeouts, s.busy, s.io_errors, s.gone, s.reconnects, s.dropped_frames, t.transactions,
+      t.retries, t.reports, t.status_polls, t.busy_replies, t.cancels);
 }
 
 void Pca9685ServoBus::count(I2cResult r) {
@@ -145,7 +146,8 @@ bool Pca9685ServoBus::send(const ServoFrame& frame, bool enabled) {
   }
   if (r == I2cResult::ok) {
     if (streak_logged_)
-      log().info("bus \"{}\": frames go through again after {} failed", config_.name, failures().consecutive_failures());
+      log().info("bus \"{}\": frames go through again after {} failed", config_.name,
+                 failures().consecutive_failures());
     streak_logged_ = false;
     note_success(true);
     return true;
@@ -192,7 +194,8 @@ void Pca9685ServoBus::reconnected() {
 
 void Pca9685ServoBus::reconnect_failed(const std::string& error, std::int64_t wait_ns) {
   if (monotonic_ns() - last_retry_log_ns_ > kLogEveryNs) {
-    log().warn("bus \"{}\": warning: {}; next try in {:.0f} ms", config_.name, error, static_cast<double>(wait_ns) * 1e-6);
+    log().warn("bus \"{}\": warning: {}; next try in {:.0f} ms", config_.name, error,
+               static_cast<double>(wait_ns) * 1e-6);
     last_retry_log_ns_ = monotonic_ns();
   }
 }

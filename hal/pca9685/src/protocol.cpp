@@ -14,7 +14,9 @@ double pwm_hz_for(double oscillator_hz, int prescale) {
   return oscillator_hz / (static_cast<double>(kCounts) * (static_cast<double>(prescale) + 1.0));
 }
 
-double count_us(double oscillator_hz, int prescale) { return (static_cast<double>(prescale) + 1.0) / oscillator_hz * 1e6; }
+double count_us(double oscillator_hz, int prescale) {
+  return (static_cast<double>(prescale) + 1.0) / oscillator_hz * 1e6;
+}
 
 int counts_for(double pulse_us, double oscillator_hz, int prescale) {
   const long c = std::lround(pulse_us / count_us(oscillator_hz, prescale));
@@ -69,7 +71,8 @@ Report status_report(bool cancel, int divider) {
   return r;
 }
 
-Report write_report(std::uint8_t command, std::uint8_t address7, std::span<const std::uint8_t> data, std::size_t offset) {
+Report write_report(std::uint8_t command, std::uint8_t address7, std::span<const std::uint8_t> data,
+                    std::size_t offset) {
   Report r{};
   r[0] = command;
   r[1] = static_cast<std::uint8_t>(data.size() & 0xFF);

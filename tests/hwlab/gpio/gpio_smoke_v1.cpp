@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
   check(next_edge(pir, false) == 0, "pir pulled down: no event (rising edges only)");
   check(next_edge(estop, false) == 0, "no stray estop edge");
 
-  gpiod_chip_close(chip);   // releases every line
+  gpiod_chip_close(chip);  // releases every line
   std::printf("gpio_smoke_v1: all checks passed\n");
   return 0;
 }

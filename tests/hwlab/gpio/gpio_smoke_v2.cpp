@@ -10,8 +10,8 @@
 
 namespace {
 
-using smoke::check;
 using gpiod::line::value;
+using smoke::check;
 using namespace std::chrono_literals;
 
 unsigned find(const gpiod::chip& chip, const smoke::Line& expected) {
@@ -30,8 +30,7 @@ struct Edge {
   gpiod::edge_event::event_type type{};
 };
 Edge next_edge(gpiod::line_request& request, bool expected = true) {
-  if (!request.wait_edge_events(expected ? std::chrono::nanoseconds(5s) : std::chrono::nanoseconds(200ms)))
-    return {};
+  if (!request.wait_edge_events(expected ? std::chrono::nanoseconds(5s) : std::chrono::nanoseconds(200ms))) return {};
   gpiod::edge_event_buffer buffer(1);
   smoke::require(request.read_edge_events(buffer) == 1, "one edge event read");
   const auto& event = buffer.get_event(0);
@@ -57,16 +56,17 @@ int main(int argc, char** argv) {
   // Outputs in one request: the relay active-high, the LED active-low.
   const unsigned relay = find(chip, smoke::power_relay);
   const unsigned led = find(chip, smoke::status_led);
-  auto outputs = chip.prepare_request()
-                     .set_consumer(smoke::consumer)
-                     .add_line_settings(relay, gpiod::line_settings()
-                                                   .set_direction(gpiod::line::direction::OUTPUT)
-                                                   .set_output_value(value::INACTIVE))
-                     .add_line_settings(led, gpiod::line_settings()
-                                                 .set_direction(gpiod::line::direction::OUTPUT)
-                                                 .set_active_low(true)
-                                                 .set_output_value(value::INACTIVE))
-                     .do_request();
+  auto outputs =
+      chip.prepare_request()
+          .set_consumer(smoke::consumer)
+          .add_line_settings(
+              relay,
+              gpiod::line_settings().set_direction(gpiod::line::direction::OUTPUT).set_output_value(value::INACTIVE))
+          .add_line_settings(led, gpiod::line_settings()
+                                      .set_direction(gpiod::line::direction::OUTPUT)
+                                      .set_active_low(true)
+                                      .set_output_value(value::INACTIVE))
+          .do_request();
   check(sim.value(relay) == 0, "power_relay is physically 0");
   check(sim.value(led) == 1, "active-low status_led at logical 0 is physically 1");
   outputs.set_value(relay, value::ACTIVE);
@@ -84,8 +84,8 @@ int main(int argc, char** argv) {
   try {
     other.prepare_request()
         .set_consumer("intruder")
-        .add_line_settings(relay, gpiod::line_settings().set_direction(gpiod::line::direction::OUTPUT)
-                                      .set_output_value(value::ACTIVE))
+        .add_line_settings(
+            relay, gpiod::line_settings().set_direction(gpiod::line::direction::OUTPUT).set_output_value(value::ACTIVE))
         .do_request();
   } catch (const std::system_error& error) {
     refused = error.code().value() == EBUSY;

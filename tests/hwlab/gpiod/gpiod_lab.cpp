@@ -18,8 +18,8 @@
 
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/hardware/gpio_world.hpp"
-#include "papilio/app/run/run.hpp"
 #include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/run.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
 
@@ -92,7 +92,8 @@ void lines_outputs_busy_debounce(const SimChip& sim) {
   std::printf("lab: seam %s (%s)\n", b->version().c_str(), gp::linked_libgpiod_api().c_str());
   for (unsigned o = 0; o < 5; ++o) {
     const gp::ResolvedLine r = b->resolve(spec("gpio.x", kLabel, kNames[o]));
-    check(r.offset == o && r.chip_label == kLabel, std::string("line \"") + kNames[o] + "\" found by name on the chip labelled papilio-lab: " + r.describe());
+    check(r.offset == o && r.chip_label == kLabel,
+          std::string("line \"") + kNames[o] + "\" found by name on the chip labelled papilio-lab: " + r.describe());
   }
   const gp::ResolvedLine any = b->resolve(spec("gpio.x", "", "status_led"));
   check(any.offset == kLed, "and by name alone, searching every chip");
@@ -191,7 +192,8 @@ void estop_latches_the_supervisor(const SimChip& sim, const std::string& config)
                 std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - pulled).count());
     const auto before = run.loop->sample().tick;
     run.ticks(1);
-    check(run.state() == SafetyState::estop && run.loop->sample().tick - before == 1, "a real edge latched the supervisor's e-stop on the next tick");
+    check(run.state() == SafetyState::estop && run.loop->sample().tick - before == 1,
+          "a real edge latched the supervisor's e-stop on the next tick");
     check(sim.value(kRelay) == 1, "and the relay opened on that tick");
     // The reset button is refused while the e-stop is held, then homes once it is released.
     auto press_reset = [&] {
@@ -202,14 +204,16 @@ void estop_latches_the_supervisor(const SimChip& sim, const std::string& config)
     };
     press_reset();
     run.ticks(2);
-    check(run.state() == SafetyState::estop && run.loop->supervisor().refused_resets() == 1, "a reset while the e-stop is held is refused");
+    check(run.state() == SafetyState::estop && run.loop->supervisor().refused_resets() == 1,
+          "a reset while the e-stop is held is refused");
     sim.pull(kEstop, false);
     check(wait_level(run.world->gpio().estop(), false), "e-stop released");
     run.ticks(5);
     check(run.state() == SafetyState::estop, "released, nothing moves before a reset");
     press_reset();
     run.ticks(2);
-    check(run.state() == SafetyState::homing && sim.value(kRelay) == 0, "the reset button homes it again, relay closed");
+    check(run.state() == SafetyState::homing && sim.value(kRelay) == 0,
+          "the reset button homes it again, relay closed");
   }
   sim.pull(kEstop, true);
   std::string error;

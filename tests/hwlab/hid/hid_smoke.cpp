@@ -158,6 +158,7 @@ int main(int argc, char** argv) {
   for (int ch = 0; ch < 16; ++ch)
     if (std::fabs(pulse[ch] - (1000.0 + 60.0 * ch)) > 5.0)
       fail("channel " + std::to_string(ch) + " pulses " + std::to_string(pulse[ch]) + " us");
-  std::printf("hid_smoke: ok: enumerated, 16 channels at 50 Hz from one 65-byte write, PRE_SCALE read back, NACK cancelled\n");
+  std::printf(
+      "hid_smoke: ok: enumerated, 16 channels at 50 Hz from one 65-byte write, PRE_SCALE read back, NACK cancelled\n");
   return 0;
 }

@@ -96,17 +96,19 @@ void write_state(const std::string& path, const Pca9685Model& pca, const Mcp2221
   const std::string tmp = path + ".tmp";
   FILE* f = std::fopen(tmp.c_str(), "w");
   if (!f) return;
-  std::fprintf(f, "plugs %d\nrunning %d\nframe_hz %.4f\nprescale %u\nmode1 %u\nmode2 %u\n", plugs, pca.running() ? 1 : 0,
-               pca.frame_hz(), pca.reg(papilio::sim::pca9685::kPreScale), pca.reg(papilio::sim::pca9685::kMode1),
-               pca.reg(papilio::sim::pca9685::kMode2));
-  for (int ch = 0; ch < papilio::sim::pca9685::kChannels; ++ch) std::fprintf(f, "pulse %d %.3f\n", ch, pca.pulse_us(ch));
+  std::fprintf(f, "plugs %d\nrunning %d\nframe_hz %.4f\nprescale %u\nmode1 %u\nmode2 %u\n", plugs,
+               pca.running() ? 1 : 0, pca.frame_hz(), pca.reg(papilio::sim::pca9685::kPreScale),
+               pca.reg(papilio::sim::pca9685::kMode1), pca.reg(papilio::sim::pca9685::kMode2));
+  for (int ch = 0; ch < papilio::sim::pca9685::kChannels; ++ch)
+    std::fprintf(f, "pulse %d %.3f\n", ch, pca.pulse_us(ch));
   const auto& s = mcp.stats();
-  std::fprintf(f, "reports %llu\nbusy %llu\ntransfers %llu\nnacks %llu\ncancels %llu\nearly_restarts %llu\noutput_updates %llu\n",
-               static_cast<unsigned long long>(s.reports), static_cast<unsigned long long>(s.busy_replies),
-               static_cast<unsigned long long>(s.transfers_ok), static_cast<unsigned long long>(s.nacks),
-               static_cast<unsigned long long>(s.cancels),
-               static_cast<unsigned long long>(pca.stats().early_restarts),
-               static_cast<unsigned long long>(pca.stats().output_updates));
+  std::fprintf(
+      f,
+      "reports %llu\nbusy %llu\ntransfers %llu\nnacks %llu\ncancels %llu\nearly_restarts %llu\noutput_updates %llu\n",
+      static_cast<unsigned long long>(s.reports), static_cast<unsigned long long>(s.busy_replies),
+      static_cast<unsigned long long>(s.transfers_ok), static_cast<unsigned long long>(s.nacks),
+      static_cast<unsigned long long>(s.cancels), static_cast<unsigned long long>(pca.stats().early_restarts),
+      static_cast<unsigned long long>(pca.stats().output_updates));
   std::fclose(f);
   std::rename(tmp.c_str(), path.c_str());
 }
@@ -132,7 +134,8 @@ int main(int argc, char** argv) {
   signal(SIGINT, on_signal);
   const int fd = open("/dev/uhid", O_RDWR | O_CLOEXEC);
   if (fd < 0) {
-    std::fprintf(stderr, "mcp2221_uhid: cannot open /dev/uhid: %s (is the uhid module loaded?)\n", std::strerror(errno));
+    std::fprintf(stderr, "mcp2221_uhid: cannot open /dev/uhid: %s (is the uhid module loaded?)\n",
+                 std::strerror(errno));
     return 1;
   }
   auto mcp = std::make_unique<Mcp2221Model>();

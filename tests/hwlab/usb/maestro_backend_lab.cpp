@@ -107,20 +107,26 @@ int main(int argc, char** argv) {
 
   bus.set_enabled(true);
   const hal::ServoFrame a = frame(c.channels, 1200.0);
-  check(drive(bus, a, [&] { return positions_are(bus, a); }, 3s), "targets set and read back on every channel");
+  check(drive(
+            bus, a, [&] { return positions_are(bus, a); }, 3s),
+        "targets set and read back on every channel");
   check(raw({mm::kRequestTypeIn, 0x7f, 0, 0, 2}, p) == LIBUSB_ERROR_PIPE, "an unknown request stalls");
   const hal::ServoFrame b = frame(c.channels, 1600.0);
-  check(drive(bus, b, [&] { return positions_are(bus, b); }, 3s), "the bus carries on after the stall");
+  check(drive(
+            bus, b, [&] { return positions_are(bus, b); }, 3s),
+        "the bus carries on after the stall");
 
   // Unplug: unbind the UDC; the device disappears from the host.
   const auto ok_before = bus.stats().frames_ok;
   check(write_udc(gadget, ""), "unbind the UDC (unplug)");
-  const bool gone = drive(bus, b, [&] { return bus.health().failing_for_ns > 0 && bus.stats().io_errors >= 1; }, 5s);
+  const bool gone = drive(
+      bus, b, [&] { return bus.health().failing_for_ns > 0 && bus.stats().io_errors >= 1; }, 5s);
   check(gone, "the bus reports the device gone (failing, io errors " + std::to_string(bus.stats().io_errors) + ")");
   check(bus.write(b) == hal::Status::ok, "the loop's writes never block or fail meanwhile");
   check(write_udc(gadget, "dummy_udc.0"), "bind the UDC again (plug in)");
   const hal::ServoFrame d = frame(c.channels, 1400.0);
-  const bool back = drive(bus, d, [&] { return bus.stats().reconnects >= 1 && positions_are(bus, d); }, 10s);
+  const bool back = drive(
+      bus, d, [&] { return bus.stats().reconnects >= 1 && positions_are(bus, d); }, 10s);
   check(back, "reconnected (" + std::to_string(bus.stats().reconnects) + ") and targets set again");
   check(bus.stats().frames_ok > ok_before && bus.health().failing_for_ns == 0, "healthy again");
   std::printf("maestro_backend_lab: %s\n", bus.stats_line().c_str());
@@ -132,9 +138,11 @@ int main(int argc, char** argv) {
   const mm::ControlSetup v = mm::usb_get_variables(*c.model);
   std::uint16_t errors = 0;
   const int n = raw(v, vars);
-  const bool tripped = n == v.length && mm::parse_variables_errors(std::span(vars, static_cast<std::size_t>(n)), errors) &&
-            (errors & mm::error::serial_timeout) != 0;
+  const bool tripped = n == v.length &&
+                       mm::parse_variables_errors(std::span(vars, static_cast<std::size_t>(n)), errors) &&
+                       (errors & mm::error::serial_timeout) != 0;
   check(tripped, "the serial timeout tripped after papilio stopped (errors " + mm::describe_errors(errors) + ")");
-  std::printf("maestro_backend_lab: %s (%d failure%s)\n", failures ? "FAIL" : "pass", failures, failures == 1 ? "" : "s");
+  std::printf("maestro_backend_lab: %s (%d failure%s)\n", failures ? "FAIL" : "pass", failures,
+              failures == 1 ? "" : "s");
   return failures ? 1 : 0;
 }

@@ -46,7 +46,9 @@ bool write_file(const std::string& path, const std::string& text) {
     return false;
   }
   const bool ok = ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
-  if (!ok) std::fprintf(stderr, "maestro_gadget: cannot write '%s' to %s: %s\n", text.c_str(), path.c_str(), std::strerror(errno));
+  if (!ok)
+    std::fprintf(stderr, "maestro_gadget: cannot write '%s' to %s: %s\n", text.c_str(), path.c_str(),
+                 std::strerror(errno));
   ::close(fd);
   return ok;
 }
@@ -99,7 +101,8 @@ bool setup_gadget(const mm::ModelInfo& m, const std::string& serial) {
   const std::string product = std::string(m.name) + " servo controller";
   return make_dir(kGadget) && write_file(kGadget + "/idVendor", "0x1ffb") && write_file(kGadget + "/idProduct", pid) &&
          write_file(kGadget + "/bcdUSB", "0x0200") && write_file(kGadget + "/bcdDevice", "0x0100") &&
-         make_dir(kGadget + "/strings/0x409") && write_file(kGadget + "/strings/0x409/manufacturer", "Pololu Corporation") &&
+         make_dir(kGadget + "/strings/0x409") &&
+         write_file(kGadget + "/strings/0x409/manufacturer", "Pololu Corporation") &&
          write_file(kGadget + "/strings/0x409/product", product) &&
          write_file(kGadget + "/strings/0x409/serialnumber", serial) && make_dir(kGadget + "/configs/c.1") &&
          make_dir(kGadget + "/configs/c.1/strings/0x409") &&
@@ -173,7 +176,8 @@ int main(int argc, char** argv) {
   const mm::ModelInfo& m = mm::info(*model);
   if (!setup_gadget(m, serial)) return 1;
   if (!make_dir(kFfsMount) || ::mount("maestro", kFfsMount.c_str(), "functionfs", 0, nullptr) != 0) {
-    std::fprintf(stderr, "maestro_gadget: cannot mount functionfs at %s: %s\n", kFfsMount.c_str(), std::strerror(errno));
+    std::fprintf(stderr, "maestro_gadget: cannot mount functionfs at %s: %s\n", kFfsMount.c_str(),
+                 std::strerror(errno));
     teardown_gadget();
     return 1;
   }

@@ -59,16 +59,19 @@ int main(int argc, char** argv) {
   libusb_get_device_descriptor(libusb_get_device(h), &dd);
   unsigned char text[64] = {};
   const int n = libusb_get_string_descriptor_ascii(h, dd.iSerialNumber, text, sizeof text);
-  check(n > 0 && serial == reinterpret_cast<char*>(text), "serial number " + std::string(reinterpret_cast<char*>(text)));
+  check(n > 0 && serial == reinterpret_cast<char*>(text),
+        "serial number " + std::string(reinterpret_cast<char*>(text)));
 
   check(transfer(h, mm::usb_set_target(1, 6000)) == 0, "set target channel 1 = 6000 (1500 us)");
   check(transfer(h, mm::usb_set_speed(2, 140)) == 0, "set speed channel 2 = 140");
   check(transfer(h, mm::usb_set_acceleration(2, 7)) == 0, "set acceleration channel 2 = 7");
   std::this_thread::sleep_for(std::chrono::milliseconds(20));
   unsigned char buf[256] = {};
-  const mm::ControlSetup read = *model == mm::Model::micro6 ? mm::usb_get_variables(*model) : mm::usb_get_servo_settings(*model);
+  const mm::ControlSetup read =
+      *model == mm::Model::micro6 ? mm::usb_get_variables(*model) : mm::usb_get_servo_settings(*model);
   const int got = transfer(h, read, buf);
-  check(got == read.length, "servo status reply of " + std::to_string(got) + " bytes (want " + std::to_string(read.length) + ")");
+  check(got == read.length,
+        "servo status reply of " + std::to_string(got) + " bytes (want " + std::to_string(read.length) + ")");
   mm::ServoStatus s1, s2;
   const std::span<const std::uint8_t> reply(buf, got > 0 ? static_cast<std::size_t>(got) : 0);
   // Parsed first: the messages below show what was read.
@@ -82,7 +85,8 @@ int main(int argc, char** argv) {
   check(transfer(h, mm::usb_set_parameter(mm::parameter::serial_timeout, 50, 2)) == 0, "set serial timeout 0.5 s");
   unsigned char p[2] = {};
   const int pn = transfer(h, mm::usb_get_parameter(mm::parameter::serial_timeout, 2), p);
-  check(pn == 2 && mm::reply_u16(p[0], p[1]) == 50, "read serial timeout back: " + std::to_string(mm::reply_u16(p[0], p[1])));
+  check(pn == 2 && mm::reply_u16(p[0], p[1]) == 50,
+        "read serial timeout back: " + std::to_string(mm::reply_u16(p[0], p[1])));
   check(transfer(h, mm::usb_set_parameter(mm::parameter::serial_timeout, 0, 2)) == 0, "serial timeout off again");
 
   check(transfer(h, {0x40, 0x7e, 0, 0, 0}) == LIBUSB_ERROR_PIPE, "an unknown OUT request stalls (LIBUSB_ERROR_PIPE)");

@@ -16,7 +16,6 @@ namespace {
 using namespace papilio::testing::modbus;
 using papilio::testing::TempDir;
 
-
 // The outputs came on: papilio has opened the bus and is homing.
 bool outputs_on(int port) {
   modbus_t* ctx = modbus_new_tcp("127.0.0.1", port);
@@ -44,10 +43,12 @@ TEST(ModbusFaults, TcpEveryFaultKindIsCountedByKindAndTheRunRecovers) {
   // From 0.5 s to 3.5 s after the first request: lost requests, exception replies, replies 230 ms
   // late (the response timeout is 200 ms, the settle after it 60 ms), replies with a wrong
   // transaction id, and dropped connections, at most 3 of each; then 0.15 s of silence.
-  TcpEmulator emu(dir.path(), {"--channels", "10", "--drop-rate", "0.03", "--exception-rate", "0.03", "--delay-rate",
-                               "0.03", "--delay-ms", "230", "--corrupt-rate", "0.03", "--disconnect-rate", "0.02",
-                               "--faults-from", "0.5", "--faults-until", "3.5", "--max-faults", "3", "--silent-at",
-                               "4", "--silent-for", "0.15", "--seed", "7"});
+  TcpEmulator emu(
+      dir.path(),
+      {"--channels",     "10",  "--drop-rate",    "0.03", "--exception-rate",  "0.03", "--delay-rate",  "0.03",
+       "--delay-ms",     "230", "--corrupt-rate", "0.03", "--disconnect-rate", "0.02", "--faults-from", "0.5",
+       "--faults-until", "3.5", "--max-faults",   "3",    "--silent-at",       "4",    "--silent-for",  "0.15",
+       "--seed",         "7"});
   ASSERT_GT(emu.port(), 0);
   const auto cfg = dir / "f.toml";
   write_text(cfg, edited_config("modbus-tcp.toml",
@@ -75,7 +76,7 @@ TEST(ModbusFaults, TcpEveryFaultKindIsCountedByKindAndTheRunRecovers) {
   EXPECT_EQ(p.at("io errors"), e.at("disconnects"));
   EXPECT_EQ(p.at("reconnects"), e.at("disconnects"));
   EXPECT_EQ(e.at("connections"), 1 + e.at("disconnects"));
-  EXPECT_EQ(e.at("watchdog_trips"), 0);  // no outage came near the 600 ms watchdog
+  EXPECT_EQ(e.at("watchdog_trips"), 0);    // no outage came near the 600 ms watchdog
   EXPECT_EQ(p.at("stale heartbeats"), 0);  // each reading is stamped when its reply came, retries and all
   expect_recovered(load_trace(trace));
   // Rate-limited: not a line per fault.
@@ -93,9 +94,10 @@ TEST(ModbusFaults, RtuCrcErrorsGarbageLossAndExceptionsAreCountedAndTheRunRecove
                                  {"watchdog_ms", "600"},
                                  {"bus_timeout_s", "2.0"}},
                                 "settle_ms = 60\n", {{"tracking_timeout_s", "0"}}));
-  Child emu({kBin, "emulate", "modbus", "--config", cfg.string(), "--rtu", cable.end_b(), "--corrupt-rate", "0.04",
-             "--garbage-rate", "0.04", "--drop-rate", "0.03", "--exception-rate", "0.03", "--faults-from", "0.5",
-             "--faults-until", "3", "--max-faults", "3", "--seed", "3"},
+  Child emu({kBin,          "emulate",          "modbus", "--config",       cfg.string(), "--rtu",
+             cable.end_b(), "--corrupt-rate",   "0.04",   "--garbage-rate", "0.04",       "--drop-rate",
+             "0.03",        "--exception-rate", "0.03",   "--faults-from",  "0.5",        "--faults-until",
+             "3",           "--max-faults",     "3",      "--seed",         "3"},
             dir.path(), "emu");
   ASSERT_FALSE(emu.wait_for_output("serving", 10s).empty()) << emu.err();
   const auto trace = dir / "t.csv";

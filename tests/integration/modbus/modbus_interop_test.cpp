@@ -43,8 +43,8 @@ bool has_pymodbus(const TempDir& dir, std::string& why) {
     why = kPython + " is missing";
     return false;
   }
-  const Ran r = run_tool({kPython, "-c", "import pymodbus, pymodbus.server.async_io; print(pymodbus.__version__)"}, dir,
-                         "probe");
+  const Ran r =
+      run_tool({kPython, "-c", "import pymodbus, pymodbus.server.async_io; print(pymodbus.__version__)"}, dir, "probe");
   if (r.code != 0) {
     why = "python3-pymodbus does not import: " + r.err;
     return false;
@@ -62,7 +62,8 @@ TEST(ModbusInterop, PymodbusServerReceivesPapilioFramesRegisterForRegister) {
   ASSERT_TRUE(has_pymodbus(dir, why))
       << why << ". Fix: apt-get install python3-pymodbus python3-serial-asyncio (scripts/install-deps.sh does it)";
   const auto log = dir / "writes.log";
-  Child server({kPython, kSource + "/tests/integration/modbus/pymodbus_server.py", "--port", "0", "--log", log.string()},
+  Child server({kPython, kSource + "/tests/integration/modbus/pymodbus_server.py", "--port", "0", "--log",
+                log.string()},
                dir.path(), "pymodbus");
   const std::string said = server.wait_for_output("listening on 127.0.0.1:", 20s);
   std::smatch m;
@@ -70,8 +71,9 @@ TEST(ModbusInterop, PymodbusServerReceivesPapilioFramesRegisterForRegister) {
   const auto cfg = dir / "py.toml";
   // Long timeouts: an interpreted server on a busy machine may answer slowly, and this test is
   // about what it receives.
-  write_text(cfg, edited_config("modbus-tcp.toml",
-                                {{"port", std::string(m[1])}, {"response_timeout_ms", "500"}, {"watchdog_ms", "2000"}}));
+  write_text(cfg,
+             edited_config("modbus-tcp.toml",
+                           {{"port", std::string(m[1])}, {"response_timeout_ms", "500"}, {"watchdog_ms", "2000"}}));
   const auto trace = dir / "t.csv";
   Child run({kBin, "run", "--config", cfg.string(), "--duration", "2.5", "-q", "--trace", trace.string()}, dir.path(),
             "run");
@@ -153,8 +155,8 @@ TEST(ModbusInterop, MbpollReadsAndWritesTheEmulatorAsTheRegisterMapSays) {
   ASSERT_GT(emu.port(), 0);
   // -0: PDU addressing, register N is address N (docs/modbus.md); -1: poll once.
   auto mbpoll = [&](const std::vector<std::string>& args) {
-    std::vector<std::string> full{kMbpoll, "-m", "tcp", "-p", std::to_string(emu.port()), "-a", "1", "-0", "-1",
-                                  "-o", "2"};
+    std::vector<std::string> full{kMbpoll, "-m", "tcp", "-p", std::to_string(emu.port()), "-a", "1",
+                                  "-0",    "-1", "-o",  "2"};
     full.insert(full.end(), args.begin(), args.end());
     return run_tool(full, dir, "mbpoll");
   };

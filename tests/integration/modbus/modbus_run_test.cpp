@@ -58,7 +58,6 @@ class Probe {
   bool connected_ = false;
 };
 
-
 // Every running row has feedback for every joint, and it follows the command: within
 // `max_error_deg` of the command of that tick or of one of the few before it. A reading is one bus
 // frame old at best, and a loaded machine (ASan, qemu, the other tests) delays the bus thread by a
@@ -222,8 +221,9 @@ TEST(ModbusCheck, ShowsEachBusRateAndRefusesAFasterLoop) {
   EXPECT_EQ(bad.exit_code(), 2);
   // A config error, with the line of period_s, before anything else is printed.
   EXPECT_NE(bad.err().find("config error: " + cfg.string() + ":"), std::string::npos) << bad.err();
-  EXPECT_NE(bad.err().find("[loop] period_s = 0.01 s asks bus \"servos\" for 100 frames/s, more than the 62.2 it can take"),
-            std::string::npos)
+  EXPECT_NE(
+      bad.err().find("[loop] period_s = 0.01 s asks bus \"servos\" for 100 frames/s, more than the 62.2 it can take"),
+      std::string::npos)
       << bad.err();
   EXPECT_EQ(bad.out().find(": ok"), std::string::npos) << bad.out();
 }

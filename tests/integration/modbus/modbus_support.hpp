@@ -26,8 +26,8 @@
 #include <thread>
 #include <vector>
 
-#include "../../support/regex.hpp"
 #include "../../support/process.hpp"
+#include "../../support/regex.hpp"
 #include "../../support/trace.hpp"
 
 namespace papilio::testing::modbus {
@@ -140,7 +140,8 @@ class TcpEmulator {
     port_ = std::stoi(m[1]);
   }
   /// The same emulator again on `port` (after a kill).
-  TcpEmulator(const std::filesystem::path& dir, int port, const std::vector<std::string>& extra, const std::string& tag) {
+  TcpEmulator(const std::filesystem::path& dir, int port, const std::vector<std::string>& extra,
+              const std::string& tag) {
     std::vector<std::string> args{kBin, "emulate", "modbus", "--tcp", "127.0.0.1:" + std::to_string(port)};
     args.insert(args.end(), extra.begin(), extra.end());
     child_ = std::make_unique<Child>(args, dir, tag);
@@ -241,7 +242,8 @@ class PtyCable {
 
 /// The tests run in real time on a shared 2-core machine (under ASan too, beside other tests):
 /// the loop's own stall and overrun guards are not what they test, so they get room.
-inline const std::map<std::string, std::string> kRoomySafety{{"stall_s", "2.0"}, {"max_consecutive_overruns", "100000"}};
+inline const std::map<std::string, std::string> kRoomySafety{{"stall_s", "2.0"},
+                                                             {"max_consecutive_overruns", "100000"}};
 
 /// Puts `keys` right after the [safety] header (or appends the table).
 inline std::string with_safety(const std::string& text, std::map<std::string, std::string> keys) {

@@ -3,6 +3,7 @@
 // against the emulator over real TCP loopback sockets.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <modbus/modbus.h>
 
 #include <atomic>
 #include <cmath>
@@ -10,21 +11,19 @@
 
 #include "modbus_support.hpp"
 #include "papilio/app/config/settings.hpp"
+#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
 #include "papilio/hal/modbus/errors.hpp"
-#include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/modbus/modbus_servo_bus.hpp"
 #include "papilio/sim/modbus_emulator.hpp"
-
-#include <modbus/modbus.h>
 
 namespace {
 
 namespace mb = papilio::hal::modbus;
 using namespace std::chrono_literals;
 using papilio::testing::TempDir;
-using papilio::testing::modbus::write_text;
 using papilio::testing::modbus::eventually;
+using papilio::testing::modbus::write_text;
 
 mb::BusConfig one_board(mb::Transport t, int channels) {
   mb::BusConfig c;
@@ -199,22 +198,23 @@ TEST(ModbusConfig, ErrorsNameFileLineKeyAndFix) {
   };
   const std::vector<Case> cases{
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nunit_id = 1\nchannels = 4\n", ":1", "host"},
-      {"[[bus]]\nname = \"s\"\ntype = \"modbus-rtu\"\ndevice = \"/dev/x\"\nunit_id = 0\nchannels = 4\n", ":5", "unit_id"},
+      {"[[bus]]\nname = \"s\"\ntype = \"modbus-rtu\"\ndevice = \"/dev/x\"\nunit_id = 0\nchannels = 4\n", ":5",
+       "unit_id"},
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit = 1\nchannels = 4\n", ":1", "unit_id"},
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nuint_id = 2\n", ":7",
        "did you mean \"unit_id\""},
-      {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nwatchdog_ms = 60\n", ":7",
-       "watchdog_ms"},
+      {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nwatchdog_ms = 60\n",
+       ":7", "watchdog_ms"},
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\n[[bus.driver]]\nunit_id = 2\nchannels = 4\n"
        "[[bus.driver]]\nunit_id = 2\nchannels = 4\n",
        ":9", "unit_id"},
-      {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nprofile = \"acme\"\n", ":7",
-       "profile"},
+      {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nprofile = \"acme\"\n",
+       ":7", "profile"},
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\n[[bus.driver]]\nunit_id = 1\nchannels = 20\n"
        "[[bus.driver]]\nunit_id = 2\nchannels = 20\n",
        ":", "more than a bus carries"},
-      {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nenable_address = 2\n", ":7",
-       "enable_address"},
+      {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 1\nchannels = 4\nenable_address = 2\n",
+       ":7", "enable_address"},
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-tcp\"\nhost = \"h\"\nunit_id = 250\nchannels = 4\n", ":5", "unit_id"},
       {"[[bus]]\nname = \"s\"\ntype = \"modbus-rtu\"\ndevice = \"/dev/x\"\nbaud = 9600\nbyte_timeout_ms = 1\n"
        "unit_id = 1\nchannels = 4\n",
@@ -263,7 +263,6 @@ papilio::sim::ModbusEmulatorOptions emulated(const mb::BusConfig& c) {
   o.log = [](const std::string&) {};
   return o;
 }
-
 
 TEST(ModbusBus, OpenArmsTheWatchdogThenEachFrameIsOneWritePerBoard) {
   mb::BusConfig c = one_board(mb::Transport::tcp, 6);

@@ -1,15 +1,14 @@
 // Config loading: typed getters with bounds, and errors that name file, line, key and fix.
 #include <gtest/gtest.h>
-
 #include <sys/stat.h>
 
 #include <fstream>
 
+#include "../../support/paths.hpp"
 #include "../../support/process.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
-#include "../../support/paths.hpp"
 
 namespace {
 
@@ -188,8 +187,9 @@ TEST(Config, ALoopFasterThanABusSustainsIsAConfigErrorAtItsLine) {
   const ConfigError set = error_of("[loop]\nperiod_s = 0.01\n" + bus);
   EXPECT_EQ(set.line(), 2);
   EXPECT_EQ(set.key(), "loop.period_s");
-  EXPECT_NE(std::string(set.what()).find(":2: [loop] period_s = 0.01 s asks bus \"servos\" for 100 frames/s, more "
-                                         "than the 50.0 it can take. Fix: raise period_s to at least 0.02 s"),
+  EXPECT_NE(std::string(set.what())
+                .find(":2: [loop] period_s = 0.01 s asks bus \"servos\" for 100 frames/s, more "
+                      "than the 50.0 it can take. Fix: raise period_s to at least 0.02 s"),
             std::string::npos)
       << set.what();
   const ConfigError absent = error_of("# the default loop\n" + bus);
@@ -220,7 +220,8 @@ TEST(BusBackendRegistry, AFakeBackendIsOneRegistrationAndItsKeysAreItsOwn) {
   hal::BusBackendRegistry r;
   papilio::sim::register_backend(r);
   r.add({"fake", "a fake bus for this test", "",
-         [](papilio::configfile::ConfigSection& s, const std::string&, std::string_view) -> std::shared_ptr<const hal::BusBackendConfig> {
+         [](papilio::configfile::ConfigSection& s, const std::string&,
+            std::string_view) -> std::shared_ptr<const hal::BusBackendConfig> {
            auto c = std::make_shared<FakeBusConfig>();
            c->channels = static_cast<int>(s.get_int("lanes", 4, 1, hal::kMaxChannels));
            c->rate_hz = s.get_double("rate_hz", 200.0, 1.0, 1000.0, "Hz");

@@ -1,6 +1,3 @@
-#include "../../support/regex.hpp"
-#include "papilio/app/tools/plot.hpp"
-
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -19,6 +16,9 @@
 #include <string>
 #include <vector>
 
+#include "../../support/regex.hpp"
+#include "papilio/app/tools/plot.hpp"
+
 namespace papilio::app {
 namespace {
 
@@ -32,8 +32,7 @@ class PlotTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           (std::string("papilio_plot_") + info->name() + "_" + std::to_string(::getpid()));
+    dir_ = fs::temp_directory_path() / (std::string("papilio_plot_") + info->name() + "_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -78,10 +77,9 @@ const std::array<std::array<double, 3>, 3> kTargets = {{{1.0, 0.0, 1.2}, {1.5, 1
 /// flies from (0, 0, 1) to each of three targets in turn (linearly, equal time for each leg).
 std::string make_trace(const TraceSpec& spec) {
   std::vector<std::string> cols = {
-      "t_s",       "target_x_m",     "target_y_m",    "target_z_m",      "pos_x_m",
-      "pos_y_m",   "pos_z_m",        "vel_x_mps",     "vel_y_mps",       "vel_z_mps",
-      "speed_mps", "beta_deg",       "gamma_deg",     "zeta_deg",        "psi_deg",
-      "phi_deg",   "wing_l_cmd_deg", "wing_l_fb_deg", "limit_amp_scale", "limit_tempo_scale"};
+      "t_s",       "target_x_m", "target_y_m",     "target_z_m",    "pos_x_m",         "pos_y_m",          "pos_z_m",
+      "vel_x_mps", "vel_y_mps",  "vel_z_mps",      "speed_mps",     "beta_deg",        "gamma_deg",        "zeta_deg",
+      "psi_deg",   "phi_deg",    "wing_l_cmd_deg", "wing_l_fb_deg", "limit_amp_scale", "limit_tempo_scale"};
   if (spec.with_keypoint_column) cols.push_back("keypoint");
   std::vector<std::size_t> order(cols.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -114,9 +112,8 @@ std::string make_trace(const TraceSpec& spec) {
     const double zeta = a / 75.0 * 5.0 * std::cos(ph - 90 * kDeg);
     const double psi = a / 75.0 * 10.0 * std::cos(ph);
     const double phi = a / 75.0 * 17.5 * std::cos(ph - 180 * kDeg) - 10.0;
-    const std::vector<double> v = {t,      to[0],  to[1],  to[2], pos[0], pos[1], pos[2],
-                                   vel[0], vel[1], vel[2], speed, beta,   gamma,  zeta,
-                                   psi,    phi,    gamma,  gamma, 1.0,    1.0,    double(k)};
+    const std::vector<double> v = {t,    to[0], to[1], to[2], pos[0], pos[1], pos[2], vel[0], vel[1], vel[2],   speed,
+                                   beta, gamma, zeta,  psi,   phi,    gamma,  gamma,  1.0,    1.0,    double(k)};
     for (std::size_t i = 0; i < order.size(); ++i) {
       out << (i ? "," : "");
       out << std::setprecision(9) << v[order[i]];
@@ -205,8 +202,7 @@ std::string group(const std::string& svg, const std::string& id) {
 std::vector<double> tick_values(const std::string& svg_part, const std::string& axis) {
   std::vector<double> v;
   const std::regex re("class=\"tick-label " + axis + "\"[^>]*>([^<]*)</text>");
-  for (auto it = std::sregex_iterator(svg_part.begin(), svg_part.end(), re); it != std::sregex_iterator();
-       ++it) {
+  for (auto it = std::sregex_iterator(svg_part.begin(), svg_part.end(), re); it != std::sregex_iterator(); ++it) {
     std::string s = (*it)[1].str();
     const std::string minus = "\u2212";
     if (s.rfind(minus, 0) == 0) s.replace(0, minus.size(), 1, '-');
@@ -238,8 +234,7 @@ void expect_error(const std::function<void()>& f, const std::vector<std::string>
     ADD_FAILURE() << "no exception thrown";
   } catch (const std::runtime_error& e) {
     const std::string msg = e.what();
-    for (const auto& part : parts)
-      EXPECT_NE(msg.find(part), std::string::npos) << "'" << part << "' not in: " << msg;
+    for (const auto& part : parts) EXPECT_NE(msg.find(part), std::string::npos) << "'" << part << "' not in: " << msg;
   }
 }
 
@@ -271,22 +266,19 @@ TEST_F(PlotTest, FiveSmoothAngleCurvesWithLegend) {
     EXPECT_EQ(count(angles, std::string("data-angle=\"") + col + "\""), 1u) << col;
   // Smooth: the curves are cubic Béziers, not polylines.
   const std::regex curve("class=\"angle-curve\"[^>]* d=\"M[^\"]* C[^\"]*\"");
-  EXPECT_EQ(std::distance(std::sregex_iterator(angles.begin(), angles.end(), curve), std::sregex_iterator()),
-            5);
+  EXPECT_EQ(std::distance(std::sregex_iterator(angles.begin(), angles.end(), curve), std::sregex_iterator()), 5);
 
   const std::string legend = group(angles, "legend");
   ASSERT_FALSE(legend.empty());
   EXPECT_EQ(count(legend, "class=\"legend-entry\""), 5u);
-  for (const char* name :
-       {"β</tspan><tspan dy=\"-4\" dx=\"5\">thorax pitch", "γ</tspan><tspan dy=\"-4\" dx=\"5\">flap",
-        "ζ</tspan><tspan dy=\"-4\" dx=\"5\">feather", "ψ</tspan><tspan dy=\"-4\" dx=\"5\">sweep",
-        "φ</tspan><tspan dy=\"-4\" dx=\"5\">abdomen"})
+  for (const char* name : {"β</tspan><tspan dy=\"-4\" dx=\"5\">thorax pitch", "γ</tspan><tspan dy=\"-4\" dx=\"5\">flap",
+                           "ζ</tspan><tspan dy=\"-4\" dx=\"5\">feather", "ψ</tspan><tspan dy=\"-4\" dx=\"5\">sweep",
+                           "φ</tspan><tspan dy=\"-4\" dx=\"5\">abdomen"})
     EXPECT_NE(legend.find(name), std::string::npos) << name;
   // Five distinct colours.
   std::set<std::string> colours;
   const std::regex stroke("class=\"angle-curve\"[^>]* stroke=\"([^\"]+)\"");
-  for (auto it = std::sregex_iterator(angles.begin(), angles.end(), stroke); it != std::sregex_iterator();
-       ++it)
+  for (auto it = std::sregex_iterator(angles.begin(), angles.end(), stroke); it != std::sregex_iterator(); ++it)
     colours.insert((*it)[1]);
   EXPECT_EQ(colours.size(), 5u);
 }
@@ -365,8 +357,7 @@ TEST_F(PlotTest, KeypointsNumberedInBothViews) {
     const std::string view = group(svg, id);
     ASSERT_FALSE(view.empty()) << id;
     EXPECT_EQ(count(view, "class=\"keypoint\""), 3u) << id;
-    for (const char* label : {">1</text>", ">2</text>", ">3</text>"})
-      EXPECT_EQ(count(view, label), 1u) << id << label;
+    for (const char* label : {">1</text>", ">2</text>", ">3</text>"}) EXPECT_EQ(count(view, label), 1u) << id << label;
     EXPECT_EQ(count(view, ">4</text>"), 0u) << id;
     EXPECT_EQ(count(view, "class=\"start\""), 1u) << id;
     EXPECT_EQ(count(view, "class=\"end\""), 1u) << id;
@@ -493,7 +484,8 @@ TEST_F(PlotTest, UnwritableTargetThrowsAndLeavesNothing) {
   write(path("trace.csv"), make_trace({}));
   expect_error([&] { plot_trace(path("trace.csv"), path("no/such/dir/out.svg")); }, {"out.svg"});
   fs::create_directory(path("out.svg"));  // a directory in the way: the rename fails
-  expect_error([&] { plot_trace(path("trace.csv"), path("out.svg")); }, {"out.svg", "renaming the temporary file", "Is a directory"});
+  expect_error([&] { plot_trace(path("trace.csv"), path("out.svg")); },
+               {"out.svg", "renaming the temporary file", "Is a directory"});
   EXPECT_EQ(listing(), (std::set<std::string>{"trace.csv", "out.svg"}));
 }
 
@@ -535,20 +527,17 @@ TEST_F(PlotTest, ShortRowNamesFileLineAndColumn) {
   const std::size_t eol = csv.find('\n', p);
   csv.replace(p, eol - p, "0,1,2");
   write(path("trace.csv"), csv);
-  expect_error([&] { plot_trace(path("trace.csv"), path("out.svg")); },
-               {"trace.csv:2:", "3 fields", "'target_z_m'"});
+  expect_error([&] { plot_trace(path("trace.csv"), path("out.svg")); }, {"trace.csv:2:", "3 fields", "'target_z_m'"});
 }
 
 TEST_F(PlotTest, FewerThanTwoRowsThrows) {
   const std::string csv = make_trace({});
   const std::size_t header_end = csv.find('\n') + 1;
   write(path("header.csv"), csv.substr(0, header_end));
-  expect_error([&] { plot_trace(path("header.csv"), path("out.svg")); },
-               {"header.csv", "0 data rows", "at least 2"});
+  expect_error([&] { plot_trace(path("header.csv"), path("out.svg")); }, {"header.csv", "0 data rows", "at least 2"});
   const std::size_t row_end = csv.find('\n', header_end) + 1;
   write(path("one.csv"), csv.substr(0, row_end));
-  expect_error([&] { plot_trace(path("one.csv"), path("out.svg")); },
-               {"one.csv", "1 data row;", "at least 2"});
+  expect_error([&] { plot_trace(path("one.csv"), path("out.svg")); }, {"one.csv", "1 data row;", "at least 2"});
   EXPECT_FALSE(fs::exists(path("out.svg")));
 }
 

@@ -41,21 +41,22 @@ TEST(SafetyNotices, ARefusedResetWarnsAndTheResetThatTakesIsInfo) {
   EXPECT_EQ(refused[0].text, "papilio run: reset refused at t = 12.01 s: the e-stop is still pressed. Fix: release it, "
                              "then give the reset again");
 
-  const auto reset = safety_notices(sample(14.00, SafetyState::estop, 1, 1, false),
-                                    sample(14.01, SafetyState::homing, 1, 1, true));
+  const auto reset =
+      safety_notices(sample(14.00, SafetyState::estop, 1, 1, false), sample(14.01, SafetyState::homing, 1, 1, true));
   ASSERT_EQ(reset.size(), 1u);
   EXPECT_FALSE(reset[0].warning);
   EXPECT_EQ(reset[0].text, "papilio run: e-stop reset at t = 14.01 s: servo power on, homing");
   // [loop] restart_after_reset = false: it stays parked, unpowered.
-  const auto parked = safety_notices(sample(14.00, SafetyState::estop, 1, 1, false),
-                                     sample(14.01, SafetyState::parked, 1, 1, false));
+  const auto parked =
+      safety_notices(sample(14.00, SafetyState::estop, 1, 1, false), sample(14.01, SafetyState::parked, 1, 1, false));
   ASSERT_EQ(parked.size(), 1u);
   EXPECT_EQ(parked[0].text, "papilio run: e-stop reset at t = 14.01 s: parked");
 }
 
 TEST(SafetyNotices, DroppedSamplesStillCountEveryEstop) {
   // Between two samples telemetry saw: an e-stop, a reset, and a second e-stop (real time, queue full).
-  const auto n = safety_notices(sample(20.0, SafetyState::running, 1, 0, true), sample(20.5, SafetyState::estop, 3, 0, false));
+  const auto n =
+      safety_notices(sample(20.0, SafetyState::running, 1, 0, true), sample(20.5, SafetyState::estop, 3, 0, false));
   ASSERT_EQ(n.size(), 1u);
   EXPECT_NE(n[0].text.find("e-stop (2 times) at t = 20.50 s"), std::string::npos) << n[0].text;
   // The first sample of a run that starts latched is seen against a default sample: one e-stop.

@@ -13,17 +13,17 @@
 
 #include "../../support/process.hpp"
 #include "bench_support.hpp"
-#include "papilio/app/files/atomic_file.hpp"
 #include "papilio/app/bench/files.hpp"
 #include "papilio/app/config/settings.hpp"
+#include "papilio/app/files/atomic_file.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using papilio::app::AtomicWriteError;
 using papilio::app::FileOps;
-using papilio::app::WriteStep;
 using papilio::app::write_file_atomically;
+using papilio::app::WriteStep;
 using papilio::testing::read_file;
 using papilio::testing::TempDir;
 
@@ -44,7 +44,9 @@ std::vector<std::string> others(const fs::path& dir, const std::vector<std::stri
 class FailingOps : public FileOps {
  public:
   FailingOps(WriteStep step, int err, int nth = 1) : step_(step), err_(err), nth_(nth) {}
-  int create_temp(std::string& t, mode_t m) override { return hit(WriteStep::create) ? -1 : FileOps::create_temp(t, m); }
+  int create_temp(std::string& t, mode_t m) override {
+    return hit(WriteStep::create) ? -1 : FileOps::create_temp(t, m);
+  }
   ssize_t write(int fd, const char* d, std::size_t n) override {
     if (hit(WriteStep::write)) {
       (void)!FileOps::write(fd, d, n / 2);
@@ -140,7 +142,7 @@ Versions versions(const papilio::testing::SimSculpture& sim) {
   return v;
 }
 
-const WriteStep kSteps[] = {WriteStep::create, WriteStep::write, WriteStep::fsync, WriteStep::close,
+const WriteStep kSteps[] = {WriteStep::create, WriteStep::write,  WriteStep::fsync,    WriteStep::close,
                             WriteStep::backup, WriteStep::rename, WriteStep::fsync_dir};
 
 TEST(AtomicFile, ReplacesTheFileAndKeepsTheOldOneAsBackup) {

@@ -33,7 +33,8 @@ TEST(BenchFiles, TheCalibrationWrittenReadsBackTheSame) {
     EXPECT_NEAR(back[j].max_us, cal[j].max_us, 1e-9) << s.joints[j].name;
     EXPECT_EQ(back[j].reversed, cal[j].reversed) << s.joints[j].name;
   }
-  EXPECT_EQ(read_file(s.calibration_file + ".bak"), read_file(std::string(PAPILIO_SOURCE_DIR) + "/config/sim.calibration.toml"));
+  EXPECT_EQ(read_file(s.calibration_file + ".bak"),
+            read_file(std::string(PAPILIO_SOURCE_DIR) + "/config/sim.calibration.toml"));
 }
 
 TEST(BenchFiles, NominalJointsAreLeftOutAndStayNominal) {

@@ -115,7 +115,8 @@ TEST(Calibration, ToDegreesInvertsToPulse) {
 
 TEST(Calibration, NominalMapIsAStandardServo) {
   const double us_per_deg = 1000.0 / 90.0;
-  for (auto [lo, hi] : {std::pair{-90.0, 90.0}, std::pair{-70.0, 90.0}, std::pair{-30.0, 30.0}, std::pair{-45.0, 10.0}}) {
+  for (auto [lo, hi] :
+       {std::pair{-90.0, 90.0}, std::pair{-70.0, 90.0}, std::pair{-30.0, 30.0}, std::pair{-45.0, 10.0}}) {
     const JointSpec j = joint(lo, hi);
     const Calibration c = nominal_calibration(j);
     EXPECT_TRUE(c.nominal);

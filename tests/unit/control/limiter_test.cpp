@@ -121,7 +121,7 @@ TEST(MotionLimiter, TheTightestJointOfTheAccumulatorSetsTheTempoForAll) {
 
 TEST(MotionLimiter, JointsOnAnotherAccumulatorDoNotSlowTheFlap) {
   flight::ManeuverParams m;
-  m.angle[0].follows = Angle::beta;  // the thorax on its own accumulator
+  m.angle[0].follows = Angle::beta;                      // the thorax on its own accumulator
   JointSpec thorax = flap_joint(1.0, 1.0, -45.0, 45.0);  // nearly immovable
   thorax.source = Angle::beta;
   const MotionLimiter lim({flap_joint(1e5, 1e8), thorax}, m, {});
@@ -281,7 +281,7 @@ TEST(MotionLimiter, RandomShapesAlwaysFitEveryJoint) {
 // JointGuard
 
 struct GuardStats {
-  int pos = 0, vel = 0, acc = 0;  // ticks beyond each limit
+  int pos = 0, vel = 0, acc = 0;    // ticks beyond each limit
   double worst_v = 0, worst_a = 0;  // largest |v|/vmax and |a|/amax
   std::string first_acc;            // the first acceleration violation, for the report
 };

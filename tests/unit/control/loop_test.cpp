@@ -18,6 +18,8 @@
 #include <thread>
 #include <vector>
 
+#include "../../support/paths.hpp"
+#include "../../support/slow_builds.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/histogram.hpp"
@@ -27,8 +29,6 @@
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
-#include "../../support/slow_builds.hpp"
-#include "../../support/paths.hpp"
 
 namespace papilio::control {
 namespace {
@@ -118,7 +118,8 @@ struct Transition {
 // mode changes, power in e-stop, tracking, and the phase coupling of the flapping joints.
 class Checker final : public TickObserver {
  public:
-  explicit Checker(const app::Settings& s, double settle_s = 2.0) : joints_(s.joints), T_(s.period_s()), settle_s_(settle_s) {
+  explicit Checker(const app::Settings& s, double settle_s = 2.0)
+      : joints_(s.joints), T_(s.period_s()), settle_s_(settle_s) {
     const flight::Maneuver m(s.flight.maneuver);
     const int flap = m.source_of(Angle::gamma);
     const std::size_t n = joints_.size();
@@ -138,7 +139,7 @@ class Checker final : public TickObserver {
   }
 
   std::function<void(const TickSample&)> script;  // scripted events, applied between ticks
-  const ControlLoop* loop = nullptr;               // for guard clip counts in reports
+  const ControlLoop* loop = nullptr;              // for guard clip counts in reports
 
   void on_tick(const TickSample& x) override {
     const auto n = static_cast<std::size_t>(x.joints);
@@ -170,7 +171,8 @@ class Checker final : public TickObserver {
       ++resumes_;
       for (std::size_t j = 0; j < n; ++j) {
         resume_gap_fb_ = std::max(resume_gap_fb_, std::abs(x.cmd_deg[j] - estop_fb_[j]));
-        resume_gap_cmd_ = std::max(resume_gap_cmd_, std::abs(x.cmd_deg[j] - prev_cmd_[j]) / (joints_[j].max_velocity_dps * T_));
+        resume_gap_cmd_ =
+            std::max(resume_gap_cmd_, std::abs(x.cmd_deg[j] - prev_cmd_[j]) / (joints_[j].max_velocity_dps * T_));
         prev_delta_[j] = 0.0;
       }
       have_delta_ = true;
@@ -236,7 +238,8 @@ class Checker final : public TickObserver {
   double rms_error(std::size_t j) const { return std::sqrt(err_sq_[j] / std::max<long>(1, err_count_)); }
   double max_error(std::size_t j) const { return err_max_[j]; }
   bool saw(SafetyState from, SafetyState to) const {
-    return std::any_of(transitions_.begin(), transitions_.end(), [&](const Transition& t) { return t.from == from && t.to == to; });
+    return std::any_of(transitions_.begin(), transitions_.end(),
+                       [&](const Transition& t) { return t.from == from && t.to == to; });
   }
 
   const std::vector<JointSpec>& joints_;
@@ -270,10 +273,9 @@ class Checker final : public TickObserver {
     if (!first_.empty()) return;
     std::ostringstream o;
     o << "\n  first: " << what << " of joint " << joints_[j].name << " at t = " << x.t_s << " s (tick " << x.tick
-      << ", state " << to_string(x.state) << "): " << value << "; cmd " << x.cmd_deg[j] << ", previous "
-      << prev_cmd_[j] << ", limits [" << joints_[j].min_deg << ", " << joints_[j].max_deg << "], vmax "
-      << joints_[j].max_velocity_dps << ", amax " << joints_[j].max_accel_dps2 << ", previous state "
-      << to_string(prev_state_);
+      << ", state " << to_string(x.state) << "): " << value << "; cmd " << x.cmd_deg[j] << ", previous " << prev_cmd_[j]
+      << ", limits [" << joints_[j].min_deg << ", " << joints_[j].max_deg << "], vmax " << joints_[j].max_velocity_dps
+      << ", amax " << joints_[j].max_accel_dps2 << ", previous state " << to_string(prev_state_);
     first_ = o.str();
   }
 
@@ -327,10 +329,11 @@ class Checker final : public TickObserver {
     if (deg > phase_err_max_deg_ && deg >= 1.0) {
       std::ostringstream o;
       o << "\n  worst phase error " << deg << "° at t = " << x.t_s << " s (running for " << x.t_s - running_since_
-        << " s), joint " << joints_[worst_j].name << ", tempo_scale " << x.tempo_scale << ", amp_scale "
-        << x.amp_scale << ", level " << L;
-      if (loop) o << ", guard clips so far " << loop->guard_clips() << " (" << loop->guard_clips() - clips_at_prev_tick_
-                  << " this tick)";
+        << " s), joint " << joints_[worst_j].name << ", tempo_scale " << x.tempo_scale << ", amp_scale " << x.amp_scale
+        << ", level " << L;
+      if (loop)
+        o << ", guard clips so far " << loop->guard_clips() << " (" << loop->guard_clips() - clips_at_prev_tick_
+          << " this tick)";
       phase_worst_ = o.str();
     }
     phase_err_max_deg_ = std::max(phase_err_max_deg_, deg);
@@ -379,7 +382,8 @@ TEST(LoopTestChecker, MeasuresTheDecouplingOfOneJointInDegrees) {
   const app::Settings s = default_settings(true);
   for (double shift : {0.0, 0.5, 2.0, 10.0}) {
     Checker check(s, 0.0);
-    for (std::int64_t k = 0; k < 400; ++k) check.on_tick(synthetic_sample(s, k, flight::kTwoPi * k / 200.0, 0.6, shift, 2));
+    for (std::int64_t k = 0; k < 400; ++k)
+      check.on_tick(synthetic_sample(s, k, flight::kTwoPi * k / 200.0, 0.6, shift, 2));
     EXPECT_EQ(check.phase_checks_, 400);
     EXPECT_EQ(check.phase_checks_active_, 400);
     if (shift == 0.0) {
@@ -451,7 +455,8 @@ TEST(ControlLoop, DefaultSculptureFliesItsPathWithEveryServoTracking) {
   EXPECT_EQ(rig->loop->supervisor().state(), SafetyState::running);
   EXPECT_TRUE(check.saw(SafetyState::homing, SafetyState::running));
   EXPECT_NEAR(rig->loop->sample().t_s, 60.0 - rig->s.period_s(), 1e-9);
-  EXPECT_EQ(rig->world->virtual_clock()->now_ns(), rig->loop->loop_time_ns()) << "lockstep: the loop slept to each deadline";
+  EXPECT_EQ(rig->world->virtual_clock()->now_ns(), rig->loop->loop_time_ns())
+      << "lockstep: the loop slept to each deadline";
   EXPECT_EQ(rig->loop->overruns(), 0);
   check.expect_clean("default sculpture");
   EXPECT_EQ(check.fb_missing_, 0) << "every servo gives finite feedback";
@@ -596,8 +601,7 @@ TEST(ControlLoop, EstopCutsPowerAtTheNextTickAndNothingMovesUntilReset) {
   EXPECT_EQ(rig->loop->sample().state, SafetyState::homing);
   EXPECT_TRUE(rig->relay().asserted());
   for (std::size_t j = 0; j < n; ++j)
-    EXPECT_NEAR(rig->loop->sample().cmd_deg[j],
-                to_degrees(rig->s.joints[j], rig->s.calibration[j], held[j]), 1e-9)
+    EXPECT_NEAR(rig->loop->sample().cmd_deg[j], to_degrees(rig->s.joints[j], rig->s.calibration[j], held[j]), 1e-9)
         << "homing starts from the servo's position: " << rig->s.joints[j].name;
   ASSERT_TRUE(rig->run_until([](const TickSample& s) { return s.state == SafetyState::running; }, 3000, &check));
   rig->run(500, &check);
@@ -759,8 +763,8 @@ TEST(ControlLoop, AServoThatStopsFollowingEndsInAControlledStop) {
     // The command keeps flapping through the stuck position, so it is not "far off" all the time;
     // still, a servo that has stopped following should be caught within a few strokes.
     EXPECT_LE(delay, rig->s.safety.tracking_timeout_s + 2.0)
-        << flap.name << " stuck at " << stuck_deg << "° while its command flaps round it: caught only after "
-        << delay << " s";
+        << flap.name << " stuck at " << stuck_deg << "° while its command flaps round it: caught only after " << delay
+        << " s";
     EXPECT_FALSE(rig->run(5000, &check));
     EXPECT_EQ(rig->loop->sample().state, SafetyState::parked);
     check.expect_clean("tracking lost");
@@ -870,11 +874,11 @@ std::string describe(const app::Settings& s, const Scenario& sc, int n) {
   std::ostringstream o;
   o << "config " << n << ": period " << s.period_s() << " s, speed "
     << (s.manual_speed ? std::to_string(*s.manual_speed) : std::string("flight")) << ", tempo " << s.tempo << ", flap "
-    << s.flight.maneuver.angle[1].amp_pp_deg << "° at " << s.flight.maneuver.angle[1].freq_max_hz
-    << " Hz, thorax " << (s.flight.maneuver.angle[0].follows == Angle::gamma ? "follows the flap" : "on its own")
-    << ", limiter margin " << s.limiter.margin << (s.limiter.prefer_tempo ? " prefer tempo" : " prefer amplitude")
-    << ", e-stop " << (sc.estop ? "at " + std::to_string(sc.estop_at_s) + " s" : std::string("none")) << ", stop at "
-    << sc.stop_at_s << " s";
+    << s.flight.maneuver.angle[1].amp_pp_deg << "° at " << s.flight.maneuver.angle[1].freq_max_hz << " Hz, thorax "
+    << (s.flight.maneuver.angle[0].follows == Angle::gamma ? "follows the flap" : "on its own") << ", limiter margin "
+    << s.limiter.margin << (s.limiter.prefer_tempo ? " prefer tempo" : " prefer amplitude") << ", e-stop "
+    << (sc.estop ? "at " + std::to_string(sc.estop_at_s) + " s" : std::string("none")) << ", stop at " << sc.stop_at_s
+    << " s";
   return o.str();
 }
 
@@ -927,8 +931,8 @@ ConfigResult run_random_config(std::mt19937_64& rng, int n) {
           }
           break;
         case 2:
-          r.reset_refused_while_held = x.state == SafetyState::estop &&
-                                       rig->loop->supervisor().refused_resets() == refused_before + 1;
+          r.reset_refused_while_held =
+              x.state == SafetyState::estop && rig->loop->supervisor().refused_resets() == refused_before + 1;
           rig->estop().release();
           step = 3;
           break;
@@ -1049,8 +1053,8 @@ TEST(ControlLoopProperty, CommandsAreContinuousAcrossTheResumeAfterAnEstop) {
   for (const ConfigResult& r : random_runs()) {
     if (!r.estop) continue;
     ++resumes;
-    EXPECT_LE(r.resume_gap_cmd, 1.0 + 1e-6) << r.what << ": the command jumped by " << r.resume_gap_cmd
-                                           << " x vmax·period at the resume";
+    EXPECT_LE(r.resume_gap_cmd, 1.0 + 1e-6)
+        << r.what << ": the command jumped by " << r.resume_gap_cmd << " x vmax·period at the resume";
   }
   EXPECT_GE(resumes, kRandomConfigs / 4);  // half the configs press the e-stop
 }

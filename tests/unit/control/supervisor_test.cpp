@@ -85,8 +85,8 @@ TEST(SafetySupervisor, WalksTheNormalPathAndAllowsPowerOnlyWhileMoving) {
 }
 
 TEST(SafetySupervisor, StartIsANoOpOutsideIdle) {
-  for (SafetyState st : {SafetyState::homing, SafetyState::running, SafetyState::stopping, SafetyState::parked,
-                         SafetyState::estop}) {
+  for (SafetyState st :
+       {SafetyState::homing, SafetyState::running, SafetyState::stopping, SafetyState::parked, SafetyState::estop}) {
     SafetySupervisor s = in_state(st);
     ASSERT_EQ(s.state(), st);
     s.start();
@@ -95,8 +95,8 @@ TEST(SafetySupervisor, StartIsANoOpOutsideIdle) {
 }
 
 TEST(SafetySupervisor, EstopFromEveryStateLatchesAndCutsPower) {
-  for (SafetyState st : {SafetyState::idle, SafetyState::homing, SafetyState::running, SafetyState::stopping,
-                         SafetyState::parked}) {
+  for (SafetyState st :
+       {SafetyState::idle, SafetyState::homing, SafetyState::running, SafetyState::stopping, SafetyState::parked}) {
     SCOPED_TRACE(std::string(to_string(st)));
     SafetySupervisor s = in_state(st);
     ASSERT_EQ(s.state(), st);

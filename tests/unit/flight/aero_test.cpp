@@ -176,8 +176,7 @@ TEST(TriangleForce, AirAlongTheNormalIsPureDragAt90Degrees) {
 }
 
 TEST(TriangleForce, StillAirGivesNoForce) {
-  EXPECT_EQ(triangle_force(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitY(), 1e-4, LiftModel::paper, kRho),
-            Vec3::Zero());
+  EXPECT_EQ(triangle_force(Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitY(), 1e-4, LiftModel::paper, kRho), Vec3::Zero());
 }
 
 TEST(TriangleForce, DragAlongVLiftPerpendicularInThePlaneOfVAndN) {
@@ -198,7 +197,7 @@ TEST(TriangleForce, DragAlongVLiftPerpendicularInThePlaneOfVAndN) {
       const Vec3 lift = f - drag * vh;
       EXPECT_NEAR(drag, q * c.cd, 1e-12 * q);
       EXPECT_NEAR(lift.norm(), q * std::abs(c.cl), 1e-9 * q);
-      EXPECT_NEAR(lift.dot(vh), 0.0, 1e-12 * q);             // perpendicular to V
+      EXPECT_NEAR(lift.dot(vh), 0.0, 1e-12 * q);                      // perpendicular to V
       EXPECT_NEAR(lift.dot(V.cross(n).normalized()), 0.0, 1e-9 * q);  // in the plane of V and n
       if (std::abs(c.cl) > 1e-3) {
         // On the side n·V points to (reversed where C_l < 0, below 3.9° in the paper's fit).

@@ -219,8 +219,7 @@ TEST_P(ManeuverConstantSpeed, EveryAngleMatchesItsClosedForm) {
       const double want = half_amp(p, i) * sig * std::cos(arg) + mean_of(p, i);
       const double want_rate = -half_amp(p, i) * sig * std::sin(arg) * kTwoPi * f;
       ASSERT_NEAR(m.angles().v[i], want, 1e-9) << kAngleNames[i] << " step " << k;
-      ASSERT_NEAR(m.rates().v[i], want_rate, 1e-9 * (1.0 + std::abs(want_rate)))
-          << kAngleNames[i] << " step " << k;
+      ASSERT_NEAR(m.rates().v[i], want_rate, 1e-9 * (1.0 + std::abs(want_rate))) << kAngleNames[i] << " step " << k;
     }
   }
 }
@@ -390,9 +389,15 @@ TEST(Maneuver, LongCyclesAreReEvaluatedMidCycle) {
 using Schedule = std::function<double(double /*t*/)>;
 
 // A few speed schedules: steps up and down, and random steps every 100-500 ms.
-Schedule rest_to_full() { return [](double t) { return t < 2.0 ? 0.0 : 1.0; }; }
-Schedule full_to_slow() { return [](double t) { return t < 3.0 ? 1.0 : 0.2; }; }
-Schedule mid_to_full() { return [](double t) { return t < 20.007 ? 0.39 : 1.0; }; }
+Schedule rest_to_full() {
+  return [](double t) { return t < 2.0 ? 0.0 : 1.0; };
+}
+Schedule full_to_slow() {
+  return [](double t) { return t < 3.0 ? 1.0 : 0.2; };
+}
+Schedule mid_to_full() {
+  return [](double t) { return t < 20.007 ? 0.39 : 1.0; };
+}
 Schedule random_steps(std::uint64_t seed) {
   auto times = std::make_shared<std::vector<std::pair<double, double>>>();
   std::mt19937_64 rng(seed);
@@ -432,7 +437,8 @@ void check_phase_locking(const ManeuverParams& params, const Schedule& speed, do
 }
 
 TEST(ManeuverPhaseLock, OffsetsHoldAtConstantSpeed) {
-  check_phase_locking(ManeuverParams{}, [](double) { return 0.8; }, 5.0);
+  check_phase_locking(
+      ManeuverParams{}, [](double) { return 0.8; }, 5.0);
 }
 TEST(ManeuverPhaseLock, OffsetsHoldWhileSpeedSteps) {
   check_phase_locking(ManeuverParams{}, rest_to_full(), 6.0);
@@ -572,7 +578,8 @@ TEST(ManeuverNoJumps, StartUpFromRestIsContinuous) {
       EXPECT_LE(std::abs(m.rates().v[i]), 1.0) << kAngleNames[i];
     }
   }
-  const Trace tr = run(ManeuverParams{}, [](double) { return 1.0; }, 1.0);
+  const Trace tr = run(
+      ManeuverParams{}, [](double) { return 1.0; }, 1.0);
   check_value_continuity(tr, ManeuverParams{}, 1.0);
   check_slope_continuity(tr, ManeuverParams{}, 1.0);
 }
@@ -595,7 +602,9 @@ TEST(ManeuverNoJumps, SlopeContinuousRestToFull) {
   check_slope_continuity(run(ManeuverParams{}, rest_to_full(), 6.0), ManeuverParams{}, 1.0);
 }
 TEST(ManeuverNoJumps, SlopeContinuousAtConstantSpeedWithMidCycleUpdates) {
-  check_slope_continuity(run(ManeuverParams{}, [](double) { return 0.35; }, 20.0), ManeuverParams{}, 1.0);
+  check_slope_continuity(run(
+                             ManeuverParams{}, [](double) { return 0.35; }, 20.0),
+                         ManeuverParams{}, 1.0);
 }
 
 // KNOWN LIBRARY BUG (reported, not fixed here): when a parameter update (a cycle start, or the

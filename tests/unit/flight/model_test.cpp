@@ -133,8 +133,8 @@ TEST(FlightModel, ReportsTheForcesItApplies) {
     const Vec3 target = m.path().target();
     m.step();
     // a_pre at the position before the step.
-    const Vec3 want_pre = preferred_acceleration(before.position_m, target, p.attraction_force_n, p.mass(),
-                                                 p.sensory_range_m);
+    const Vec3 want_pre =
+        preferred_acceleration(before.position_m, target, p.attraction_force_n, p.mass(), p.sensory_range_m);
     ASSERT_LT((m.forces().preferred_mps2 - want_pre).norm(), 1e-12 * (1.0 + want_pre.norm()));
     // F_vor = η curl(...) at the thorax position and time before the step.
     const Vec3 want_vor = p.vortex_gain_n * field.curl(before.position_m, before.t_s);
@@ -179,12 +179,12 @@ TEST(FlightModel, GravityPullsDownAndAirOpposesTheFall) {
     EXPECT_EQ(m.speed_input(), 0.0);
     const Vec3& v = m.state().velocity_mps;
     const double az = (v.z() - prev_vz) / 0.001;
-    ASSERT_LT(v.z(), 0.0) << k;                 // falls,
-    ASSERT_GE(az, -9.81 * (1.0 + 1e-9)) << k;   // never faster than free fall,
-    ASSERT_LT(az, 1e-3) << k;                   // and the air never throws it upward
+    ASSERT_LT(v.z(), 0.0) << k;                // falls,
+    ASSERT_GE(az, -9.81 * (1.0 + 1e-9)) << k;  // never faster than free fall,
+    ASSERT_LT(az, 1e-3) << k;                  // and the air never throws it upward
     if (k > 1) {
-      ASSERT_GT(m.forces().aero_n.z(), 0.0) << k;           // the air holds it up
-      ASSERT_LT(m.forces().aero_n.dot(v), 0.0) << k;         // and takes energy out
+      ASSERT_GT(m.forces().aero_n.z(), 0.0) << k;     // the air holds it up
+      ASSERT_LT(m.forces().aero_n.dot(v), 0.0) << k;  // and takes energy out
     }
     if (k == 2) first_accel = az;
     last_accel = az;

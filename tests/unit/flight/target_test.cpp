@@ -88,9 +88,7 @@ TEST(PreferredAcceleration, IsExactlyZeroBeyondTheRangeAndAtTheTarget) {
 // ---------------------------------------------------------------------------------------------
 // Paths
 
-PathParams three_points(bool loop) {
-  return PathParams{{Vec3(0, 0, 1), Vec3(2, 0, 1), Vec3(2, 2, 1)}, 0.5, loop};
-}
+PathParams three_points(bool loop) { return PathParams{{Vec3(0, 0, 1), Vec3(2, 0, 1), Vec3(2, 2, 1)}, 0.5, loop}; }
 
 TEST(Path, RejectsAnEmptyPath) { EXPECT_THROW(Path(PathParams{{}, 0.5, true}), std::invalid_argument); }
 

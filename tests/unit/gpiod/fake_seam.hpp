@@ -21,13 +21,13 @@ namespace gp = hal::gpiod;
 
 struct FakeLineState {
   std::string name;
-  bool high = false;          ///< the pin's physical level
-  std::string holder;         ///< another consumer holding it ("" when free)
+  bool high = false;   ///< the pin's physical level
+  std::string holder;  ///< another consumer holding it ("" when free)
   bool requested = false;
-  gp::LineRequest request;    ///< how papilio requested it
+  gp::LineRequest request;  ///< how papilio requested it
   std::deque<gp::RawEdge> pending;
   int fd = -1;
-  int set_error = 0;          ///< make set() fail with this errno
+  int set_error = 0;  ///< make set() fail with this errno
   int writes = 0;
 };
 

@@ -4,12 +4,12 @@
 
 #include <fstream>
 
+#include "../../support/paths.hpp"
 #include "../../support/process.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/control/status_led.hpp"
 #include "papilio/control/triggers.hpp"
 #include "papilio/flight/model.hpp"
-#include "../../support/paths.hpp"
 
 namespace papilio {
 namespace {
@@ -44,14 +44,14 @@ TEST(StatusLed, EachStateHasItsOwnPattern) {
   EXPECT_EQ(look(LedState::running).lit, 1.0);
   const Look homing = look(LedState::homing), stopping = look(LedState::stopping), parked = look(LedState::parked),
              estop = look(LedState::estop), fault = look(LedState::fault);
-  EXPECT_EQ(homing.flashes, 2);   // 1 Hz over 2 s
+  EXPECT_EQ(homing.flashes, 2);  // 1 Hz over 2 s
   EXPECT_NEAR(homing.lit, 0.5, 1e-9);
-  EXPECT_EQ(stopping.flashes, 8);  // 4 Hz
+  EXPECT_EQ(stopping.flashes, 8);        // 4 Hz
   EXPECT_NEAR(stopping.lit, 0.5, 0.03);  // 0.125 s on, sampled every 0.01 s
-  EXPECT_EQ(parked.flashes, 1);    // one short flash every 2 s
+  EXPECT_EQ(parked.flashes, 1);          // one short flash every 2 s
   EXPECT_NEAR(parked.lit, 0.05, 1e-9);
-  EXPECT_EQ(estop.flashes, 20);    // 10 Hz
-  EXPECT_EQ(fault.flashes, 4);     // two per second
+  EXPECT_EQ(estop.flashes, 20);  // 10 Hz
+  EXPECT_EQ(fault.flashes, 4);   // two per second
   EXPECT_NEAR(fault.lit, 0.2, 1e-9);
 }
 
@@ -59,7 +59,8 @@ TEST(StatusLed, AFaultStopIsToldApartFromARequestedOne) {
   EXPECT_EQ(control::led_state(SafetyState::stopping, StopReason::requested), LedState::stopping);
   EXPECT_EQ(control::led_state(SafetyState::parked, StopReason::requested), LedState::parked);
   EXPECT_EQ(control::led_state(SafetyState::parked, StopReason::none), LedState::parked);
-  for (StopReason r : {StopReason::bus_lost, StopReason::loop_stalled, StopReason::overruns, StopReason::tracking_lost}) {
+  for (StopReason r :
+       {StopReason::bus_lost, StopReason::loop_stalled, StopReason::overruns, StopReason::tracking_lost}) {
     EXPECT_EQ(control::led_state(SafetyState::stopping, r), LedState::fault);
     EXPECT_EQ(control::led_state(SafetyState::parked, r), LedState::fault);
   }
@@ -229,7 +230,8 @@ std::string sim_with_gpio(const std::string& gpio) {
   const auto end = text.find("\n[", at + 1);
   text.replace(at, end - at, gpio);
   const auto cal = text.find("calibration_file");
-  text.replace(cal, text.find('\n', cal) - cal, "calibration_file = \"" + std::string(PAPILIO_SOURCE_DIR) + "/config/sim.calibration.toml\"");
+  text.replace(cal, text.find('\n', cal) - cal,
+               "calibration_file = \"" + std::string(PAPILIO_SOURCE_DIR) + "/config/sim.calibration.toml\"");
   return text;
 }
 
@@ -336,22 +338,27 @@ TEST(GpioConfig, ErrorsNameTheFileLineKeyAndFix) {
   EXPECT_NE(e.find("\"up\" is not known. Fix: use one of \"as-is\", \"disabled\", \"pull-up\", \"pull-down\""),
             std::string::npos)
       << e;
-  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.status_led]\nline = \"L\"\n"
-                         "debounce_ms = 3\n"));
-  EXPECT_NE(e.find("unknown key \"debounce_ms\" in [gpio.status_led]"), std::string::npos) << "outputs have no debounce: " << e;
-  e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.reset]\nline = \"E\"\n"));
-  EXPECT_NE(e.find("[gpio.reset] line: \"E\" is also [gpio.estop]. Fix: give each role its own line"), std::string::npos) << e;
+  e = error_of(
+      sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.status_led]\nline = \"L\"\n"
+                    "debounce_ms = 3\n"));
+  EXPECT_NE(e.find("unknown key \"debounce_ms\" in [gpio.status_led]"), std::string::npos)
+      << "outputs have no debounce: " << e;
+  e = error_of(
+      sim_with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"E\"\n\n[gpio.reset]\nline = \"E\"\n"));
+  EXPECT_NE(e.find("[gpio.reset] line: \"E\" is also [gpio.estop]. Fix: give each role its own line"),
+            std::string::npos)
+      << e;
   e = error_of(sim_with_gpio("[gpio]\nbackend = \"none\"\n\n[gpio.estop]\nline = \"E\"\n"));
   EXPECT_NE(e.find("is set, but [gpio] backend = \"none\""), std::string::npos) << e;
   e = error_of(sim_with_gpio("[gpio]\nbackend = \"sim\"\n\n[[gpio.trigger]]\nname = \"door\"\nbehaviour = \"flee\"\n"));
   EXPECT_NE(e.find("[gpio.trigger \"door\"] sensor_m: is missing"), std::string::npos) << e;
   e = error_of(sim_with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"door\"\nbehaviour = \"flee\"\nsensor_m = [0, 0, 1]\n"
-                         "flee_distance_m = 9\n"));
+                             "flee_distance_m = 9\n"));
   EXPECT_NE(e.find("not within [flight] sensory_range_m"), std::string::npos) << e;
   e = error_of(sim_with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"pir\"\n"));
   EXPECT_NE(e.find("behaviour: is missing. Fix: behaviour = \"wake\""), std::string::npos) << e;
   e = error_of(sim_with_gpio("[gpio]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n\n[[gpio.trigger]]\n"
-                         "name = \"pir\"\nbehaviour = \"wake\"\n"));
+                             "name = \"pir\"\nbehaviour = \"wake\"\n"));
   EXPECT_NE(e.find("\"pir\" names two triggers"), std::string::npos) << e;
   e = error_of(sim_with_gpio("[gpio]\nbackend = \"gpoid\"\n"));
   EXPECT_NE(e.find("\"gpoid\" is not known. Fix: use one of \"sim\", \"gpiod\", \"none\""), std::string::npos) << e;
@@ -360,7 +367,9 @@ TEST(GpioConfig, ErrorsNameTheFileLineKeyAndFix) {
 TEST(GpioConfig, TheSimBackendTakesTheSameTablesWithoutLines) {
   TempDir dir;
   const app::Settings s =
-      load(sim_with_gpio("[gpio]\nbackend = \"sim\"\n\n[gpio.reset]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n"), dir);
+      load(sim_with_gpio(
+               "[gpio]\nbackend = \"sim\"\n\n[gpio.reset]\n\n[[gpio.trigger]]\nname = \"pir\"\nbehaviour = \"wake\"\n"),
+           dir);
   EXPECT_TRUE(s.gpio.reset);
   EXPECT_EQ(s.gpio.triggers.size(), 1u);
 }

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <thread>
 
+#include "../../support/paths.hpp"
 #include "../../support/process.hpp"
 #include "../../support/trace.hpp"
 #include "fake_seam.hpp"
@@ -16,7 +17,6 @@
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/gpiod/gpiod_lines.hpp"
-#include "../../support/paths.hpp"
 
 namespace papilio {
 namespace {
@@ -278,10 +278,10 @@ sensor_m = [0.0, -3.0, 1.5]
 flee_distance_m = 2.0
 )");
   const auto trace = dir / "t.csv";
-  const auto r = testing::run_process({kBin, "run", "--config", cfg.string(), "--fast", "-q", "--duration", "14",
-                                       "--trace", trace.string(), "--sim-event", "4:trigger:pir", "--sim-event",
-                                       "10:trigger:door"},
-                                      dir.path());
+  const auto r =
+      testing::run_process({kBin, "run", "--config", cfg.string(), "--fast", "-q", "--duration", "14", "--trace",
+                            trace.string(), "--sim-event", "4:trigger:pir", "--sim-event", "10:trigger:door"},
+                           dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const testing::Trace t = testing::load_trace(trace);
   double flap_before = 0.0, flap_after = 0.0;
@@ -319,7 +319,8 @@ TEST(GpioBinary, SimEStopLatchesOneTickLaterAndTheResetButtonHomesOnlyOnceReleas
   const testing::Trace t = testing::load_trace(trace);
   std::vector<std::pair<double, std::string>> changes;
   for (std::size_t i = 0; i < t.rows.size(); ++i)
-    if (changes.empty() || changes.back().second != t.str(i, "state")) changes.emplace_back(t.num(i, "t_s"), t.str(i, "state"));
+    if (changes.empty() || changes.back().second != t.str(i, "state"))
+      changes.emplace_back(t.num(i, "t_s"), t.str(i, "state"));
   ASSERT_GE(changes.size(), 5u);
   EXPECT_EQ(changes[2].second, "e-stop");
   EXPECT_NEAR(changes[2].first, 5.01, 1e-6) << "pressed after the 5.00 s tick: latched on the very next one";
@@ -343,7 +344,8 @@ TEST(GpioBinary, TheGpiodBackendOnAMachineWithoutChipsRefusesWithTheFix) {
   TempDir dir;
   const auto cfg = dir / "pi.toml";
   std::ofstream(cfg) << with_gpio("[gpio]\nbackend = \"gpiod\"\n\n[gpio.estop]\nline = \"GPIO17\"\n");
-  const auto r = testing::run_process({kBin, "run", "--config", cfg.string(), "--fast", "-q", "--duration", "1"}, dir.path());
+  const auto r =
+      testing::run_process({kBin, "run", "--config", cfg.string(), "--fast", "-q", "--duration", "1"}, dir.path());
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("pi.toml:"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("[gpio.estop] this machine has no GPIO chips"), std::string::npos) << r.err;

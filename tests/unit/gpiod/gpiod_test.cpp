@@ -136,7 +136,8 @@ TEST(GpiodLookup, AWrongChipNamesTheKeyTheChipsThereAreAndThePiLabels) {
 TEST(GpiodLookup, AMissingLineOffsetOrKeyIsRefusedWithAFix) {
   Board b;
   std::string e = error_of([&] { b.bank->resolve(spec("gpio.power_relay", "pinctrl-bcm2711", "GPIO27")); });
-  EXPECT_NE(e.find("[gpio.power_relay] no line named \"GPIO27\" on gpiochip0 [pinctrl-bcm2711]"), std::string::npos) << e;
+  EXPECT_NE(e.find("[gpio.power_relay] no line named \"GPIO27\" on gpiochip0 [pinctrl-bcm2711]"), std::string::npos)
+      << e;
   EXPECT_NE(e.find("Fix: use a name that gpioinfo lists"), std::string::npos) << e;
   e = error_of([&] { b.bank->resolve(spec("gpio.status_led", "gpiochip1", "7")); });
   EXPECT_NE(e.find("line 7 is beyond the 2 lines of gpiochip1 [gpio-expander]"), std::string::npos) << e;
@@ -160,7 +161,8 @@ TEST(GpiodLookup, PermissionDeniedNamesTheGroupAndTheUdevRule) {
   GpiodBank bank(std::make_unique<FakeSeam>(gpio), "papilio");
   for (const std::string chip : {"", "pinctrl-bcm2711", "/dev/gpiochip0"}) {
     const std::string e = error_of([&] { bank.resolve(spec("gpio.estop", chip, "estop")); });
-    EXPECT_NE(e.find("[gpio.estop] cannot open /dev/gpiochip0: permission denied"), std::string::npos) << chip << ": " << e;
+    EXPECT_NE(e.find("[gpio.estop] cannot open /dev/gpiochip0: permission denied"), std::string::npos)
+        << chip << ": " << e;
     EXPECT_NE(e.find("gpio group"), std::string::npos) << e;
     EXPECT_NE(e.find("udev rule"), std::string::npos) << e;
   }
@@ -175,7 +177,8 @@ TEST(GpiodLookup, ADevicePolicyRefusalNamesDeviceAllowNotTheGroup) {
   for (const std::string chip : {"", "pinctrl-bcm2711", "/dev/gpiochip0"}) {
     const std::string e = error_of([&] { bank.resolve(spec("gpio.estop", chip, "estop")); });
     EXPECT_NE(e.find("[gpio.estop] cannot open /dev/gpiochip0: operation not permitted, so a device policy forbids it"),
-              std::string::npos) << chip << ": " << e;
+              std::string::npos)
+        << chip << ": " << e;
     EXPECT_NE(e.find("Fix: add DeviceAllow=char-gpiochip rw to the unit"), std::string::npos) << e;
     EXPECT_EQ(e.find("gpio group"), std::string::npos) << e;
   }

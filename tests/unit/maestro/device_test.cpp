@@ -36,10 +36,12 @@ TEST(MaestroDevice, UsbSetTargetAndReadBackOnTheMicro) {
   ASSERT_FALSE(r.stall);
   ASSERT_EQ(r.length, 98u + 42u);
   mm::ServoStatus s;
-  ASSERT_TRUE(mm::parse_servo_status(std::span(r.data).first(r.length), mm::servo_status_offset(mm::Model::micro6, 1), s));
+  ASSERT_TRUE(mm::parse_servo_status(std::span(r.data).first(r.length), mm::servo_status_offset(mm::Model::micro6, 1),
+                                     s));
   EXPECT_EQ(s.position, 6000);
   EXPECT_EQ(s.target, 6000);
-  ASSERT_TRUE(mm::parse_servo_status(std::span(r.data).first(r.length), mm::servo_status_offset(mm::Model::micro6, 0), s));
+  ASSERT_TRUE(mm::parse_servo_status(std::span(r.data).first(r.length), mm::servo_status_offset(mm::Model::micro6, 0),
+                                     s));
   EXPECT_EQ(s.target, 0);  // never set: off
 }
 
@@ -52,7 +54,8 @@ TEST(MaestroDevice, MiniReportsServosThroughGetServoSettings) {
   const auto r = d.control(mm::usb_get_servo_settings(mm::Model::mini12));
   ASSERT_EQ(r.length, 84u);
   mm::ServoStatus s;
-  ASSERT_TRUE(mm::parse_servo_status(std::span(r.data).first(r.length), mm::servo_status_offset(mm::Model::mini12, 11), s));
+  ASSERT_TRUE(mm::parse_servo_status(std::span(r.data).first(r.length), mm::servo_status_offset(mm::Model::mini12, 11),
+                                     s));
   EXPECT_EQ(s.position, 7000);
   // The Micro has no Get Servo Settings: it stalls.
   MaestroDevice micro(mm::Model::micro6);
@@ -61,8 +64,8 @@ TEST(MaestroDevice, MiniReportsServosThroughGetServoSettings) {
 
 TEST(MaestroDevice, UnknownOrInvalidRequestsStall) {
   MaestroDevice d(mm::Model::micro6);
-  EXPECT_TRUE(d.control({0x40, 0x7e, 0, 0, 0}).stall);            // no such request
-  EXPECT_TRUE(d.control(mm::usb_set_target(6, 6000)).stall);      // the Micro has channels 0..5
+  EXPECT_TRUE(d.control({0x40, 0x7e, 0, 0, 0}).stall);                     // no such request
+  EXPECT_TRUE(d.control(mm::usb_set_target(6, 6000)).stall);               // the Micro has channels 0..5
   EXPECT_TRUE(d.control({0xC0, mm::request::set_target, 0, 0, 0}).stall);  // wrong direction
   EXPECT_EQ(d.stats().stalls, 3u);
   EXPECT_EQ(d.target(0), 0);
@@ -107,9 +110,9 @@ TEST(MaestroDevice, SerialSetTargetGetPositionAndErrors) {
   MaestroDevice d(mm::Model::micro6);
   EXPECT_TRUE(serial(d, {0x84, 0x02, 0x70, 0x2E}).empty());
   d.step(0.001);
-  EXPECT_EQ(serial(d, {0x90, 0x02}), (Bytes{0x70, 0x17}));          // 6000, low byte first
+  EXPECT_EQ(serial(d, {0x90, 0x02}), (Bytes{0x70, 0x17}));              // 6000, low byte first
   EXPECT_EQ(serial(d, {0xAA, 0x0C, 0x10, 0x02}), (Bytes{0x70, 0x17}));  // Pololu protocol, device 12
-  EXPECT_TRUE(serial(d, {0xAA, 0x0D, 0x10, 0x02}).empty());          // another device's: ignored
+  EXPECT_TRUE(serial(d, {0xAA, 0x0D, 0x10, 0x02}).empty());             // another device's: ignored
   EXPECT_EQ(serial(d, {0xA1}), (Bytes{0x00, 0x00}));
   EXPECT_EQ(d.stats().protocol_errors, 0u);
 }
@@ -122,7 +125,7 @@ TEST(MaestroDevice, ProtocolErrorsGoHomeAndGetErrorsClears) {
   d.step(0.001);
   ASSERT_TRUE(d.pulsing(0));
   serial(d, {0x84, 0x00, 0x70});  // unfinished ...
-  serial(d, {0xA1 & 0xFF});        // ... interrupted by a command: a protocol error, then Get Errors runs
+  serial(d, {0xA1 & 0xFF});       // ... interrupted by a command: a protocol error, then Get Errors runs
   EXPECT_FALSE(d.pulsing(0));
   EXPECT_EQ(d.target(0), 0);
   serial(d, {0x84, 0x00, 0x70, 0x2E});

@@ -86,7 +86,8 @@ class FakeUsb {
     }
     sim::MaestroDevice& m = devices_[i]->model;
     m.step(0.001);  // time moves on a millisecond per transfer
-    const sim::ControlResult r = m.control(s, s.in() ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(data, data ? s.length : 0));
+    const sim::ControlResult r = m.control(s, s.in() ? std::span<const std::uint8_t>()
+                                                     : std::span<const std::uint8_t>(data, data ? s.length : 0));
     if (r.stall) return LIBUSB_ERROR_PIPE;
     if (s.in()) std::copy_n(r.data.begin(), r.length, data);
     return static_cast<int>(s.in() ? r.length : s.length);

@@ -6,8 +6,8 @@
 
 #include <cmath>
 
-#include "../../support/regex.hpp"
 #include "../../integration/modbus/modbus_support.hpp"  // Child, edited_config, bus_stats: shared test helpers
+#include "../../support/regex.hpp"
 
 namespace {
 
@@ -42,7 +42,8 @@ TEST(MaestroRun, SculptureFliesOnTheSerialMaestroAndItsTimeoutTripsAfterwards) {
                                                         {"response_timeout_ms", "200"},
                                                         {"bus_timeout_s", "2.0"}}));
   const auto trace = dir / "t.csv";
-  Child run({kBin, "run", "--config", cfg.string(), "--duration", "4", "-q", "--trace", trace.string()}, dir.path(), "run");
+  Child run({kBin, "run", "--config", cfg.string(), "--duration", "4", "-q", "--trace", trace.string()}, dir.path(),
+            "run");
   ASSERT_TRUE(run.wait_exit(60s)) << "papilio run hung";
   ASSERT_EQ(run.exit_code(), 0) << run.err();
   // The injected error (serial overrun) was read, cleared, and the servos set again.
@@ -88,7 +89,7 @@ TEST(MaestroRun, SculptureFliesOnTheSerialMaestroAndItsTimeoutTripsAfterwards) {
   const auto e = emulator_stats(emu.out());
   ASSERT_FALSE(e.empty()) << emu.out();
   EXPECT_GE(e.at("serial_timeouts"), 1);
-  EXPECT_EQ(e.at("errors"), 0x20);           // the serial-timeout bit, set after papilio left
+  EXPECT_EQ(e.at("errors"), 0x20);               // the serial-timeout bit, set after papilio left
   EXPECT_GE(e.at("set_multiple_targets"), 150);  // one 0x9F per frame ...
   EXPECT_EQ(e.at("set_target"), 0);              // ... never one command per channel
   EXPECT_EQ(e.at("protocol_errors"), 0);
@@ -100,7 +101,8 @@ TEST(MaestroRun, AMaestroThatGoesAwayEndsInAControlledStop) {
   Child emu({kBin, "emulate", "maestro", "--pty", "--link", tty.string(), "--duration", "2.5"}, dir.path(), "emu");
   ASSERT_FALSE(emu.wait_for_output("serving", 10s).empty()) << emu.err();
   const auto cfg = dir / "m.toml";
-  write_text(cfg, edited_config("maestro-serial.toml", {{"device", "\"" + tty.string() + "\""}, {"bus_timeout_s", "0.3"}}));
+  write_text(cfg,
+             edited_config("maestro-serial.toml", {{"device", "\"" + tty.string() + "\""}, {"bus_timeout_s", "0.3"}}));
   Child run({kBin, "run", "--config", cfg.string(), "--duration", "20", "-q"}, dir.path(), "run");
   ASSERT_TRUE(run.wait_exit(60s)) << "papilio run hung";
   EXPECT_EQ(run.exit_code(), 1) << run.err();

@@ -24,7 +24,12 @@ using Bytes = std::vector<std::uint8_t>;
 // [UG] 5.e: Set Multiple Targets on the Mini Maestro 12, 18 and 24 only.
 TEST(MaestroProtocol, ModelsByProductId) {
   EXPECT_EQ(mm::kVendorId, 0x1ffb);
-  struct Row { std::uint16_t pid; mm::Model model; int channels; bool multiple; };
+  struct Row {
+    std::uint16_t pid;
+    mm::Model model;
+    int channels;
+    bool multiple;
+  };
   for (const Row& r : {Row{0x0089, mm::Model::micro6, 6, false}, Row{0x008a, mm::Model::mini12, 12, true},
                        Row{0x008b, mm::Model::mini18, 18, true}, Row{0x008c, mm::Model::mini24, 24, true}}) {
     ASSERT_EQ(mm::model_by_product(r.pid), r.model) << r.pid;
@@ -45,14 +50,19 @@ TEST(MaestroProtocol, ModelsByProductId) {
 // 2 x u16, 3 x i16 buffer, 32 x i16 stack, 10 x u16 call stack, 2 x u8), ServoStatus 7 bytes
 // (3 x u16 + u8), MiniMaestroVariables 8 bytes.
 TEST(MaestroProtocol, UsbRequestsByteExact) {
-  struct Row { const char* what; mm::ControlSetup got, want; };
+  struct Row {
+    const char* what;
+    mm::ControlSetup got, want;
+  };
   const Row rows[] = {
       {"set target ch2 1500us", mm::usb_set_target(2, 6000), {0x40, 0x85, 6000, 2, 0}},
       {"set target ch0 off", mm::usb_set_target(0, 0), {0x40, 0x85, 0, 0, 0}},
       {"set speed ch5 140", mm::usb_set_speed(5, 140), {0x40, 0x84, 140, 5, 0}},
       {"set accel ch3 4", mm::usb_set_acceleration(3, 4), {0x40, 0x84, 4, 0x83, 0}},
       {"set accel ch23 255", mm::usb_set_acceleration(23, 255), {0x40, 0x84, 255, 0x97, 0}},
-      {"serial timeout 1 s", mm::usb_set_parameter(mm::parameter::serial_timeout, 100, 2), {0x40, 0x82, 100, 0x0206, 0}},
+      {"serial timeout 1 s",
+       mm::usb_set_parameter(mm::parameter::serial_timeout, 100, 2),
+       {0x40, 0x82, 100, 0x0206, 0}},
       {"get serial timeout", mm::usb_get_parameter(mm::parameter::serial_timeout, 2), {0xC0, 0x81, 0, 6, 2}},
       {"micro variables", mm::usb_get_variables(mm::Model::micro6), {0xC0, 0x83, 0, 0, 98 + 6 * 7}},
       {"mini variables", mm::usb_get_variables(mm::Model::mini18), {0xC0, 0x83, 0, 0, 8}},
@@ -94,7 +104,7 @@ TEST(MaestroProtocol, ServoStatusAndErrorsLayout) {
   std::array<std::uint8_t, 7> back{};
   mm::put_servo_status(back, 0, s);
   EXPECT_EQ(back, raw);
-  EXPECT_EQ(mm::servo_status_offset(mm::Model::mini12, 3), 21u);  // Get Servo Settings: 7 bytes each
+  EXPECT_EQ(mm::servo_status_offset(mm::Model::mini12, 3), 21u);                // Get Servo Settings: 7 bytes each
   EXPECT_FALSE(mm::parse_servo_status(std::span(reply).first(at + 6), at, s));  // short reply
 }
 
@@ -117,7 +127,10 @@ TEST(MaestroProtocol, ErrorBits) {
 // [UG] 5.c "Serial Protocols" and 5.e "Serial Servo Commands", with the guide's own examples.
 TEST(MaestroProtocol, SerialCommandsByteExact) {
   std::array<std::uint8_t, 64> buf{};
-  struct Row { const char* what; Bytes got, want; };
+  struct Row {
+    const char* what;
+    Bytes got, want;
+  };
   auto compact = [&](auto&& fill) {
     mm::SerialEncoder e(buf);
     fill(e);
@@ -136,9 +149,11 @@ TEST(MaestroProtocol, SerialCommandsByteExact) {
       {"set target ch0 compact", compact([](auto& e) { e.set_target(0, 6000); }), {0x84, 0x00, 0x70, 0x2E}},
       {"set target ch0 pololu", pololu([](auto& e) { e.set_target(0, 6000); }), {0xAA, 0x0C, 0x04, 0x00, 0x70, 0x2E}},
       // 5.e: "to set channel 3 to 0 (off) and channel 4 to 6000 ... 0x9F, 0x02, 0x03, 0x00, 0x00, 0x70, 0x2E"
-      {"set multiple", compact([&](auto& e) { e.set_multiple_targets(3, off_neutral); }),
+      {"set multiple",
+       compact([&](auto& e) { e.set_multiple_targets(3, off_neutral); }),
        {0x9F, 0x02, 0x03, 0x00, 0x00, 0x70, 0x2E}},
-      {"set multiple pololu", pololu([&](auto& e) { e.set_multiple_targets(3, off_neutral); }),
+      {"set multiple pololu",
+       pololu([&](auto& e) { e.set_multiple_targets(3, off_neutral); }),
        {0xAA, 0x0C, 0x1F, 0x02, 0x03, 0x00, 0x00, 0x70, 0x2E}},
       // 5.e: "0x87, 0x05, 0x0C, 0x01 sets the speed of servo channel 5 to a value of 140"
       {"set speed", compact([](auto& e) { e.set_speed(5, 140); }), {0x87, 0x05, 0x0C, 0x01}},

@@ -77,7 +77,7 @@ TEST(MaestroSculpture, AnUnplugMidRunIsALostBusAndAControlledStop) {
   std::string error;
   ASSERT_TRUE(s.loop->start(error)) << error;
   ASSERT_TRUE(s.loop->run(60)) << "stopped early: " << static_cast<int>(s.loop->supervisor().reason()) << " "
-                                << s.bus().stats_line();
+                               << s.bus().stats_line();
   s.usb.set_plugged(0, false);
   // bus_timeout_s (0.25 s) later the loop begins its controlled stop, then parks and ends.
   int ticks = 0;

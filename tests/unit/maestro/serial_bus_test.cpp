@@ -10,7 +10,7 @@
 #include "fake_usb.hpp"  // eventually()
 #include "papilio/hal/maestro/maestro_servo_bus.hpp"
 #include "papilio/sim/maestro_serial_emulator.hpp"
-#include "process.hpp"   // TempDir
+#include "process.hpp"  // TempDir
 
 namespace mm = papilio::hal::maestro;
 namespace hal = papilio::hal;
@@ -107,7 +107,7 @@ TEST(MaestroSerialBus, MiniTakesOneSetMultipleTargetsPerFrame) {
   EXPECT_EQ(s.get_position, 10u * 22u);
   EXPECT_EQ(s.get_errors, 1u + 22u);  // connect, then once a frame
   EXPECT_EQ(s.protocol_errors, 0u);
-  EXPECT_FALSE(emu->pulsing(0));      // close switched the outputs off
+  EXPECT_FALSE(emu->pulsing(0));  // close switched the outputs off
 }
 
 TEST(MaestroSerialBus, MicroTakesOneSetTargetPerChannelInThePololuProtocol) {

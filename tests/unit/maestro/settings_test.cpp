@@ -55,7 +55,10 @@ TEST(MaestroSettings, TheExamplesLoad) {
 }
 
 TEST(MaestroSettings, ErrorsNameTheKeyAndTheFix) {
-  struct Row { const char* bus; const char* want; };
+  struct Row {
+    const char* bus;
+    const char* want;
+  };
   const Row rows[] = {
       {"[[bus]]\nname = \"servos\"\ntype = \"maestro-serial\"\ndevice = \"/dev/ttyACM0\"\nchannels = 10\n",
        "[bus \"servos\"] model: is missing: the serial port cannot tell which Maestro it is. Fix: model = one of micro6"},

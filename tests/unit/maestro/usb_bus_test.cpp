@@ -55,7 +55,7 @@ TEST(MaestroUsbBus, OpenSendsLimitsArmsTheSerialTimeoutAndSwitchesOutputsOff) {
       mm::usb_set_target(0, 0),  // outputs off
       mm::usb_set_target(1, 0),
       mm::usb_get_variables(mm::Model::micro6),  // positions and errors
-      mm::usb_set_target(0, 0),  // close: outputs off again
+      mm::usb_set_target(0, 0),                  // close: outputs off again
       mm::usb_set_target(1, 0),
       mm::usb_get_variables(mm::Model::micro6),
   };
@@ -67,7 +67,9 @@ TEST(MaestroUsbBus, OpenSendsLimitsArmsTheSerialTimeoutAndSwitchesOutputsOff) {
   ASSERT_EQ(again.open(), hal::Status::ok);
   again.close();
   const auto log = usb.take_log();
-  EXPECT_EQ(std::count_if(log.begin(), log.end(), [](const mm::ControlSetup& s) { return s.request == mm::request::set_parameter; }), 0);
+  EXPECT_EQ(std::count_if(log.begin(), log.end(),
+                          [](const mm::ControlSetup& s) { return s.request == mm::request::set_parameter; }),
+            0);
 }
 
 TEST(MaestroUsbBus, FramesBecomeTargetsAndPositionsComeBack) {
@@ -114,7 +116,10 @@ TEST(MaestroUsbBus, DeviceErrorsAreReportedCountedAndCleared) {
   bus.set_enabled(true);
   bus.write(frame_of({1500.0}));
   ASSERT_TRUE(eventually([&] { return bus.stats().frames_ok >= 2; }));
-  usb.with(0, [](auto& m) { m.raise_errors(mm::error::serial_timeout); return 0; });  // it tripped: servos off
+  usb.with(0, [](auto& m) {
+    m.raise_errors(mm::error::serial_timeout);
+    return 0;
+  });  // it tripped: servos off
   usb.take_log();
   // The bus reads the error and clears it, and newer readings (error register 0) follow before this
   // reader looks: it still gets the error, once.
@@ -179,7 +184,10 @@ TEST(MaestroUsbBus, UnplugMidRunFailsTheBusThenReconnects) {
   }));
   EXPECT_GE(bus.stats().io_errors, 2u);  // the transfer that found it gone, then failed reconnects
   EXPECT_EQ(bus.stats().reconnects, 0u);
-  usb.with(0, [](auto& m) { m.control(mm::usb_set_speed(0, 0)); return 0; });  // a power cycle forgets the limits
+  usb.with(0, [](auto& m) {
+    m.control(mm::usb_set_speed(0, 0));
+    return 0;
+  });  // a power cycle forgets the limits
   usb.set_plugged(0, true);
   ASSERT_TRUE(eventually([&] {
     bus.write(frame_of({1700.0, 1500.0}));

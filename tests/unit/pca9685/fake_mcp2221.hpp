@@ -164,7 +164,8 @@ class FakeI2cBus {
     for (int i = 0; i < count; ++i) {
       const i2c_msg& m = msgs[i];
       const bool rd = (m.flags & I2C_M_RD) != 0;
-      log_.push_back({m.addr, m.flags, rd ? std::vector<std::uint8_t>{} : std::vector<std::uint8_t>(m.buf, m.buf + m.len)});
+      log_.push_back({m.addr, m.flags,
+                      rd ? std::vector<std::uint8_t>{} : std::vector<std::uint8_t>(m.buf, m.buf + m.len)});
       if (!pca_.start(static_cast<std::uint8_t>(m.addr), rd)) {
         pca_.stop();
         return ENXIO;

@@ -20,13 +20,16 @@ struct BusRig {
   std::shared_ptr<FakeMcp2221> dev;
   BusConfig cfg;
   std::unique_ptr<Pca9685ServoBus> bus;
-  explicit BusRig(double pwm_hz = 50.0, double oscillator_hz = 25e6) : dev(std::make_shared<FakeMcp2221>("FAKE0001", oscillator_hz)) {
+  explicit BusRig(double pwm_hz = 50.0, double oscillator_hz = 25e6)
+      : dev(std::make_shared<FakeMcp2221>("FAKE0001", oscillator_hz)) {
     cfg.name = "servos";
     cfg.pwm_hz = pwm_hz;
     cfg.oscillator_hz = oscillator_hz;
     cfg.reconnect_min_s = 0.01;
     cfg.reconnect_max_s = 0.05;
-    bus = std::make_unique<Pca9685ServoBus>(cfg, std::make_unique<Mcp2221Transport>(cfg.mcp2221, std::make_unique<FakeHidPort>(dev)));
+    bus =
+        std::make_unique<Pca9685ServoBus>(cfg, std::make_unique<Mcp2221Transport>(cfg.mcp2221,
+                                                                                  std::make_unique<FakeHidPort>(dev)));
   }
   template <class F>
   auto pca(F&& f) {
@@ -68,7 +71,9 @@ TEST(Pca9685ServoBus, EveryFrameIsOneI2cWriteAndMakesThePulsesAsked) {
   BusRig rig;
   ASSERT_EQ(rig.bus->open(), Status::ok);
   ASSERT_EQ(rig.bus->set_enabled(true), Status::ok);
-  const auto transfers = [&] { return rig.dev->with([](sim::Mcp2221Model& m, sim::Pca9685Model&) { return m.stats().transfers_ok; }); };
+  const auto transfers = [&] {
+    return rig.dev->with([](sim::Mcp2221Model& m, sim::Pca9685Model&) { return m.stats().transfers_ok; });
+  };
   const std::uint64_t before = transfers();
   for (int k = 1; k <= 5; ++k) {
     ASSERT_EQ(rig.bus->write(frame_of(10, 1000.0 + 20.0 * k, 100.0)), Status::ok);

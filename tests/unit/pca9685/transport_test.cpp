@@ -37,8 +37,8 @@ TEST(Mcp2221Transport, OpenFindsTheChipReadsItsStatusAndSetsTheSpeed) {
   ASSERT_EQ(rig.t->open(), I2cResult::ok) << rig.t->last_error();
   const auto sent = rig.dev->sent();
   ASSERT_EQ(sent.size(), 2u);
-  EXPECT_EQ(Bytes(sent[0].begin(), sent[0].begin() + 5), (Bytes{0x10, 0, 0, 0, 0}));     // status
-  EXPECT_EQ(Bytes(sent[1].begin(), sent[1].begin() + 5), (Bytes{0x10, 0, 0, 0x20, 27})); // 400 kHz
+  EXPECT_EQ(Bytes(sent[0].begin(), sent[0].begin() + 5), (Bytes{0x10, 0, 0, 0, 0}));      // status
+  EXPECT_EQ(Bytes(sent[1].begin(), sent[1].begin() + 5), (Bytes{0x10, 0, 0, 0x20, 27}));  // 400 kHz
   EXPECT_NEAR(rig.dev->with([](sim::Mcp2221Model& m, sim::Pca9685Model&) { return m.i2c_speed_hz(); }), 400e3, 1.0);
   EXPECT_EQ(rig.t->describe(), "MCP2221A 04D8:00DD serial FAKE0001 (/dev/hidraw-fake)");
 }

@@ -85,7 +85,7 @@ TEST(Mcp2221Model, WriteDataReachesTheTargetAndStatusShowsTheTransfer) {
   EXPECT_EQ(s[kStatusState], kStateTransferring);
   EXPECT_EQ(s[kStatusRequestedLo], 2);
   EXPECT_EQ(s[kStatusAddressLo], 0x80);  // the 8-bit address being used
-  b.wait_us(1000);  // 3 bytes at 100 kHz: 270 µs
+  b.wait_us(1000);                       // 3 bytes at 100 kHz: 270 µs
   s = b.status();
   EXPECT_EQ(s[kStatusState], kStateIdle);
   EXPECT_EQ(s[kStatusTransferredLo], 2);
@@ -201,7 +201,7 @@ TEST(Mcp2221Model, TheBusTakesNineClocksPerByteAtTheConfiguredSpeed) {
 TEST(Mcp2221Model, UnknownCommandsGetNoReplyAndShortReportsArePadded) {
   Bench b;
   EXPECT_FALSE(b.mcp.handle(Bytes{0xB0, 0x00}).has_value());  // Read Flash Data: not modelled
-  EXPECT_EQ(b.send({kStatusSetParameters})[1], 0x00);        // one byte is a whole (zero-padded) report
+  EXPECT_EQ(b.send({kStatusSetParameters})[1], 0x00);         // one byte is a whole (zero-padded) report
 }
 
 TEST(Mcp2221Model, DetachedTargetsNack) {

@@ -35,7 +35,8 @@ std::uint8_t i2c_read(Pca9685Model& m, std::uint8_t reg) {
 // Channel ch: ON at `on`, OFF at `off` (12-bit counts), via auto-increment from LEDn_ON_L.
 Bytes channel(int ch, int on, int off) {
   return {static_cast<std::uint8_t>(kLed0OnL + 4 * ch), static_cast<std::uint8_t>(on & 0xFF),
-          static_cast<std::uint8_t>(on >> 8), static_cast<std::uint8_t>(off & 0xFF), static_cast<std::uint8_t>(off >> 8)};
+          static_cast<std::uint8_t>(on >> 8), static_cast<std::uint8_t>(off & 0xFF),
+          static_cast<std::uint8_t>(off >> 8)};
 }
 
 // Awake at 50 Hz (prescale 121), auto-increment, totem pole, as papilio's driver leaves it.
@@ -107,7 +108,7 @@ TEST(Pca9685Model, APulseLastsItsCountsOfTheOscillatorOverPrescalePlusOne) {
   init_50hz(m);
   ASSERT_TRUE(i2c_write(m, channel(3, 0, 307)));
   EXPECT_TRUE(m.running());
-  EXPECT_NEAR(m.frame_hz(), 25e6 / (4096.0 * 122.0), 1e-9);  // 50.03 Hz
+  EXPECT_NEAR(m.frame_hz(), 25e6 / (4096.0 * 122.0), 1e-9);      // 50.03 Hz
   EXPECT_NEAR(m.pulse_us(3), 307.0 * 122.0 / 25e6 * 1e6, 1e-9);  // 1498.2 µs
   // The pulse is OFF - ON, also across the period's end.
   i2c_write(m, channel(4, 4000, 211));

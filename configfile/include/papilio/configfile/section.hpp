@@ -4,6 +4,9 @@
 // error names the file, the line, the [section] and key, what is allowed, and how to fix it, and a
 // key nobody asked for is refused with a "did you mean". The app's config loader, the servo
 // backends in hal/ and the simulated bus in sim/ all read their keys through it.
+#include <Eigen/Core>
+#include <toml++/toml.h>
+
 #include <array>
 #include <optional>
 #include <set>
@@ -11,9 +14,6 @@
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Core>
-#include <toml++/toml.h>
 
 namespace papilio::configfile {
 
@@ -40,11 +40,9 @@ class ConfigSection {
   ConfigSection(std::string file, std::string name, const toml::table* table, int line);
 
   /// A number in [min, max] (integers are accepted), or `fallback` when absent.
-  double get_double(std::string_view key, double fallback, double min, double max,
-                    std::string_view unit = "");
+  double get_double(std::string_view key, double fallback, double min, double max, std::string_view unit = "");
   /// Like get_double, but nullopt when absent.
-  std::optional<double> get_optional_double(std::string_view key, double min, double max,
-                                            std::string_view unit = "");
+  std::optional<double> get_optional_double(std::string_view key, double min, double max, std::string_view unit = "");
   /// An integer in [min, max].
   long long get_int(std::string_view key, long long fallback, long long min, long long max);
   /// true or false.
@@ -52,17 +50,15 @@ class ConfigSection {
   /// Any string.
   std::string get_string(std::string_view key, std::string_view fallback);
   /// One of `choices`.
-  std::string get_choice(std::string_view key, std::string_view fallback,
-                         const std::vector<std::string_view>& choices);
+  std::string get_choice(std::string_view key, std::string_view fallback, const std::vector<std::string_view>& choices);
   /// [x, y, z], each in [min, max].
-  Vec3 get_vec3(std::string_view key, const Vec3& fallback, double min, double max,
-                        std::string_view unit = "");
+  Vec3 get_vec3(std::string_view key, const Vec3& fallback, double min, double max, std::string_view unit = "");
   /// [[x, y, z], ...] with at least `min_count` entries; nullopt when absent.
-  std::optional<std::vector<Vec3>> get_vec3_list(std::string_view key, double min, double max,
-                                                         std::size_t min_count, std::string_view unit = "");
+  std::optional<std::vector<Vec3>> get_vec3_list(std::string_view key, double min, double max, std::size_t min_count,
+                                                 std::string_view unit = "");
   /// [lo, hi] with lo < hi.
-  std::array<double, 2> get_range(std::string_view key, std::array<double, 2> fallback, double min,
-                                  double max, std::string_view unit = "");
+  std::array<double, 2> get_range(std::string_view key, std::array<double, 2> fallback, double min, double max,
+                                  std::string_view unit = "");
   /// A nested table [name.sub]; nullopt when absent.
   std::optional<ConfigSection> section(std::string_view key);
   /// The tables of an array of tables [[key]], each named "key #n" until renamed.

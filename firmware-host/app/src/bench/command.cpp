@@ -14,9 +14,9 @@
 #include <optional>
 
 #include "papilio/app/bench/files.hpp"
-#include "papilio/app/cli/numbers.hpp"
 #include "papilio/app/bench/interactive.hpp"
 #include "papilio/app/bench/rig.hpp"
+#include "papilio/app/cli/numbers.hpp"
 #include "papilio/app/commands.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/run/stop_signals.hpp"
@@ -192,7 +192,8 @@ int cmd_list(const Settings& s, const BenchArgs& a) {
                 s.buses.at(static_cast<std::size_t>(js.bus)).name.c_str(), js.channel, c.min_us, c.center_us, c.max_us,
                 c.reversed ? "yes" : "no", fmt::format("{:g}..{:g}", js.min_deg, js.max_deg).c_str(),
                 show_us(pulse).c_str(), rig->feedback_us(j) ? show_us(rig->feedback_us(j)).c_str() : "-",
-                pulse ? fmt::format("{:.1f}", std::round(rig->degrees(j, *pulse) * 10.0) / 10.0 + 0.0).c_str() : "?", c.nominal ? "  (nominal)" : "");
+                pulse ? fmt::format("{:.1f}", std::round(rig->degrees(j, *pulse) * 10.0) / 10.0 + 0.0).c_str() : "?",
+                c.nominal ? "  (nominal)" : "");
   }
   return 0;
 }
@@ -215,8 +216,10 @@ int cmd_jog(const Settings& s, const BenchArgs& a) {
     target = rig->pulse_at(*j, *a.deg);
   } else {
     if (!now) {
-      std::fprintf(stderr, "papilio bench jog: \"%s\" has no known pulse (no feedback, no bench state), so --by has "
-                           "nothing to add to. Fix: move it with --us or --deg first\n", a.joint.c_str());
+      std::fprintf(stderr,
+                   "papilio bench jog: \"%s\" has no known pulse (no feedback, no bench state), so --by has "
+                   "nothing to add to. Fix: move it with --us or --deg first\n",
+                   a.joint.c_str());
       return kExitUsage;
     }
     target = *now + *a.by;
@@ -306,8 +309,10 @@ int cmd_set(const Settings& s, const BenchArgs& a) {
   if (!j) return kExitUsage;
   const auto now = a.set_us ? a.set_us : rig->pulse_us(*j);
   if (!now) {
-    std::fprintf(stderr, "papilio bench set: \"%s\" has no known pulse (no feedback, no bench state). Fix: jog it to "
-                         "the position first, or give --us N\n", a.joint.c_str());
+    std::fprintf(stderr,
+                 "papilio bench set: \"%s\" has no known pulse (no feedback, no bench state). Fix: jog it to "
+                 "the position first, or give --us N\n",
+                 a.joint.c_str());
     return kExitUsage;
   }
   std::vector<control::Calibration> cal = rig->calibration();
@@ -318,12 +323,14 @@ int cmd_set(const Settings& s, const BenchArgs& a) {
     std::fprintf(stderr, "papilio bench set: %s\n", error.c_str());
     return kExitUsage;
   }
-  const double us = mark == Mark::center ? cal[*j].center_us
-                    : (mark == Mark::min) != cal[*j].reversed ? cal[*j].min_us : cal[*j].max_us;
+  const double us = mark == Mark::center                      ? cal[*j].center_us
+                    : (mark == Mark::min) != cal[*j].reversed ? cal[*j].min_us
+                                                              : cal[*j].max_us;
   std::printf("papilio bench set: \"%s\" %s = %.1f µs (%s)\n", js.name.c_str(), a.mark.c_str(), us,
               a.mark == "center" ? "the pulse at 0°"
                                  : fmt::format("the pulse at {} = {:g}°", a.mark == "min" ? "min_deg" : "max_deg",
-                                               a.mark == "min" ? js.min_deg : js.max_deg).c_str());
+                                               a.mark == "min" ? js.min_deg : js.max_deg)
+                                       .c_str());
   return save(s, cal, "set") ? 0 : kExitRuntime;
 }
 

@@ -33,15 +33,15 @@ void save_calibration(const Settings& s, const std::vector<control::Calibration>
   // What goes to the disk must be what `papilio run` will read back: check it through the loader
   // itself, from a scratch copy, before the real file is touched.
   {
-    const std::string probe = (fs::temp_directory_path() / fmt::format("papilio-calibration-check-{}.toml", ::getpid())).string();
+    const std::string probe =
+        (fs::temp_directory_path() / fmt::format("papilio-calibration-check-{}.toml", ::getpid())).string();
     std::FILE* f = std::fopen(probe.c_str(), "w");
     bool ok = f != nullptr;
     if (f) {
       ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
       ok = std::fclose(f) == 0 && ok;
     }
-    if (!ok)
-      throw std::runtime_error("cannot write a scratch copy to " + probe + " to check the calibration");
+    if (!ok) throw std::runtime_error("cannot write a scratch copy to " + probe + " to check the calibration");
     std::vector<control::Calibration> back;
     try {
       back = load_calibration(probe, s.joints);

@@ -117,7 +117,8 @@ class Tool {
   void jog(double by) {
     const std::size_t j = sel_;
     const auto now = goal_[j] ? goal_[j] : rig_.pulse_us(j);
-    const double from = now.value_or(rig_.pulse_at(j, control::park_degrees(rig_.joint(j), rig_.settings().flight.maneuver)));
+    const double from =
+        now.value_or(rig_.pulse_at(j, control::park_degrees(rig_.joint(j), rig_.settings().flight.maneuver)));
     go(from + by);
   }
 
@@ -154,7 +155,10 @@ class Tool {
     goal_[sel_].reset();
     dirty_ = true;
     message_ = fmt::format("{}: {} marked at {:.1f} µs (not saved yet: s saves)", rig_.joint(sel_).name,
-                           m == Mark::min ? "min" : m == Mark::max ? "max" : "center", *us);
+                           m == Mark::min   ? "min"
+                           : m == Mark::max ? "max"
+                                            : "center",
+                           *us);
   }
 
   void save() {
@@ -184,12 +188,20 @@ class Tool {
     if (quitting_) return;
     const std::size_t n = rig_.joint_count();
     switch (ch) {
-      case KEY_UP: case 'k': sel_ = (sel_ + n - 1) % n; break;
-      case KEY_DOWN: case 'j': sel_ = (sel_ + 1) % n; break;
-      case KEY_LEFT: case 'h': jog(-kFineUs); break;
-      case KEY_RIGHT: case 'l': jog(kFineUs); break;
-      case KEY_SLEFT: case KEY_NPAGE: case 'H': jog(-kCoarseUs); break;
-      case KEY_SRIGHT: case KEY_PPAGE: case 'L': jog(kCoarseUs); break;
+      case KEY_UP:
+      case 'k': sel_ = (sel_ + n - 1) % n; break;
+      case KEY_DOWN:
+      case 'j': sel_ = (sel_ + 1) % n; break;
+      case KEY_LEFT:
+      case 'h': jog(-kFineUs); break;
+      case KEY_RIGHT:
+      case 'l': jog(kFineUs); break;
+      case KEY_SLEFT:
+      case KEY_NPAGE:
+      case 'H': jog(-kCoarseUs); break;
+      case KEY_SRIGHT:
+      case KEY_PPAGE:
+      case 'L': jog(kCoarseUs); break;
       case '0': go(rig_.pulse_at(sel_, 0.0)); break;
       case 'n': mark(Mark::min); break;
       case 'c': mark(Mark::center); break;
@@ -229,14 +241,29 @@ class Tool {
         }
         break;
       }
-      case ' ': rig_.hold(); sweeping_ = false; std::fill(goal_.begin(), goal_.end(), std::nullopt);
-        message_ = "stopped; holding"; break;
-      case 'p': rig_.release(); std::fill(goal_.begin(), goal_.end(), std::nullopt);
-        message_ = "letting go: power off once at rest"; break;
-      case 'f': force_ = !force_;
-        message_ = force_ ? "force ON: moves may pass the configured limits (up to 500..2500 µs)" : "force off"; break;
-      case 'e': rig_.request_estop(); message_ = "e-stop"; break;
-      case 'R': rig_.request_reset(); message_ = "reset requested (refused while the button is held)"; break;
+      case ' ':
+        rig_.hold();
+        sweeping_ = false;
+        std::fill(goal_.begin(), goal_.end(), std::nullopt);
+        message_ = "stopped; holding";
+        break;
+      case 'p':
+        rig_.release();
+        std::fill(goal_.begin(), goal_.end(), std::nullopt);
+        message_ = "letting go: power off once at rest";
+        break;
+      case 'f':
+        force_ = !force_;
+        message_ = force_ ? "force ON: moves may pass the configured limits (up to 500..2500 µs)" : "force off";
+        break;
+      case 'e':
+        rig_.request_estop();
+        message_ = "e-stop";
+        break;
+      case 'R':
+        rig_.request_reset();
+        message_ = "reset requested (refused while the button is held)";
+        break;
       case 's': save(); break;
       case 'q':
         if (dirty_) {

@@ -148,7 +148,8 @@ void BenchRig::take_power() {
   // Each hold starts a fresh supervisor from idle, except that a latched e-stop is never forgotten
   // (moves are refused then) and a fault ends the session.
   const control::SafetyState st = supervisor_.state();
-  if (st == control::SafetyState::parked || st == control::SafetyState::stopping) supervisor_ = control::SafetySupervisor{};
+  if (st == control::SafetyState::parked || st == control::SafetyState::stopping)
+    supervisor_ = control::SafetySupervisor{};
   release_requested_ = false;
   supervisor_.start();
 }
@@ -284,7 +285,8 @@ bool BenchRig::start(std::string& error) {
       bool there = true;
       for (int c = 0; c < f.count; ++c)
         if (f.pulse_us[static_cast<std::size_t>(c)] > 0.0 &&
-            (std::abs(fb.pulse_us[static_cast<std::size_t>(c)] - f.pulse_us[static_cast<std::size_t>(c)]) > kAgreeUs / 2 ||
+            (std::abs(fb.pulse_us[static_cast<std::size_t>(c)] - f.pulse_us[static_cast<std::size_t>(c)]) >
+                 kAgreeUs / 2 ||
              std::abs(sim->plant(c).velocity_us_per_s()) > 1e-3))
           there = false;
       if (there) break;
@@ -406,12 +408,13 @@ void BenchRig::write_frames() {
 
 void BenchRig::read_feedback() {
   std::vector<char>& ok = bus_ok_;
-  for (std::size_t b = 0; b < hw_.buses.size(); ++b) ok[b] = static_cast<char>(hw_.buses[b]->read(feedback_[b]) == hal::Status::ok);
+  for (std::size_t b = 0; b < hw_.buses.size(); ++b)
+    ok[b] = static_cast<char>(hw_.buses[b]->read(feedback_[b]) == hal::Status::ok);
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     const auto b = static_cast<std::size_t>(s_.joints[j].bus);
     const auto c = static_cast<std::size_t>(s_.joints[j].channel);
-    fb_us_[j] = ok[b] && s_.joints[j].channel < feedback_[b].count && feedback_[b].valid[c] ? feedback_[b].pulse_us[c]
-                                                                                           : kNaN;
+    fb_us_[j] =
+        ok[b] && s_.joints[j].channel < feedback_[b].count && feedback_[b].valid[c] ? feedback_[b].pulse_us[c] : kNaN;
   }
 }
 

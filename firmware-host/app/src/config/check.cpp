@@ -25,26 +25,26 @@ bool print_check(const Settings& s) {
   for (int i = 0; i < flight::kAngleCount; ++i) {
     const flight::AngleParams& a = m.angle[i];
     const int src = static_cast<int>(a.follows);
-    const std::string freq = src == i ? fmt::format("own 0-{:g} Hz", a.freq_max_hz)
-                                      : fmt::format("follows {}", flight::kAngleNames[src]);
+    const std::string freq =
+        src == i ? fmt::format("own 0-{:g} Hz", a.freq_max_hz) : fmt::format("follows {}", flight::kAngleNames[src]);
     std::printf("  %-6s %-16s stroke 0-%5.1f deg p-p  phase %6.1f  mean %6.1f\n",
                 std::string(flight::kAngleNames[i]).c_str(), freq.c_str(), a.amp_pp_deg, a.phase_deg, a.mean_deg);
   }
   const auto& k = f.path.keypoints;
   std::printf("path       %zu keypoint%s, arrival radius %g m, %s, altitude band %g..%g m\n", k.size(),
-              k.size() == 1 ? "" : "s", f.path.arrival_radius_m, f.path.loop ? "loops" : "open",
-              s.altitude_band_m[0], s.altitude_band_m[1]);
+              k.size() == 1 ? "" : "s", f.path.arrival_radius_m, f.path.loop ? "loops" : "open", s.altitude_band_m[0],
+              s.altitude_band_m[1]);
   for (std::size_t i = 0; i < k.size(); ++i)
     std::printf("  %2zu  (%6.2f, %6.2f, %5.2f) m\n", i + 1, k[i].x(), k[i].y(), k[i].z());
-  std::printf("loop       period %g ms (%g Hz, %d model steps a tick)\n", s.period_s() * 1e3,
-              1.0 / s.period_s(), static_cast<int>(std::lround(s.period_s() / f.dt_s)));
+  std::printf("loop       period %g ms (%g Hz, %d model steps a tick)\n", s.period_s() * 1e3, 1.0 / s.period_s(),
+              static_cast<int>(std::lround(s.period_s() / f.dt_s)));
   bool ok = true;
   for (const BusSettings& b : s.buses) {
     // Each backend knows its rate (a Modbus bus's follows from its line rate and frame sizes) and
     // what to say of its link.
     const double max_hz = b.config->frame_rate_bound_hz();
-    std::printf("bus        \"%s\": %s, %d channels, up to %g frames/s\n", b.name.c_str(), b.type.c_str(),
-                b.channels, max_hz);
+    std::printf("bus        \"%s\": %s, %d channels, up to %g frames/s\n", b.name.c_str(), b.type.c_str(), b.channels,
+                max_hz);
     for (const std::string& line : b.config->describe()) std::printf("           %s\n", line.c_str());
   }
   // load_settings refuses such a loop already; settings made otherwise get the same check.
@@ -71,18 +71,19 @@ bool print_check(const Settings& s) {
       const double fmax = limiter.max_frequency_hz(j);
       const double level = limiter.max_level(j);
       const std::string follows =
-          std::isfinite(fmax) ? fmt::format("{:.2f} Hz{}", fmax, level < 1.0 ? fmt::format(" at {:.0f}% stroke", level * 100) : "")
-                              : "(does not move)";
+          std::isfinite(fmax)
+              ? fmt::format("{:.2f} Hz{}", fmax, level < 1.0 ? fmt::format(" at {:.0f}% stroke", level * 100) : "")
+              : "(does not move)";
       if (fmax < worst) worst = fmax, worst_name = js.name;
       std::printf("  %-18s %-6s %-7s %4d  %6.1f .. %6.1f  %9.0f %9.0f  %4.0f/%4.0f/%4.0f%-5s %s\n", js.name.c_str(),
-                  std::string(flight::kAngleNames[static_cast<int>(js.source)]).c_str(),
-                  js.side.c_str(), js.channel, js.min_deg, js.max_deg, js.max_velocity_dps,
-                  js.max_accel_dps2, c.min_us, c.center_us, c.max_us, c.reversed ? " rev" : (c.nominal ? " nom" : ""),
-                  follows.c_str());
+                  std::string(flight::kAngleNames[static_cast<int>(js.source)]).c_str(), js.side.c_str(), js.channel,
+                  js.min_deg, js.max_deg, js.max_velocity_dps, js.max_accel_dps2, c.min_us, c.center_us, c.max_us,
+                  c.reversed ? " rev" : (c.nominal ? " nom" : ""), follows.c_str());
     }
     if (std::isfinite(worst))
       std::printf("limiter    prefers %s; the sculpture flaps at most %.2f Hz at full stroke (%s is the limit)\n",
-                  s.limiter.prefer_tempo ? "tempo (slower flapping, full stroke)" : "amplitude (full tempo, smaller stroke)",
+                  s.limiter.prefer_tempo ? "tempo (slower flapping, full stroke)"
+                                         : "amplitude (full tempo, smaller stroke)",
                   worst, worst_name.c_str());
   }
   return ok;

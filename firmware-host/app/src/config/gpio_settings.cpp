@@ -84,7 +84,8 @@ void read_gpio(ConfigSection& g, Settings& s) {
     auto t = g.section(r.name);
     if (!t) continue;
     if (gs.backend == "none")
-      t->fail("", "is set, but [gpio] backend = \"none\". Fix: set backend = \"gpiod\" (or \"sim\"), or remove the table");
+      t->fail("",
+              "is set, but [gpio] backend = \"none\". Fix: set backend = \"gpiod\" (or \"sim\"), or remove the table");
     *r.out = read_line(*t, fmt::format("gpio.{}", r.name), chip, r.input, gpiod);
     claim(*t, **r.out);
     t->finish();
@@ -104,7 +105,8 @@ void read_gpio(ConfigSection& g, Settings& s) {
       t.fail("name", "is missing or not a plain name. Fix: name each trigger, e.g. name = \"pir\" (letters, digits, _ "
                      "or -)");
     for (const auto& other : gs.triggers)
-      if (other.behaviour.name == b.name) t.fail("name", fmt::format("\"{}\" names two triggers. Fix: rename one", b.name));
+      if (other.behaviour.name == b.name)
+        t.fail("name", fmt::format("\"{}\" names two triggers. Fix: rename one", b.name));
     t.rename(fmt::format("gpio.trigger \"{}\"", b.name));
     const std::string action = t.get_choice("behaviour", "", {"wake", "flee"});
     if (action.empty())
@@ -114,15 +116,17 @@ void read_gpio(ConfigSection& g, Settings& s) {
     b.cooldown_s = t.get_double("cooldown_s", b.cooldown_s, 0.0, 3600.0, "s");
     if (b.action == control::TriggerAction::flee) {
       if (!t.has("sensor_m"))
-        t.fail("sensor_m", "is missing: a fleeing butterfly flies away from the sensor. Fix: where the sensor is, in the "
-                           "flight's coordinates, e.g. sensor_m = [0.0, -2.0, 1.0]");
+        t.fail("sensor_m",
+               "is missing: a fleeing butterfly flies away from the sensor. Fix: where the sensor is, in the "
+               "flight's coordinates, e.g. sensor_m = [0.0, -2.0, 1.0]");
       b.sensor_m = t.get_vec3("sensor_m", b.sensor_m, -1e4, 1e4, "m");
       b.flee_distance_m = t.get_double("flee_distance_m", b.flee_distance_m, 0.01, 1e4, "m");
       // The new target must pull (within the sensory range) and be more than an arrival away.
       if (b.flee_distance_m >= fp.sensory_range_m)
-        t.fail("flee_distance_m", fmt::format("{:g} m is not within [flight] sensory_range_m = {:g} m, so nothing would "
-                                              "pull the butterfly there. Fix: use less than {:g} m",
-                                              b.flee_distance_m, fp.sensory_range_m, fp.sensory_range_m));
+        t.fail("flee_distance_m",
+               fmt::format("{:g} m is not within [flight] sensory_range_m = {:g} m, so nothing would "
+                           "pull the butterfly there. Fix: use less than {:g} m",
+                           b.flee_distance_m, fp.sensory_range_m, fp.sensory_range_m));
       if (b.flee_distance_m <= fp.path.arrival_radius_m)
         t.fail("flee_distance_m", fmt::format("{:g} m is within [target] arrival_radius_m = {:g} m: it would arrive at "
                                               "once. Fix: use more than {:g} m",

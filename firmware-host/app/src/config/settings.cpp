@@ -1,17 +1,15 @@
 #include "papilio/app/config/settings.hpp"
 
 #include <fmt/format.h>
-
-#include <algorithm>
-#include <cmath>
-#include <filesystem>
-#include <map>
-
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <map>
 
 #include "papilio/control/safety_io.hpp"
 
@@ -42,8 +40,7 @@ void read_maneuver(ConfigSection& m, Settings& s) {
     a.amp_pp_deg = sec->get_double("amp_pp_deg", a.amp_pp_deg, 0.0, 180.0, "deg");
     a.phase_deg = sec->get_double("phase_deg", a.phase_deg, -360.0, 360.0, "deg");
     a.mean_deg = sec->get_double("mean_deg", a.mean_deg, -90.0, 90.0, "deg");
-    const std::string follows =
-        sec->get_choice("follows", flight::kAngleNames[static_cast<int>(a.follows)], names);
+    const std::string follows = sec->get_choice("follows", flight::kAngleNames[static_cast<int>(a.follows)], names);
     a.follows = *flight::angle_from_name(follows);
     sec->finish();
   }
@@ -95,8 +92,7 @@ void read_flight(ConfigSection& f, Settings& s) {
     f.fail("ground_z_m", "is set but ground = false. Fix: remove one of them");
   }
   const bool ground = f.get_bool("ground", true);
-  p.ground_z_m = ground ? std::optional<double>(f.get_double("ground_z_m", 0.0, -1000.0, 1000.0, "m"))
-                        : std::nullopt;
+  p.ground_z_m = ground ? std::optional<double>(f.get_double("ground_z_m", 0.0, -1000.0, 1000.0, "m")) : std::nullopt;
   if (auto v = f.section("vortex")) {
     p.vortex_gain_n = v->get_double("gain_n", p.vortex_gain_n, 0.0, 10.0, "N");
     p.vortex_scale_m = v->get_vec3("scale_m", p.vortex_scale_m, 1e-3, 1e4, "m");
@@ -140,7 +136,8 @@ void read_target(ConfigSection& t, Settings& s) {
 
 bool valid_name(const std::string& n) {
   if (n.empty() || n.size() > 40) return false;
-  return std::all_of(n.begin(), n.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; });
+  return std::all_of(n.begin(), n.end(),
+                     [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; });
 }
 
 void read_buses(ConfigSection& top, Settings& s, const hal::BusBackendRegistry& backends) {
@@ -182,7 +179,8 @@ void read_joints(ConfigSection& top, Settings& s) {
     for (const auto& other : s.joints)
       if (other.name == js.name) j.fail("name", fmt::format("\"{}\" names two joints. Fix: rename one", js.name));
     const std::string angle = j.get_choice("angle", "", names);
-    if (angle.empty()) j.fail("angle", "is missing. Fix: name the maneuvering angle it follows, e.g. angle = \"gamma\"");
+    if (angle.empty())
+      j.fail("angle", "is missing. Fix: name the maneuvering angle it follows, e.g. angle = \"gamma\"");
     js.source = *flight::angle_from_name(angle);
     js.side = j.get_choice("side", "center", {"left", "right", "center"});
     js.sign = js.side == "right" ? -1.0 : 1.0;
@@ -191,7 +189,8 @@ void read_joints(ConfigSection& top, Settings& s) {
       j.fail("bus", "has no bus to go to. Fix: add a [[bus]] (e.g. name = \"servos\", type = \"sim\")");
     const std::string bus = j.get_string("bus", s.buses.front().name);
     const auto it = std::find_if(s.buses.begin(), s.buses.end(), [&](const BusSettings& b) { return b.name == bus; });
-    if (it == s.buses.end()) j.fail("bus", fmt::format("\"{}\" is not a [[bus]] name. Fix: use one of the buses' names", bus));
+    if (it == s.buses.end())
+      j.fail("bus", fmt::format("\"{}\" is not a [[bus]] name. Fix: use one of the buses' names", bus));
     js.bus = static_cast<int>(it - s.buses.begin());
     js.channel = static_cast<int>(j.get_int("channel", -1, -1, it->channels - 1));
     if (js.channel < 0) j.fail("channel", fmt::format("is missing. Fix: channel = 0 .. {}", it->channels - 1));
@@ -222,7 +221,8 @@ void read_safety(ConfigSection& f, Settings& s) {
   control::LoopParams& p = s.safety;
   p.bus_timeout_s = f.get_double("bus_timeout_s", p.bus_timeout_s, 0.001, 60.0, "s");
   p.stall_s = f.get_double("stall_s", p.stall_s, 0.001, 60.0, "s");
-  p.max_consecutive_overruns = static_cast<int>(f.get_int("max_consecutive_overruns", p.max_consecutive_overruns, 1, 100000));
+  p.max_consecutive_overruns =
+      static_cast<int>(f.get_int("max_consecutive_overruns", p.max_consecutive_overruns, 1, 100000));
   p.tracking_error_deg = f.get_double("tracking_error_deg", p.tracking_error_deg, 0.1, 360.0, "deg");
   p.tracking_timeout_s = f.get_double("tracking_timeout_s", p.tracking_timeout_s, 0.0, 60.0, "s");
   p.homing_fraction = f.get_double("homing_fraction", p.homing_fraction, 0.01, 1.0);
@@ -307,15 +307,20 @@ namespace {
 void check_config_file(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0)
-    throw ConfigError(path, 0, "", fmt::format("cannot read the config: {}. Fix: check the path", std::strerror(errno)));
+    throw ConfigError(path, 0, "",
+                      fmt::format("cannot read the config: {}. Fix: check the path", std::strerror(errno)));
   if (!S_ISREG(st.st_mode)) {
     const char* what = S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO" : "not a regular file";
-    throw ConfigError(path, 0, "", fmt::format("cannot read the config: it is {}. Fix: name a config file, e.g. "
-                                               "config/sim.toml", what));
+    throw ConfigError(path, 0, "",
+                      fmt::format("cannot read the config: it is {}. Fix: name a config file, e.g. "
+                                  "config/sim.toml",
+                                  what));
   }
   if (::access(path.c_str(), R_OK) != 0)
-    throw ConfigError(path, 0, "", fmt::format("cannot read the config: {}. Fix: check its permissions (papilio runs "
-                                               "as the user who reads it)", std::strerror(errno)));
+    throw ConfigError(path, 0, "",
+                      fmt::format("cannot read the config: {}. Fix: check its permissions (papilio runs "
+                                  "as the user who reads it)",
+                                  std::strerror(errno)));
 }
 }  // namespace
 
@@ -328,8 +333,8 @@ Settings load_settings(const std::string& path, const hal::BusBackendRegistry& b
     const int line = static_cast<int>(e.source().begin.line);
     if (line == 0)
       throw ConfigError(path, 0, "", fmt::format("cannot read the config: {}. Fix: check the path", e.description()));
-    throw ConfigError(path, line, "", fmt::format("not valid TOML: {}. Fix: correct the syntax on that line",
-                                                  e.description()));
+    throw ConfigError(path, line, "",
+                      fmt::format("not valid TOML: {}. Fix: correct the syntax on that line", e.description()));
   }
   Settings s;
   s.file = path;
@@ -389,8 +394,8 @@ Settings load_settings(const std::string& path, const hal::BusBackendRegistry& b
   s.calibration_file = cal.string();
   std::error_code ec;
   s.calibration_found = fs::exists(cal, ec);
-  s.calibration = s.calibration_found ? load_calibration(s.calibration_file, s.joints)
-                                      : load_calibration_defaults(s.joints);
+  s.calibration =
+      s.calibration_found ? load_calibration(s.calibration_file, s.joints) : load_calibration_defaults(s.joints);
   return s;
 }
 

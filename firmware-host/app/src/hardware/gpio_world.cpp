@@ -58,13 +58,13 @@ GpioWorld::GpioWorld(const GpioSettings& g, const hal::Clock& sim_clock, sim::Si
   if (g.backend != "gpiod") return;  // "none"
   if (!seam) seam = gp::make_libgpiod_seam();
   if (!seam)
-    throw std::runtime_error(fmt::format(
-        "{}: [gpio] backend = \"gpiod\", but this papilio was built without libgpiod. Fix: install it "
-        "(scripts/install-deps.sh installs libgpiod-dev) and rebuild, or use backend = \"sim\"",
-        g.file));
+    throw std::runtime_error(
+        fmt::format("{}: [gpio] backend = \"gpiod\", but this papilio was built without libgpiod. Fix: install it "
+                    "(scripts/install-deps.sh installs libgpiod-dev) and rebuild, or use backend = \"sim\"",
+                    g.file));
   if (!g.estop)
-    throw std::runtime_error(fmt::format("{}: [gpio] backend = \"gpiod\" needs [gpio.estop]. Fix: add it (docs/gpio.md)",
-                                         g.file));
+    throw std::runtime_error(
+        fmt::format("{}: [gpio] backend = \"gpiod\" needs [gpio.estop]. Fix: add it (docs/gpio.md)", g.file));
   bank_ = std::make_unique<gp::GpiodBank>(std::move(seam), g.consumer);
   const GpioLineSettings* current = nullptr;
   try {
@@ -126,7 +126,7 @@ std::vector<control::TriggerSpec> behaviours(const GpioSettings& g) {
 }  // namespace
 
 TriggerDriver::TriggerDriver(GpioWorld& gpio, flight::FlightModel& model, const Settings& s,
-                       std::optional<double> base_speed)
+                             std::optional<double> base_speed)
     : gpio_(gpio),
       model_(model),
       behaviour_(behaviours(s.gpio), s.gpio.rest, s.altitude_band_m, base_speed),

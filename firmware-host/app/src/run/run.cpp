@@ -14,13 +14,13 @@
 #include <cstring>
 #include <memory>
 
-#include "papilio/app/tools/plot.hpp"
-#include "papilio/app/run/service.hpp"
-#include "papilio/app/run/stop_signals.hpp"
 #include "papilio/app/hardware/gpio_world.hpp"
 #include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/service.hpp"
+#include "papilio/app/run/stop_signals.hpp"
 #include "papilio/app/run/telemetry.hpp"
 #include "papilio/app/run/trace.hpp"
+#include "papilio/app/tools/plot.hpp"
 #include "papilio/control/loop.hpp"
 
 namespace papilio::app {
@@ -34,7 +34,8 @@ class RunDriver final : public control::TickObserver {
   RunDriver(control::ControlLoop& loop, Hardware& world, const Settings& s, std::vector<SimEvent> events,
             std::optional<double> duration)
       : loop_(loop), world_(world), settings_(s), events_(std::move(events)), duration_(duration) {
-    std::stable_sort(events_.begin(), events_.end(), [](const SimEvent& a, const SimEvent& b) { return a.t_s < b.t_s; });
+    std::stable_sort(events_.begin(), events_.end(),
+                     [](const SimEvent& a, const SimEvent& b) { return a.t_s < b.t_s; });
   }
 
   void on_tick(const control::TickSample& s) override {
@@ -101,7 +102,8 @@ class RunDriver final : public control::TickObserver {
 void ask_for_realtime(const LoopSettings& l) {
   if (l.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
     spdlog::warn("papilio run: warning: cannot lock memory ({}); carrying on. Fix: run as a service with "
-                 "LimitMEMLOCK=infinity, or as root", std::strerror(errno));
+                 "LimitMEMLOCK=infinity, or as root",
+                 std::strerror(errno));
   if (l.realtime) {
     sched_param sp{};
     sp.sched_priority = l.rt_priority;
@@ -137,16 +139,18 @@ void print_summary(const Settings& s, const control::ControlLoop& loop, const Te
               static_cast<double>(arrivals) / static_cast<double>(std::max<std::size_t>(kp, 1)), per.c_str());
   std::printf("  altitude   %.2f .. %.2f m, band %.2f .. %.2f m, outside %.1f%% of the time\n", st.z_min, st.z_max,
               s.altitude_band_m[0], s.altitude_band_m[1], 100.0 * st.outside_band / std::max(1L, st.samples));
-  std::printf("  speed      mean %.2f m/s, max %.2f m/s, distance %.1f m\n", st.speed_sum / n, st.speed_max, st.distance);
-  std::printf("  flapping   mean %.1f Hz, stroke %.0f° peak to peak (the model's)\n", st.flap_sum / n, st.stroke_sum / n);
+  std::printf("  speed      mean %.2f m/s, max %.2f m/s, distance %.1f m\n", st.speed_sum / n, st.speed_max,
+              st.distance);
+  std::printf("  flapping   mean %.1f Hz, stroke %.0f° peak to peak (the model's)\n", st.flap_sum / n,
+              st.stroke_sum / n);
   if (!s.joints.empty()) {
     std::printf("  limiter    tempo x%.3f (min x%.3f), amplitude x%.3f (min x%.3f), guard clips %ld\n",
                 st.tempo_scale_sum / n, st.tempo_scale_min, st.amp_scale_sum / n, st.amp_scale_min, loop.guard_clips());
     std::printf("  tracking   |cmd - fb| while running, rms / max (deg):\n");
     for (std::size_t j = 0; j < s.joints.size(); ++j) {
       const long c = std::max(1L, st.err_count[j]);
-      std::printf("    %-18s %6.2f / %6.2f%s\n", s.joints[j].name.c_str(), std::sqrt(st.err_sq_sum[j] / c), st.err_max[j],
-                  st.err_count[j] == 0 ? "  (no feedback)" : "");
+      std::printf("    %-18s %6.2f / %6.2f%s\n", s.joints[j].name.c_str(), std::sqrt(st.err_sq_sum[j] / c),
+                  st.err_max[j], st.err_count[j] == 0 ? "  (no feedback)" : "");
     }
   }
   const auto& w = loop.work();
@@ -211,9 +215,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
       return 2;
     }
     if (e.action.rfind("trigger:", 0) == 0 &&
-        (settings.gpio.backend != "sim" ||
-         std::none_of(settings.gpio.triggers.begin(), settings.gpio.triggers.end(),
-                      [&](const auto& t) { return t.behaviour.name == name; }))) {
+        (settings.gpio.backend != "sim" || std::none_of(settings.gpio.triggers.begin(), settings.gpio.triggers.end(),
+                                                        [&](const auto& t) { return t.behaviour.name == name; }))) {
       spdlog::error("papilio run: --sim-event {}: no simulated [[gpio.trigger]] named \"{}\" in {}. Fix: add one "
                     "(docs/gpio.md) with [gpio] backend = \"sim\"",
                     e.action, name, settings.file);
@@ -264,7 +267,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
               std::string(flight::species_info(fp.species).name).c_str(), model.wings().triangle_count(),
               static_cast<unsigned long long>(fp.seed), settings.joints.size(), settings.buses.size(),
               settings.buses.size() == 1 ? "" : "es", 1.0 / settings.period_s(),
-              opt.fast ? "lockstep (--fast)" : "real time", speed ? fmt::format(", manual speed {:g}", *speed).c_str() : "");
+              opt.fast ? "lockstep (--fast)" : "real time",
+              speed ? fmt::format(", manual speed {:g}", *speed).c_str() : "");
   if (!world.gpio().banner().empty()) std::printf("  gpio       %s\n", world.gpio().banner().c_str());
   std::fflush(stdout);
 
@@ -281,7 +285,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   telemetry.set_hook(&service);
   // A reader that went away (`papilio run | head`): the run parks and ends, with its trace whole.
   telemetry.set_on_output_lost([&loop] { loop.request_stop(); });
-  RunDriver driver(loop, world, settings, opt.events, opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s);
+  RunDriver driver(loop, world, settings, opt.events,
+                   opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s);
   TriggerDriver triggers(world.gpio(), model, settings, speed);  // the visitors at [[gpio.trigger]]
   // In this order after each tick: the events and the duration, the triggers, the service, telemetry.
   control::TickObservers observers{&driver, &triggers, &service, &telemetry};
@@ -301,7 +306,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   service.finish();
   if (telemetry.output_lost())
     spdlog::warn("papilio run: standard output was closed (its reader went away): the sculpture was parked and the "
-                 "run ended at t = {:.2f} s", loop.sample().t_s);
+                 "run ended at t = {:.2f} s",
+                 loop.sample().t_s);
 
   int code = 0;
   if (trace) {
@@ -333,11 +339,12 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     code = 1;
   } else if (why == control::StopReason::tracking_lost) {
     const int j = std::max(0, loop.lost_joint());
-    spdlog::error("papilio run: controlled stop: joint \"{}\" was on average more than [safety] tracking_error_deg = "
-                  "{:g}° from its command over {:g} s (a stalled or unplugged servo, or frozen feedback). The sculpture was parked. "
-                  "Fix: check that servo and its linkage, then run again",
-                  settings.joints.empty() ? "?" : settings.joints[static_cast<std::size_t>(j)].name,
-                  settings.safety.tracking_error_deg, settings.safety.tracking_timeout_s);
+    spdlog::error(
+        "papilio run: controlled stop: joint \"{}\" was on average more than [safety] tracking_error_deg = "
+        "{:g}° from its command over {:g} s (a stalled or unplugged servo, or frozen feedback). The sculpture was parked. "
+        "Fix: check that servo and its linkage, then run again",
+        settings.joints.empty() ? "?" : settings.joints[static_cast<std::size_t>(j)].name,
+        settings.safety.tracking_error_deg, settings.safety.tracking_timeout_s);
     code = 1;
   } else if (why == control::StopReason::loop_stalled || why == control::StopReason::overruns) {
     spdlog::error("papilio run: controlled stop: the control loop {}. The sculpture was parked. Fix: lower the load on "
@@ -348,8 +355,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (code == 0 && !opt.plot_path.empty() && trace) {
     try {
       PlotOptions po;
-      po.title = fmt::format("papilio: {} flight, {:.0f} s", flight::species_info(fp.species).name,
-                             loop.sample().t_s);
+      po.title = fmt::format("papilio: {} flight, {:.0f} s", flight::species_info(fp.species).name, loop.sample().t_s);
       plot_trace(trace_path, opt.plot_path, po);
       std::printf("  plot       %s\n", opt.plot_path.c_str());
     } catch (const std::exception& e) {

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <signal.h>
+#include <toml++/toml.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -9,7 +10,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
-#include <toml++/toml.h>
 
 namespace papilio::app {
 
@@ -26,7 +26,8 @@ std::string uptime_text(double s) {
 }
 
 // The fix a person needs when no service answers.
-constexpr const char* kStartFix = "Fix: start it with `sudo systemctl start papilio`; `journalctl -u papilio` says why it stopped";
+constexpr const char* kStartFix =
+    "Fix: start it with `sudo systemctl start papilio`; `journalctl -u papilio` says why it stopped";
 
 }  // namespace
 
@@ -88,7 +89,8 @@ int print_status(const std::filesystem::path& path, std::int64_t now_unix) {
   }
   const auto pid = t["pid"].value_or<std::int64_t>(0);
   if (pid <= 0 || (kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
-    std::fprintf(stderr, "papilio status: no papilio service is running: %s was left by pid %lld, which has exited. %s\n",
+    std::fprintf(stderr,
+                 "papilio status: no papilio service is running: %s was left by pid %lld, which has exited. %s\n",
                  path.c_str(), static_cast<long long>(pid), kStartFix);
     return 1;
   }
@@ -96,14 +98,15 @@ int print_status(const std::filesystem::path& path, std::int64_t now_unix) {
   const auto f64 = [&](const char* key) { return t[key].value_or<double>(0.0); };
   const auto str = [&](const char* key) { return t[key].value_or<std::string>("?"); };
   const double period = f64("period_s");
-  std::printf("papilio status: %s, up %s (pid %lld, papilio %s)\n", str("state").c_str(), uptime_text(f64("uptime_s")).c_str(),
-              static_cast<long long>(pid), str("version").c_str());
+  std::printf("papilio status: %s, up %s (pid %lld, papilio %s)\n", str("state").c_str(),
+              uptime_text(f64("uptime_s")).c_str(), static_cast<long long>(pid), str("version").c_str());
   std::printf("  config      %s\n", str("config").c_str());
   std::printf("  supervisor  %s, stop reason %s, e-stops %lld\n", str("state").c_str(), str("stop_reason").c_str(),
               static_cast<long long>(i64("estops")));
-  std::printf("  loop        %lld ticks at %g Hz (%.1f s), %lld overruns, worst wake-up %.1f µs late, guard clips %lld\n",
-              static_cast<long long>(i64("ticks")), period > 0 ? 1.0 / period : 0.0, f64("loop_s"),
-              static_cast<long long>(i64("overruns")), f64("max_lateness_us"), static_cast<long long>(i64("guard_clips")));
+  std::printf(
+      "  loop        %lld ticks at %g Hz (%.1f s), %lld overruns, worst wake-up %.1f µs late, guard clips %lld\n",
+      static_cast<long long>(i64("ticks")), period > 0 ? 1.0 / period : 0.0, f64("loop_s"),
+      static_cast<long long>(i64("overruns")), f64("max_lateness_us"), static_cast<long long>(i64("guard_clips")));
   if (const toml::array* buses = t["bus"].as_array()) {
     for (const auto& node : *buses) {
       const toml::table* b = node.as_table();

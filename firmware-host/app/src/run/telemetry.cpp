@@ -29,7 +29,9 @@ Telemetry::Telemetry(const Settings& settings, TraceWriter* trace, bool lockstep
 
 Telemetry::~Telemetry() { finish(); }
 
-void Telemetry::start() { thread_ = std::thread([this] { thread_main(); }); }
+void Telemetry::start() {
+  thread_ = std::thread([this] { thread_main(); });
+}
 
 void Telemetry::finish() {
   if (!thread_.joinable()) return;
@@ -51,14 +53,16 @@ std::vector<SafetyNotice> safety_notices(const control::TickSample& before, cons
   std::vector<SafetyNotice> out;
   if (now.estops > before.estops) {
     const int n = now.estops - before.estops;
-    out.push_back({true, fmt::format("papilio run: e-stop{} at t = {:.2f} s: servo power cut. The sculpture stays still until "
-                                     "the e-stop is released and a reset is given ([gpio.reset], or SIGUSR2)",
-                                     n > 1 ? fmt::format(" ({} times)", n) : "", now.t_s)});
+    out.push_back(
+        {true, fmt::format("papilio run: e-stop{} at t = {:.2f} s: servo power cut. The sculpture stays still until "
+                           "the e-stop is released and a reset is given ([gpio.reset], or SIGUSR2)",
+                           n > 1 ? fmt::format(" ({} times)", n) : "", now.t_s)});
   }
   if (now.refused_resets > before.refused_resets)
-    out.push_back({true, fmt::format("papilio run: reset refused at t = {:.2f} s: the e-stop is still pressed. Fix: release "
-                                     "it, then give the reset again",
-                                     now.t_s)});
+    out.push_back({true,
+                   fmt::format("papilio run: reset refused at t = {:.2f} s: the e-stop is still pressed. Fix: release "
+                               "it, then give the reset again",
+                               now.t_s)});
   if (before.state == control::SafetyState::estop && now.state != control::SafetyState::estop)
     out.push_back({false, fmt::format("papilio run: e-stop reset at t = {:.2f} s: {}", now.t_s,
                                       now.power ? fmt::format("servo power on, {}", control::to_string(now.state))
@@ -146,7 +150,8 @@ void Telemetry::thread_main() {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
   }
-  if (status_ && have && !output_lost_.load()) print_status(tty_ ? "\r%s\033[K\n" : "%s\n", status_line(s, settings_, stats_));
+  if (status_ && have && !output_lost_.load())
+    print_status(tty_ ? "\r%s\033[K\n" : "%s\n", status_line(s, settings_, stats_));
 }
 
 bool Telemetry::print_status(const char* format, const std::string& line) {

@@ -22,8 +22,8 @@ std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& jo
     cols.push_back(j + "_cmd_deg");
     cols.push_back(j + "_fb_deg");
   }
-  for (const char* c : {"limit_amp_scale", "limit_tempo_scale", "keypoint", "heading_deg", "flap_hz", "flap_pp_deg",
-                        "state"})
+  for (const char* c :
+       {"limit_amp_scale", "limit_tempo_scale", "keypoint", "heading_deg", "flap_hz", "flap_pp_deg", "state"})
     cols.emplace_back(c);
   return cols;
 }

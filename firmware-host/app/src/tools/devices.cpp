@@ -38,9 +38,9 @@ int list_maestros() {
     if (!model) continue;
     ++n;
     const mm::ModelInfo& i = mm::info(*model);
-    std::printf("Maestro    %s (1ffb:%04x), serial %s, %d channels, USB bus %d device %d\n", std::string(i.name).c_str(),
-                d.product_id, d.serial_number.empty() ? "unreadable" : d.serial_number.c_str(), i.channels, d.bus,
-                d.address);
+    std::printf("Maestro    %s (1ffb:%04x), serial %s, %d channels, USB bus %d device %d\n",
+                std::string(i.name).c_str(), d.product_id,
+                d.serial_number.empty() ? "unreadable" : d.serial_number.c_str(), i.channels, d.bus, d.address);
     if (d.serial_number.empty())
       std::printf("           (no access to it: install packaging/udev/60-papilio-maestro.rules, docs/maestro.md)\n");
     else
@@ -62,8 +62,8 @@ int list_mcp2221() {
     ++n;
     std::string serial;
     for (const wchar_t* c = d->serial_number; c && *c; ++c) serial += static_cast<char>(*c < 128 ? *c : '?');
-    std::printf("MCP2221A   USB-I2C bridge (04d8:00dd), serial %s, %s\n", serial.empty() ? "unreadable" : serial.c_str(),
-                d->path ? d->path : "?");
+    std::printf("MCP2221A   USB-I2C bridge (04d8:00dd), serial %s, %s\n",
+                serial.empty() ? "unreadable" : serial.c_str(), d->path ? d->path : "?");
   }
   hid_free_enumeration(all);
   hid_exit();
@@ -82,7 +82,9 @@ int list_serial_ports() {
     const fs::path target = fs::weakly_canonical(entry.path(), ec);
     std::string what;
     if (name.find("Pololu") != std::string::npos && name.find("Maestro") != std::string::npos)
-      what = name.ends_with("-if00") ? " (a Maestro's command port: maestro-serial)" : name.ends_with("-if02") ? " (a Maestro's TTL port)" : "";
+      what = name.ends_with("-if00")   ? " (a Maestro's command port: maestro-serial)"
+             : name.ends_with("-if02") ? " (a Maestro's TTL port)"
+                                       : "";
     std::printf("serial     %s -> %s%s\n", entry.path().c_str(), target.c_str(), what.c_str());
   }
   return n;

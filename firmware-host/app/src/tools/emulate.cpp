@@ -11,8 +11,8 @@
 #include <memory>
 #include <optional>
 
-#include "papilio/app/commands.hpp"
 #include "papilio/app/cli/numbers.hpp"
+#include "papilio/app/commands.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/run/stop_signals.hpp"
 #include "papilio/hal/modbus/bus_config.hpp"
@@ -159,7 +159,8 @@ void register_emulate(CLI::App& app, int& exit_code) {
   auto* m = emulate->add_subcommand(
       "modbus", "A Modbus servo board (the generic profile of docs/modbus.md) over TCP or a serial line, with a "
                 "servo per channel, a communication watchdog and fault injection");
-  auto* tcp = m->add_option("--tcp", a->tcp, "Listen on HOST:PORT (port 0: any free port; the line printed says which)");
+  auto* tcp =
+      m->add_option("--tcp", a->tcp, "Listen on HOST:PORT (port 0: any free port; the line printed says which)");
   auto* rtu = m->add_option("--rtu", a->rtu, "Serve on this serial device (e.g. the other end of a pty pair)");
   tcp->excludes(rtu);
   m->add_option("--config,-c", a->config, "Take the boards (and TCP address) from this papilio config's Modbus bus")
@@ -170,7 +171,8 @@ void register_emulate(CLI::App& app, int& exit_code) {
   m->add_option("--channels", a->channels, "Channels per board, without --config (default 16)")
       ->check(whole_number(1, 32));
   m->add_option("--profile", a->profile, "Register-map profile, without --config (default generic)");
-  m->add_option("--baud", a->baud, "RTU: baud rate (default 115200, or the config's)")->check(whole_number(300, 4000000));
+  m->add_option("--baud", a->baud, "RTU: baud rate (default 115200, or the config's)")
+      ->check(whole_number(300, 4000000));
   m->add_option("--parity", a->parity, "RTU: none, even or odd (default even, or the config's)")
       ->check(CLI::IsMember({"none", "even", "odd"}));
   m->add_option("--data-bits", a->data_bits, "RTU: 7 or 8")->check(whole_number(7, 8));
@@ -181,7 +183,8 @@ void register_emulate(CLI::App& app, int& exit_code) {
   sim::ModbusFaults& f = a->faults;
   m->add_option("--drop-rate", f.drop_rate, "Fault: this fraction of requests is lost (no reply)")->check(rate);
   m->add_option("--delay-rate", f.delay_rate, "Fault: this fraction of replies comes --delay-ms late")->check(rate);
-  m->add_option("--delay-ms", a->delay_ms, "How late a delayed reply is (default 100)")->check(finite_number(0.0, 60000.0));
+  m->add_option("--delay-ms", a->delay_ms, "How late a delayed reply is (default 100)")
+      ->check(finite_number(0.0, 60000.0));
   m->add_option("--corrupt-rate", f.corrupt_rate, "Fault: this fraction of replies is damaged (RTU: bad CRC)")
       ->check(rate);
   m->add_option("--exception-rate", f.exception_rate, "Fault: this fraction of requests gets an exception reply")

@@ -7,8 +7,8 @@
 #include <cstdio>
 #include <memory>
 
-#include "papilio/app/commands.hpp"
 #include "papilio/app/cli/numbers.hpp"
+#include "papilio/app/commands.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/run/stop_signals.hpp"
 #include "papilio/hal/maestro/bus_config.hpp"
@@ -48,8 +48,10 @@ int run_maestro(const MaestroArgs& a) {
         break;
       }
     if (!found) {
-      std::fprintf(stderr, "papilio emulate maestro: %s has no Maestro [[bus]]%s. Fix: name a config with a maestro-serial bus\n",
-                   a.config.c_str(), a.bus.empty() ? "" : fmt::format(" named \"{}\"", a.bus).c_str());
+      std::fprintf(
+          stderr,
+          "papilio emulate maestro: %s has no Maestro [[bus]]%s. Fix: name a config with a maestro-serial bus\n",
+          a.config.c_str(), a.bus.empty() ? "" : fmt::format(" named \"{}\"", a.bus).c_str());
       return 2;
     }
     if (found->model) model = std::string(mm::info(*found->model).key);
@@ -60,7 +62,8 @@ int run_maestro(const MaestroArgs& a) {
   if (a.device_number >= 0) o.device.device_number = a.device_number;
   const auto m = mm::model_by_key(model);
   if (!m) {
-    std::fprintf(stderr, "papilio emulate maestro: --model %s: use one of %s\n", model.c_str(), mm::model_keys().c_str());
+    std::fprintf(stderr, "papilio emulate maestro: --model %s: use one of %s\n", model.c_str(),
+                 mm::model_keys().c_str());
     return 2;
   }
   o.model = *m;
@@ -102,7 +105,8 @@ void register_emulate_maestro(CLI::App& emulate, int& exit_code) {
   auto* tty = m->add_option("--tty", a->tty, "Serve on this existing tty instead (e.g. one end of a serial cable)");
   link->excludes(tty);
   m->add_option("--model", a->model, "micro6, mini12 (default), mini18 or mini24");
-  m->add_option("--config,-c", a->config, "Take the model, device number and serial timeout from this config's Maestro bus")
+  m->add_option("--config,-c", a->config,
+                "Take the model, device number and serial timeout from this config's Maestro bus")
       ->check(CLI::ExistingFile);
   m->add_option("--bus", a->bus, "The [[bus]] name in --config (default: its first Maestro bus)");
   m->add_option("--serial-timeout-ms", a->serial_timeout_ms,

@@ -1,5 +1,7 @@
 #include "papilio/app/tools/plot.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -17,8 +19,6 @@
 #include <string_view>
 #include <system_error>
 #include <vector>
-
-#include <fmt/format.h>
 
 #include "papilio/app/files/atomic_file.hpp"
 
@@ -139,8 +139,7 @@ Trace read_trace(const std::string& csv_path) {
       break;
     }
   }
-  if (!have_header)
-    throw std::runtime_error(fmt::format("plot: trace '{}' is empty (no header row)", csv_path));
+  if (!have_header) throw std::runtime_error(fmt::format("plot: trace '{}' is empty (no header row)", csv_path));
   std::string_view header = line;
   if (header.substr(0, 3) == "\xEF\xBB\xBF") header.remove_prefix(3);  // UTF-8 byte-order mark
 
@@ -149,8 +148,7 @@ Trace read_trace(const std::string& csv_path) {
   field_of.fill(-1);
   for (std::size_t pos = 0, field = 0;; ++field) {
     const std::size_t comma = header.find(',', pos);
-    const std::string_view name =
-        unquote(header.substr(pos, comma == std::string_view::npos ? comma : comma - pos));
+    const std::string_view name = unquote(header.substr(pos, comma == std::string_view::npos ? comma : comma - pos));
     role.push_back(-1);
     for (int c = 0; c < kColCount; ++c) {
       if (name == kColNames[c] && field_of[c] < 0) {
@@ -167,8 +165,8 @@ Trace read_trace(const std::string& csv_path) {
   if (!missing.empty()) {
     std::string list;
     for (const auto& m : missing) list += fmt::format("{}'{}'", list.empty() ? "" : ", ", m);
-    throw std::runtime_error(fmt::format("plot: trace '{}' lacks the column{} {} (header on line {})",
-                                         csv_path, missing.size() == 1 ? "" : "s", list, line_no));
+    throw std::runtime_error(fmt::format("plot: trace '{}' lacks the column{} {} (header on line {})", csv_path,
+                                         missing.size() == 1 ? "" : "s", list, line_no));
   }
   const int last_needed = *std::max_element(field_of.begin(), field_of.end());
 
@@ -205,8 +203,8 @@ Trace read_trace(const std::string& csv_path) {
     if (got < kColCount) {
       for (int c = 0; c < kColCount; ++c) {
         if (field_of[c] > field) {
-          throw std::runtime_error(fmt::format("plot: {}:{}: row has {} fields, no value for column '{}'",
-                                               csv_path, line_no, field + 1, kColNames[c]));
+          throw std::runtime_error(fmt::format("plot: {}:{}: row has {} fields, no value for column '{}'", csv_path,
+                                               line_no, field + 1, kColNames[c]));
         }
       }
     }
@@ -232,10 +230,8 @@ Trace read_trace(const std::string& csv_path) {
 
     const P3 target{v[kTargetX], v[kTargetY], v[kTargetZ]};
     if (!std::isnan(target[0]) && !std::isnan(target[1]) && !std::isnan(target[2]) &&
-        tr.keypoints.size() < kMaxKeypoints &&
-        (tr.keypoints.empty() || !same_point(tr.keypoints.back(), target)) &&
-        std::none_of(tr.keypoints.begin(), tr.keypoints.end(),
-                     [&](const P3& k) { return same_point(k, target); })) {
+        tr.keypoints.size() < kMaxKeypoints && (tr.keypoints.empty() || !same_point(tr.keypoints.back(), target)) &&
+        std::none_of(tr.keypoints.begin(), tr.keypoints.end(), [&](const P3& k) { return same_point(k, target); })) {
       tr.keypoints.push_back(target);
     }
 
@@ -245,8 +241,8 @@ Trace read_trace(const std::string& csv_path) {
   }
   if (in.bad()) throw std::runtime_error(fmt::format("plot: error reading trace '{}'", csv_path));
   if (tr.rows < 2) {
-    throw std::runtime_error(fmt::format("plot: trace '{}' has {} data row{}; need at least 2", csv_path,
-                                         tr.rows, tr.rows == 1 ? "" : "s"));
+    throw std::runtime_error(fmt::format("plot: trace '{}' has {} data row{}; need at least 2", csv_path, tr.rows,
+                                         tr.rows == 1 ? "" : "s"));
   }
   if (!last_pos_kept) tr.path.push_back(last_pos);
   return tr;
@@ -349,21 +345,11 @@ std::string esc(std::string_view s) {
   out.reserve(s.size());
   for (const char c : s) {
     switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&apos;";
-        break;
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      case '\'': out += "&apos;"; break;
       default:
         // Control characters other than tab/newline are not allowed in XML 1.0.
         if (static_cast<unsigned char>(c) < 0x20 && c != '\t' && c != '\n') {
@@ -404,8 +390,7 @@ struct Ticks {
 Ticks ticks_with_step(double lo, double hi, double step) {
   Ticks t;
   t.step = step;
-  for (double k = std::ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1.0)
-    t.values.push_back(k * step);
+  for (double k = std::ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1.0) t.values.push_back(k * step);
   return t;
 }
 
@@ -455,48 +440,44 @@ void draw_axes(Svg& svg, const Rect& r, const Axis& x, const Axis& y) {
   svg.add("<g class=\"axes\" font-size=\"12\" fill=\"{}\">\n", kInk);
   for (const double v : x.ticks) {
     const double px = x.scale(v);
-    svg.add("<line x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" stroke=\"{3}\"/>\n", px, r.y,
-            r.y + r.h, kGrid);
+    svg.add("<line x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" stroke=\"{3}\"/>\n", px, r.y, r.y + r.h,
+            kGrid);
   }
   for (const double v : y.ticks) {
     const double py = y.scale(v);
-    svg.add("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"{3}\"/>\n", py, r.x,
-            r.x + r.w, kGrid);
+    svg.add("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"{3}\"/>\n", py, r.x, r.x + r.w,
+            kGrid);
   }
-  svg.add(
-      "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\" fill=\"none\" stroke=\"{}\"/>\n",
-      r.x, r.y, r.w, r.h, kInk);
+  svg.add("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\" fill=\"none\" stroke=\"{}\"/>\n", r.x,
+          r.y, r.w, r.h, kInk);
   for (std::size_t i = 0; i < x.ticks.size(); ++i) {
     const double px = x.scale(x.ticks[i]);
-    svg.add("<line x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" stroke=\"{3}\"/>\n", px,
-            r.y + r.h, r.y + r.h + 5, kInk);
+    svg.add("<line x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" stroke=\"{3}\"/>\n", px, r.y + r.h,
+            r.y + r.h + 5, kInk);
     svg.add("<text class=\"tick-label x\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\">{}</text>\n", px,
             r.y + r.h + 19, esc(x.labels[i]));
   }
   for (std::size_t i = 0; i < y.ticks.size(); ++i) {
     const double py = y.scale(y.ticks[i]);
-    svg.add("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"{3}\"/>\n", py,
-            r.x - 5, r.x, kInk);
-    svg.add("<text class=\"tick-label y\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"end\">{}</text>\n", r.x - 8,
-            py + 4, esc(y.labels[i]));
+    svg.add("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"{3}\"/>\n", py, r.x - 5, r.x,
+            kInk);
+    svg.add("<text class=\"tick-label y\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"end\">{}</text>\n", r.x - 8, py + 4,
+            esc(y.labels[i]));
   }
-  svg.add(
-      "<text class=\"axis-label\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" "
-      "font-size=\"13\">{}</text>\n",
-      r.x + r.w / 2, r.y + r.h + 40, esc(x.title));
+  svg.add("<text class=\"axis-label\" x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" "
+          "font-size=\"13\">{}</text>\n",
+          r.x + r.w / 2, r.y + r.h + 40, esc(x.title));
   const double ly = r.y + r.h / 2;
   const double lx = r.x - 52;
-  svg.add(
-      "<text class=\"axis-label\" x=\"{0:.1f}\" y=\"{1:.1f}\" text-anchor=\"middle\" font-size=\"13\" "
-      "transform=\"rotate(-90 {0:.1f} {1:.1f})\">{2}</text>\n",
-      lx, ly, esc(y.title));
+  svg.add("<text class=\"axis-label\" x=\"{0:.1f}\" y=\"{1:.1f}\" text-anchor=\"middle\" font-size=\"13\" "
+          "transform=\"rotate(-90 {0:.1f} {1:.1f})\">{2}</text>\n",
+          lx, ly, esc(y.title));
   svg.add("</g>\n");
 }
 
 void clip_rect(Svg& svg, std::string_view id, const Rect& r) {
-  svg.add(
-      "<clipPath id=\"{}\"><rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\"/></clipPath>\n",
-      id, r.x, r.y, r.w, r.h);
+  svg.add("<clipPath id=\"{}\"><rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\"/></clipPath>\n", id,
+          r.x, r.y, r.w, r.h);
 }
 
 /// A smooth path through equally spaced samples: a cubic Hermite spline written as Bézier segments.
@@ -525,10 +506,9 @@ std::string smooth_path(const std::vector<std::array<double, 2>>& p) {
 }
 
 void panel_title(Svg& svg, double x, double y, std::string_view text) {
-  svg.add(
-      "<text class=\"panel-title\" x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"15\" font-weight=\"bold\" "
-      "fill=\"{}\">{}</text>\n",
-      x, y, kInk, esc(text));
+  svg.add("<text class=\"panel-title\" x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"15\" font-weight=\"bold\" "
+          "fill=\"{}\">{}</text>\n",
+          x, y, kInk, esc(text));
 }
 
 void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) {
@@ -581,8 +561,7 @@ void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) 
     x_axis = {sx, xt, {}, "cycle phase (°), 0° = top of the stroke (maximum of θγ)"};
     for (const double v : xt) x_axis.labels.push_back(fmt::format("{:.0f}", v));
   } else {
-    x_axis =
-        make_axis(sx, nice_ticks(0.0, x_end, r.w / 90.0), fmt::format("time since t = {:.3f} s (s)", w.t0));
+    x_axis = make_axis(sx, nice_ticks(0.0, x_end, r.w / 90.0), fmt::format("time since t = {:.3f} s (s)", w.t0));
   }
   const Axis y_axis = make_axis(sy, yt, "angle (°)");
 
@@ -597,8 +576,7 @@ void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) 
                         whole ? fmt::format("{:.0f}", w.cycles) : fmt::format("{:.2f}", w.cycles),
                         std::abs(w.cycles - 1.0) < 1e-9 ? "" : "s", w.t0, w.t1, w.frequency_hz);
   } else {
-    title =
-        fmt::format("Maneuvering angles, last {:.2f} s (t = {:.3f}–{:.3f} s): no flapping", span, w.t0, w.t1);
+    title = fmt::format("Maneuvering angles, last {:.2f} s (t = {:.3f}–{:.3f} s): no flapping", span, w.t0, w.t1);
   }
   panel_title(svg, r.x, panel.y + 16, title);
   draw_axes(svg, r, x_axis, y_axis);
@@ -606,11 +584,10 @@ void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) 
   if (w.flapping) {  // cycle boundaries
     for (int c = 1; c < static_cast<int>(std::ceil(w.cycles - 1e-9)); ++c) {
       const double px = sx(360.0 * c);
-      svg.add(
-          "<line class=\"cycle-boundary\" x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" "
-          "stroke=\"#888\" "
-          "stroke-dasharray=\"5 4\"/>\n",
-          px, r.y, r.y + r.h);
+      svg.add("<line class=\"cycle-boundary\" x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" "
+              "stroke=\"#888\" "
+              "stroke-dasharray=\"5 4\"/>\n",
+              px, r.y, r.y + r.h);
     }
   }
 
@@ -629,14 +606,12 @@ void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) 
   double ly = r.y + 14;
   svg.add("<g id=\"legend\" font-size=\"14\" fill=\"{}\">\n", kInk);
   for (int a = 0; a < kAngleCount; ++a) {
-    svg.add(
-        "<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" "
-        "stroke-width=\"2.5\"/>\n",
-        lx, ly - 4, lx + 26, ly - 4, kAngles[a].colour);
-    svg.add(
-        "<text class=\"legend-entry\" x=\"{:.1f}\" y=\"{:.1f}\">θ<tspan font-size=\"10\" dy=\"4\">{}</tspan>"
-        "<tspan dy=\"-4\" dx=\"5\">{}</tspan></text>\n",
-        lx + 34, ly, kAngles[a].symbol, esc(kAngles[a].name));
+    svg.add("<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" "
+            "stroke-width=\"2.5\"/>\n",
+            lx, ly - 4, lx + 26, ly - 4, kAngles[a].colour);
+    svg.add("<text class=\"legend-entry\" x=\"{:.1f}\" y=\"{:.1f}\">θ<tspan font-size=\"10\" dy=\"4\">{}</tspan>"
+            "<tspan dy=\"-4\" dx=\"5\">{}</tspan></text>\n",
+            lx + 34, ly, kAngles[a].symbol, esc(kAngles[a].name));
     ly += 24;
   }
   svg.add("</g>\n</g>\n");
@@ -688,14 +663,12 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel) {
     svg.add("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"5\" fill=\"#2ca02c\" stroke=\"white\"/>\n", lx, ty - 4);
     svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">start</text>\n", lx + 9, ty);
     lx += 55;
-    svg.add(
-        "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"10\" fill=\"#d62728\" stroke=\"white\"/>\n",
-        lx - 5, ty - 9);
+    svg.add("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"10\" fill=\"#d62728\" stroke=\"white\"/>\n", lx - 5,
+            ty - 9);
     svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">end</text>\n", lx + 9, ty);
     lx += 48;
-    svg.add(
-        "<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"7\" fill=\"white\" stroke=\"{}\" stroke-width=\"1.2\"/>\n",
-        lx, ty - 4, kInk);
+    svg.add("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"7\" fill=\"white\" stroke=\"{}\" stroke-width=\"1.2\"/>\n", lx,
+            ty - 4, kInk);
     svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"9\" text-anchor=\"middle\">n</text>\n", lx, ty - 1);
     svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">keypoint n</text>\n", lx + 11, ty);
     svg.add("</g>\n");
@@ -705,44 +678,39 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel) {
 
   svg.add("<g clip-path=\"url(#clip-{})\">\n", id);
   if (view == View::kSide && sy.d0 < 0.0 && sy.d1 > 0.0) {  // the ground
-    svg.add(
-        "<line class=\"ground\" x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" "
-        "stroke=\"#8c6d46\" "
-        "stroke-width=\"1.5\" stroke-dasharray=\"8 4\"/>\n",
-        r.x, sy(0.0), r.x + r.w);
-    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"11\" fill=\"#8c6d46\">ground z = 0</text>\n",
-            r.x + 6, sy(0.0) - 5);
+    svg.add("<line class=\"ground\" x1=\"{0:.1f}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" "
+            "stroke=\"#8c6d46\" "
+            "stroke-width=\"1.5\" stroke-dasharray=\"8 4\"/>\n",
+            r.x, sy(0.0), r.x + r.w);
+    svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"11\" fill=\"#8c6d46\">ground z = 0</text>\n", r.x + 6,
+            sy(0.0) - 5);
   }
   std::string d;
   auto out = std::back_inserter(d);
   for (std::size_t i = 0; i < tr.path.size(); ++i)
     fmt::format_to(out, "{}{:.1f},{:.1f}", i == 0 ? "M" : " L", sx(tr.path[i][0]), sy(tr.path[i][vk]));
-  svg.add(
-      "<path class=\"trajectory\" fill=\"none\" stroke=\"#3b6ea8\" stroke-width=\"1.4\" "
-      "stroke-linejoin=\"round\" "
-      "stroke-linecap=\"round\" stroke-opacity=\"0.9\" d=\"{}\"/>\n",
-      d);
+  svg.add("<path class=\"trajectory\" fill=\"none\" stroke=\"#3b6ea8\" stroke-width=\"1.4\" "
+          "stroke-linejoin=\"round\" "
+          "stroke-linecap=\"round\" stroke-opacity=\"0.9\" d=\"{}\"/>\n",
+          d);
   for (std::size_t k = 0; k < tr.keypoints.size(); ++k) {
     const double px = sx(tr.keypoints[k][0]), py = sy(tr.keypoints[k][vk]);
-    svg.add(
-        "<g class=\"keypoint\"><circle cx=\"{0:.1f}\" cy=\"{1:.1f}\" r=\"10\" fill=\"white\" "
-        "fill-opacity=\"0.9\" "
-        "stroke=\"{3}\" stroke-width=\"1.5\"/><text x=\"{0:.1f}\" y=\"{2:.1f}\" font-size=\"11\" "
-        "font-weight=\"bold\" "
-        "text-anchor=\"middle\" fill=\"{3}\">{4}</text></g>\n",
-        px, py, py + 4, kInk, k + 1);
+    svg.add("<g class=\"keypoint\"><circle cx=\"{0:.1f}\" cy=\"{1:.1f}\" r=\"10\" fill=\"white\" "
+            "fill-opacity=\"0.9\" "
+            "stroke=\"{3}\" stroke-width=\"1.5\"/><text x=\"{0:.1f}\" y=\"{2:.1f}\" font-size=\"11\" "
+            "font-weight=\"bold\" "
+            "text-anchor=\"middle\" fill=\"{3}\">{4}</text></g>\n",
+            px, py, py + 4, kInk, k + 1);
   }
   const P3& a = tr.path.front();
   const P3& b = tr.path.back();
-  svg.add(
-      "<circle class=\"start\" cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"6\" fill=\"#2ca02c\" stroke=\"white\" "
-      "stroke-width=\"1.5\"/>\n",
-      sx(a[0]), sy(a[vk]));
-  svg.add(
-      "<rect class=\"end\" x=\"{:.1f}\" y=\"{:.1f}\" width=\"11\" height=\"11\" fill=\"#d62728\" "
-      "stroke=\"white\" "
-      "stroke-width=\"1.5\"/>\n",
-      sx(b[0]) - 5.5, sy(b[vk]) - 5.5);
+  svg.add("<circle class=\"start\" cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"6\" fill=\"#2ca02c\" stroke=\"white\" "
+          "stroke-width=\"1.5\"/>\n",
+          sx(a[0]), sy(a[vk]));
+  svg.add("<rect class=\"end\" x=\"{:.1f}\" y=\"{:.1f}\" width=\"11\" height=\"11\" fill=\"#d62728\" "
+          "stroke=\"white\" "
+          "stroke-width=\"1.5\"/>\n",
+          sx(b[0]) - 5.5, sy(b[vk]) - 5.5);
   svg.add("</g>\n</g>\n");
 }
 
@@ -753,25 +721,21 @@ std::string render(const Trace& tr, const Window& w, const std::string& title, c
   const double W = std::round(o.width_px / zoom), H = std::round(o.height_px / zoom);
   Svg svg;
   svg.add("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-  svg.add(
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} "
-      "{}\" "
-      "font-family=\"{}\">\n",
-      o.width_px, o.height_px, W, H, kFont);
+  svg.add("<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} "
+          "{}\" "
+          "font-family=\"{}\">\n",
+          o.width_px, o.height_px, W, H, kFont);
   svg.add("<title>{}</title>\n", esc(title));
   svg.add("<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
-  svg.add(
-      "<text class=\"title\" x=\"{:.1f}\" y=\"30\" font-size=\"20\" font-weight=\"bold\" "
-      "text-anchor=\"middle\" "
-      "fill=\"{}\">{}</text>\n",
-      W / 2, kInk, esc(title));
+  svg.add("<text class=\"title\" x=\"{:.1f}\" y=\"30\" font-size=\"20\" font-weight=\"bold\" "
+          "text-anchor=\"middle\" "
+          "fill=\"{}\">{}</text>\n",
+          W / 2, kInk, esc(title));
   const double duration = tr.t_last - tr.t_first;
   const double dt_ms = 1e3 * duration / static_cast<double>(tr.rows - 1);
-  svg.add(
-      "<text class=\"subtitle\" x=\"{:.1f}\" y=\"52\" font-size=\"13\" text-anchor=\"middle\" fill=\"#555\">"
-      "{} rows, {:.2f} s at Δt = {:.3g} ms; max speed {:.2f} m/s; {} keypoint{}</text>\n",
-      W / 2, tr.rows, duration, dt_ms, tr.max_speed, tr.keypoints.size(),
-      tr.keypoints.size() == 1 ? "" : "s");
+  svg.add("<text class=\"subtitle\" x=\"{:.1f}\" y=\"52\" font-size=\"13\" text-anchor=\"middle\" fill=\"#555\">"
+          "{} rows, {:.2f} s at Δt = {:.3g} ms; max speed {:.2f} m/s; {} keypoint{}</text>\n",
+          W / 2, tr.rows, duration, dt_ms, tr.max_speed, tr.keypoints.size(), tr.keypoints.size() == 1 ? "" : "s");
 
   const double top = 64;
   const double avail = H - top;

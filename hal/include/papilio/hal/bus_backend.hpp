@@ -37,9 +37,9 @@ class BusBackendConfig {
 
 /// What a factory gets besides the bus's own settings.
 struct BusContext {
-  const Clock& loop_clock;        ///< the control loop's clock: virtual in lockstep (--fast)
-  const Clock& sim_time;          ///< the simulated hardware's timeline, which the sim bus steps on
-  const DigitalOut* sim_relay;    ///< the simulated power relay a sim bus obeys; null without one
+  const Clock& loop_clock;      ///< the control loop's clock: virtual in lockstep (--fast)
+  const Clock& sim_time;        ///< the simulated hardware's timeline, which the sim bus steps on
+  const DigitalOut* sim_relay;  ///< the simulated power relay a sim bus obeys; null without one
 };
 
 /// One [[bus]] type.

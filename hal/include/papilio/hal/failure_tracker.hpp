@@ -49,7 +49,8 @@ class FailureTracker {
     const std::int64_t since = failing_since_ns_.load(std::memory_order_acquire);
     h.failing_for_ns = since != 0 ? now_ns - since : 0;
     const std::int64_t started = request_start_ns_.load(std::memory_order_acquire);
-    if (started != 0 && now_ns - started > stuck_after_ns_) h.failing_for_ns = std::max(h.failing_for_ns, now_ns - started);
+    if (started != 0 && now_ns - started > stuck_after_ns_)
+      h.failing_for_ns = std::max(h.failing_for_ns, now_ns - started);
   }
 
  private:

@@ -15,7 +15,7 @@ inline constexpr int kMaxChannels = 32;
 
 /// One tick's targets: a pulse width per channel, in microseconds.
 struct ServoFrame {
-  int count = 0;                           ///< channels used, from 0
+  int count = 0;  ///< channels used, from 0
   std::array<double, kMaxChannels> pulse_us{};
 };
 
@@ -34,7 +34,7 @@ struct ServoCapabilities {
   double pulse_resolution_us = 1.0;  ///< smallest step the device resolves
   double max_update_hz = 50.0;       ///< highest rate at which a new frame is useful
   bool has_feedback = false;
-  bool has_watchdog = false;         ///< the device fails safe by itself when frames stop
+  bool has_watchdog = false;  ///< the device fails safe by itself when frames stop
 };
 
 /// Fault counters by kind, and how long the bus has been failing.
@@ -44,9 +44,9 @@ struct BusHealth {
   std::uint64_t io_errors = 0;
   std::uint64_t protocol_errors = 0;
   std::uint64_t reconnects = 0;
-  std::uint64_t dropped_frames = 0;   ///< frames replaced in the mailbox before they were sent
+  std::uint64_t dropped_frames = 0;  ///< frames replaced in the mailbox before they were sent
   std::uint32_t consecutive_failures = 0;
-  std::int64_t failing_for_ns = 0;    ///< 0 while healthy
+  std::int64_t failing_for_ns = 0;  ///< 0 while healthy
 };
 
 class ServoBus {

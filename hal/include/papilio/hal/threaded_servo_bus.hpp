@@ -206,9 +206,9 @@ class ThreadedServoBus : public ServoBus {
   const std::int64_t reconnect_min_ns_;
   const std::int64_t reconnect_max_ns_;
   std::string open_error_;
-  Counters counters_;            // bus thread and loop: atomics
-  FailureTracker failures_;      // bus thread and loop: atomics
-  LimitedWarnings<WarningSlot> warnings_;  // bus thread, and open()
+  Counters counters_;                        // bus thread and loop: atomics
+  FailureTracker failures_;                  // bus thread and loop: atomics
+  LimitedWarnings<WarningSlot> warnings_;    // bus thread, and open()
   LatestMailbox<StampedFeedback> feedback_;  // the bus thread publishes, read() takes
   StampedFeedback last_feedback_{};          // read()'s copy (the loop's)
 

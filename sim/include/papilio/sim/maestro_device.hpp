@@ -40,9 +40,9 @@ struct MaestroDeviceStats {
 
 /// The outcome of one control transfer.
 struct ControlResult {
-  bool stall = false;                 ///< the device refused it (unknown request, bad index)
+  bool stall = false;  ///< the device refused it (unknown request, bad index)
   std::array<std::uint8_t, 256> data{};
-  std::size_t length = 0;             ///< IN: bytes to return (never more than wLength)
+  std::size_t length = 0;  ///< IN: bytes to return (never more than wLength)
 };
 
 class MaestroDevice {
@@ -105,8 +105,8 @@ class MaestroDevice {
   // The serial parser: the command being assembled (compact form; a Pololu packet is rewritten).
   std::array<std::uint8_t, 260> packet_{};  // the longest: 0x9F with a 7-bit count
   std::size_t packet_len_ = 0;
-  int pololu_stage_ = 0;      // 0: none, 1: 0xAA seen (want device), 2: device seen (want command)
-  bool for_us_ = true;        // a Pololu packet addressed to another device is parsed but ignored
+  int pololu_stage_ = 0;  // 0: none, 1: 0xAA seen (want device), 2: device seen (want command)
+  bool for_us_ = true;    // a Pololu packet addressed to another device is parsed but ignored
   MaestroDeviceStats stats_;
 };
 

@@ -16,9 +16,9 @@ namespace papilio::sim {
 struct MaestroSerialEmulatorOptions {
   hal::maestro::Model model = hal::maestro::Model::mini12;
   MaestroDeviceOptions device{};
-  std::string tty;             ///< serve on this tty; empty: a new pty
-  std::string link;            ///< pty: a symlink to its slave here (replaced if it exists)
-  double error_at_s = -1.0;    ///< raise `error_bits` this long after the first command (-1: never)
+  std::string tty;           ///< serve on this tty; empty: a new pty
+  std::string link;          ///< pty: a symlink to its slave here (replaced if it exists)
+  double error_at_s = -1.0;  ///< raise `error_bits` this long after the first command (-1: never)
   std::uint16_t error_bits = hal::maestro::error::serial_signal;
   std::function<void(const std::string&)> log;  ///< messages; default: stderr
 };

@@ -69,19 +69,19 @@ inline constexpr std::uint8_t kSpeedNotSet = 0x21;        ///< reply byte 3: tra
 
 // Reply byte 1.
 inline constexpr std::uint8_t kOk = 0x00;
-inline constexpr std::uint8_t kBusy = 0x01;           ///< I2C engine busy, command not completed
-inline constexpr std::uint8_t kGetDataError = 0x41;   ///< Get I2C Data: error reading the engine's data
+inline constexpr std::uint8_t kBusy = 0x01;              ///< I2C engine busy, command not completed
+inline constexpr std::uint8_t kGetDataError = 0x41;      ///< Get I2C Data: error reading the engine's data
 inline constexpr std::uint8_t kGetDataErrorCount = 127;  ///< Get I2C Data byte 3 on error
 
 // Status reply byte indices (Table 3-2).
-inline constexpr std::size_t kStatusState = 8;          ///< internal I2C state machine value
-inline constexpr std::size_t kStatusRequestedLo = 9;    ///< requested transfer length, 16 bits LE
-inline constexpr std::size_t kStatusTransferredLo = 11; ///< bytes already transferred, 16 bits LE
-inline constexpr std::size_t kStatusBufferCount = 13;   ///< internal data buffer counter
-inline constexpr std::size_t kStatusDivider = 14;       ///< current speed divider
-inline constexpr std::size_t kStatusTimeout = 15;       ///< current I2C timeout value
-inline constexpr std::size_t kStatusAddressLo = 16;     ///< address being used, 16 bits LE
-inline constexpr std::size_t kStatusAck = 20;           ///< bit 6 set: the target did not acknowledge
+inline constexpr std::size_t kStatusState = 8;           ///< internal I2C state machine value
+inline constexpr std::size_t kStatusRequestedLo = 9;     ///< requested transfer length, 16 bits LE
+inline constexpr std::size_t kStatusTransferredLo = 11;  ///< bytes already transferred, 16 bits LE
+inline constexpr std::size_t kStatusBufferCount = 13;    ///< internal data buffer counter
+inline constexpr std::size_t kStatusDivider = 14;        ///< current speed divider
+inline constexpr std::size_t kStatusTimeout = 15;        ///< current I2C timeout value
+inline constexpr std::size_t kStatusAddressLo = 16;      ///< address being used, 16 bits LE
+inline constexpr std::size_t kStatusAck = 20;            ///< bit 6 set: the target did not acknowledge
 inline constexpr std::uint8_t kAckFailMask = 0x40;
 inline constexpr std::size_t kStatusScl = 22;
 inline constexpr std::size_t kStatusSda = 23;
@@ -108,12 +108,12 @@ bool is_timeout_state(std::uint8_t state);
 
 /// What the model counts, for tests.
 struct Mcp2221Stats {
-  std::uint64_t reports = 0;         ///< output reports handled
-  std::uint64_t busy_replies = 0;    ///< commands answered "engine busy"
-  std::uint64_t transfers_ok = 0;    ///< transfers that ended with a STOP (or held the bus as asked)
-  std::uint64_t nacks = 0;           ///< transfers whose address (or a data byte) was not acknowledged
-  std::uint64_t timeouts = 0;        ///< transfers that ended in a timeout state
-  std::uint64_t cancels = 0;         ///< cancel sub-commands that found something to cancel
+  std::uint64_t reports = 0;       ///< output reports handled
+  std::uint64_t busy_replies = 0;  ///< commands answered "engine busy"
+  std::uint64_t transfers_ok = 0;  ///< transfers that ended with a STOP (or held the bus as asked)
+  std::uint64_t nacks = 0;         ///< transfers whose address (or a data byte) was not acknowledged
+  std::uint64_t timeouts = 0;      ///< transfers that ended in a timeout state
+  std::uint64_t cancels = 0;       ///< cancel sub-commands that found something to cancel
   std::uint64_t speed_changes = 0;
 };
 
@@ -173,7 +173,7 @@ class Mcp2221Model {
   Phase phase_ = Phase::idle;
   std::uint8_t state_ = mcp2221::kStateIdle;
   bool ack_failed_ = false;
-  std::uint8_t command_ = 0;          ///< the command of the transfer in progress
+  std::uint8_t command_ = 0;  ///< the command of the transfer in progress
   std::uint8_t address8_ = 0;
   std::uint16_t requested_ = 0;
   std::uint16_t transferred_ = 0;

@@ -21,8 +21,8 @@ namespace papilio::sim {
 /// What goes wrong, and when. Times count from the first request the emulator receives, so a test
 /// is independent of how long its processes took to start.
 struct ModbusFaults {
-  double drop_rate = 0.0;        ///< a request is lost: never applied, never answered
-  double delay_rate = 0.0;       ///< the reply comes `delay_s` late
+  double drop_rate = 0.0;   ///< a request is lost: never applied, never answered
+  double delay_rate = 0.0;  ///< the reply comes `delay_s` late
   double delay_s = 0.1;
   double corrupt_rate = 0.0;     ///< the reply is damaged on the way (RTU: its CRC fails; TCP: its transaction id)
   double exception_rate = 0.0;   ///< the board answers with exception `exception_code` and does nothing
@@ -30,21 +30,21 @@ struct ModbusFaults {
   double garbage_rate = 0.0;     ///< random bytes instead of the reply (the request was applied)
   double disconnect_rate = 0.0;  ///< TCP: the board drops the connection instead of answering
   std::uint64_t seed = 1;
-  double from_s = 0.0;           ///< random faults only from this time ...
-  double until_s = 1e300;        ///< ... until this one
-  long max_each = -1;            ///< at most this many faults of each kind (-1: no limit)
-  double silent_at_s = -1.0;     ///< from this time the board answers nothing ...
-  double silent_for_s = 0.0;     ///< ... for this long (requests are ignored, not applied)
+  double from_s = 0.0;        ///< random faults only from this time ...
+  double until_s = 1e300;     ///< ... until this one
+  long max_each = -1;         ///< at most this many faults of each kind (-1: no limit)
+  double silent_at_s = -1.0;  ///< from this time the board answers nothing ...
+  double silent_for_s = 0.0;  ///< ... for this long (requests are ignored, not applied)
 };
 
 struct ModbusEmulatorOptions {
   hal::modbus::Transport transport = hal::modbus::Transport::tcp;
-  std::string host = "127.0.0.1";  ///< TCP: the address to listen on
-  int port = 1502;                 ///< TCP: 0 picks a free port (see port())
-  hal::modbus::RtuSettings rtu;    ///< RTU: the serial line
+  std::string host = "127.0.0.1";           ///< TCP: the address to listen on
+  int port = 1502;                          ///< TCP: 0 picks a free port (see port())
+  hal::modbus::RtuSettings rtu;             ///< RTU: the serial line
   std::vector<hal::modbus::Driver> boards;  ///< one per unit id (RTU: exactly one)
   ServoPlantParams plant{};
-  double start_us = 1500.0;        ///< where every horn sits at power-up
+  double start_us = 1500.0;  ///< where every horn sits at power-up
   ModbusFaults faults;
   std::function<void(const std::string&)> log;  ///< messages; default: stderr
 };

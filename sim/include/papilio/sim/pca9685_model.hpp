@@ -34,7 +34,7 @@ inline constexpr std::uint8_t kMode1 = 0x00;
 inline constexpr std::uint8_t kMode2 = 0x01;
 inline constexpr std::uint8_t kSubAdr1 = 0x02;
 inline constexpr std::uint8_t kAllCallAdr = 0x05;
-inline constexpr std::uint8_t kLed0OnL = 0x06;   ///< LEDn_ON_L at kLed0OnL + 4n, then ON_H, OFF_L, OFF_H
+inline constexpr std::uint8_t kLed0OnL = 0x06;  ///< LEDn_ON_L at kLed0OnL + 4n, then ON_H, OFF_L, OFF_H
 inline constexpr std::uint8_t kLed15OffH = 0x45;
 inline constexpr std::uint8_t kAllLedOnL = 0xFA;
 inline constexpr std::uint8_t kAllLedOffH = 0xFD;
@@ -70,11 +70,11 @@ struct Pca9685ModelParams {
 
 /// What the model counts, for tests.
 struct Pca9685Stats {
-  std::uint64_t transactions = 0;       ///< addressed transfers that ended (STOP)
-  std::uint64_t prescale_blocked = 0;   ///< PRE_SCALE writes refused because SLEEP was 0
-  std::uint64_t early_restarts = 0;     ///< RESTART written less than 500 µs after waking (ignored)
-  std::uint64_t reserved_nacks = 0;     ///< writes to reserved registers, not acknowledged
-  std::uint64_t output_updates = 0;     ///< times the outputs took new PWM values
+  std::uint64_t transactions = 0;      ///< addressed transfers that ended (STOP)
+  std::uint64_t prescale_blocked = 0;  ///< PRE_SCALE writes refused because SLEEP was 0
+  std::uint64_t early_restarts = 0;    ///< RESTART written less than 500 µs after waking (ignored)
+  std::uint64_t reserved_nacks = 0;    ///< writes to reserved registers, not acknowledged
+  std::uint64_t output_updates = 0;    ///< times the outputs took new PWM values
 };
 
 class Pca9685Model final : public I2cTarget {
@@ -114,19 +114,19 @@ class Pca9685Model final : public I2cTarget {
   std::uint8_t mode1_ = pca9685::kMode1Default;
   std::uint8_t mode2_ = pca9685::kMode2Default;
   std::array<std::uint8_t, 4> addrs_{0xE2, 0xE4, 0xE8, 0xE0};  ///< SUBADR1..3, ALLCALLADR (Table 4)
-  std::array<std::uint8_t, 4 * pca9685::kChannels> led_{};    ///< LEDn_ON_L .. LEDn_OFF_H
-  std::array<std::uint8_t, 4 * pca9685::kChannels> live_{};   ///< what the outputs run on
+  std::array<std::uint8_t, 4 * pca9685::kChannels> led_{};     ///< LEDn_ON_L .. LEDn_OFF_H
+  std::array<std::uint8_t, 4 * pca9685::kChannels> live_{};    ///< what the outputs run on
   std::uint8_t prescale_ = pca9685::kPreScaleDefault;
   std::uint8_t test_mode_ = 0;
-  bool held_ = false;           ///< outputs held off after SLEEP until a restart or a PWM write
-  double woke_us_ = -1e12;      ///< when SLEEP was last cleared
+  bool held_ = false;       ///< outputs held off after SLEEP until a restart or a PWM write
+  double woke_us_ = -1e12;  ///< when SLEEP was last cleared
   double now_us_ = 0.0;
   // The I2C transaction in progress.
   bool selected_ = false;
   bool reading_ = false;
   bool have_pointer_ = false;
   std::uint8_t pointer_ = 0;
-  bool pwm_written_ = false;     ///< a PWM register was written in this transaction
+  bool pwm_written_ = false;                                     ///< a PWM register was written in this transaction
   std::array<std::uint8_t, pca9685::kChannels> written_mask_{};  ///< OCH = 1: registers written per channel
   Pca9685Stats stats_{};
 };

@@ -5,18 +5,17 @@
 namespace papilio::sim {
 
 struct ServoPlantParams {
-  double slew_us_per_s = 6000.0;     ///< top speed: about 0.1 s per 60° on a 1000 µs/90° servo
+  double slew_us_per_s = 6000.0;  ///< top speed: about 0.1 s per 60° on a 1000 µs/90° servo
   double accel_us_per_s2 = 400000.0;
-  double lag_s = 0.01;               ///< time constant of its position loop
+  double lag_s = 0.01;  ///< time constant of its position loop
   double deadband_us = 2.0;
-  double min_us = 500.0;             ///< end stops
+  double min_us = 500.0;  ///< end stops
   double max_us = 2500.0;
 };
 
 class ServoPlant {
  public:
-  explicit ServoPlant(const ServoPlantParams& params = {}, double start_us = 1500.0)
-      : p_(params), pos_(start_us) {}
+  explicit ServoPlant(const ServoPlantParams& params = {}, double start_us = 1500.0) : p_(params), pos_(start_us) {}
 
   /// Advances by dt seconds toward `target_us`; with `powered` false it holds still.
   void step(double dt, double target_us, bool powered);

@@ -12,12 +12,12 @@ namespace papilio::control {
 struct JointSpec {
   std::string name;
   flight::Angle source = flight::Angle::gamma;  ///< the maneuvering angle it follows
-  double sign = 1.0;            ///< -1 mirrors it (the right side of a bilateral pair)
-  std::string side = "center";  ///< "left", "right" or "center", as configured (sign follows it)
-  double offset_deg = 0.0;      ///< added after the sign
-  int bus = 0;                  ///< index into the buses
-  int channel = 0;              ///< channel on that bus
-  double min_deg = -90.0;       ///< mechanical (soft) limits
+  double sign = 1.0;                            ///< -1 mirrors it (the right side of a bilateral pair)
+  std::string side = "center";                  ///< "left", "right" or "center", as configured (sign follows it)
+  double offset_deg = 0.0;                      ///< added after the sign
+  int bus = 0;                                  ///< index into the buses
+  int channel = 0;                              ///< channel on that bus
+  double min_deg = -90.0;                       ///< mechanical (soft) limits
   double max_deg = 90.0;
   double max_velocity_dps = 300.0;
   double max_accel_dps2 = 6000.0;

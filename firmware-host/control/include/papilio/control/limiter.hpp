@@ -11,9 +11,9 @@
 namespace papilio::control {
 
 struct LimiterParams {
-  double margin = 0.9;             ///< use this fraction of each velocity and acceleration limit
-  bool prefer_tempo = true;        ///< slow the flapping first (true) or shrink the stroke first
-  double min_tempo_scale = 0.05;   ///< below this, the stroke shrinks instead
+  double margin = 0.9;            ///< use this fraction of each velocity and acceleration limit
+  bool prefer_tempo = true;       ///< slow the flapping first (true) or shrink the stroke first
+  double min_tempo_scale = 0.05;  ///< below this, the stroke shrinks instead
   /// No faster than this, whatever the limits allow: the loop must sample each stroke finely
   /// enough to draw it (the control loop sets it to 1/20 of its rate).
   double max_frequency_hz = 1e9;
@@ -33,9 +33,9 @@ class MotionLimiter final : public flight::ParameterShaper {
 
  private:
   struct Entry {
-    int owner;         // accumulator that drives it
-    double amp_deg;    // half stroke at σ = 1
-    double room_deg;   // from its mean position to the nearer limit
+    int owner;        // accumulator that drives it
+    double amp_deg;   // half stroke at σ = 1
+    double room_deg;  // from its mean position to the nearer limit
     double vmax;
     double amax;
   };

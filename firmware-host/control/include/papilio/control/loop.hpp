@@ -4,8 +4,8 @@
 // nothing and never blocks: buses take frames without waiting on the wire.
 #include <array>
 #include <atomic>
-#include <initializer_list>
 #include <cstdint>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -24,26 +24,26 @@ namespace papilio::control {
 inline constexpr int kMaxJoints = hal::kMaxChannels;
 
 struct LoopParams {
-  double period_s = 0.01;             ///< 100 Hz suits hobby servos
-  double homing_fraction = 0.25;      ///< homing moves at this fraction of the joint limits
+  double period_s = 0.01;         ///< 100 Hz suits hobby servos
+  double homing_fraction = 0.25;  ///< homing moves at this fraction of the joint limits
   double homing_min_s = 1.0;
-  double stopping_fraction = 0.5;     ///< a controlled stop may use more of them
+  double stopping_fraction = 0.5;  ///< a controlled stop may use more of them
   double stopping_min_s = 0.5;
-  double bus_timeout_s = 0.25;        ///< a bus failing this long stops the sculpture
-  double stall_s = 0.1;               ///< a tick this late stops the sculpture
+  double bus_timeout_s = 0.25;  ///< a bus failing this long stops the sculpture
+  double stall_s = 0.1;         ///< a tick this late stops the sculpture
   int max_consecutive_overruns = 10;
-  double tracking_error_deg = 30.0;   ///< a servo this far from its command, on average ...
-  double tracking_timeout_s = 0.5;    ///< ... over this long, stops the sculpture (0: never)
-  bool restart_after_reset = true;    ///< after an e-stop reset, home and run again
+  double tracking_error_deg = 30.0;  ///< a servo this far from its command, on average ...
+  double tracking_timeout_s = 0.5;   ///< ... over this long, stops the sculpture (0: never)
+  bool restart_after_reset = true;   ///< after an e-stop reset, home and run again
 };
 
 /// Everything one tick did, for telemetry and the trace. Plain data, fixed size.
 struct TickSample {
   std::int64_t tick = 0;
-  double t_s = 0.0;                 ///< loop time since start
+  double t_s = 0.0;  ///< loop time since start
   SafetyState state = SafetyState::idle;
-  int estops = 0;                   ///< e-stop latches so far (Supervisor::estops)
-  int refused_resets = 0;           ///< resets refused because the e-stop was held
+  int estops = 0;          ///< e-stop latches so far (Supervisor::estops)
+  int refused_resets = 0;  ///< resets refused because the e-stop was held
   bool power = false;
   flight::Vec3 target{0, 0, 0}, position{0, 0, 0}, velocity{0, 0, 0};
   std::array<double, flight::kAngleCount> angles_deg{};  ///< the model's, unconstrained
@@ -53,22 +53,22 @@ struct TickSample {
   std::array<double, kMaxJoints> cmd_deg{};  ///< after limiter and guard
   std::array<double, kMaxJoints> fb_deg{};   ///< NaN where the bus gives no feedback
   double amp_scale = 1.0, tempo_scale = 1.0;
-  std::int64_t lateness_ns = 0;     ///< how late the tick woke
-  std::int64_t work_ns = 0;         ///< how long the tick's work took
+  std::int64_t lateness_ns = 0;  ///< how late the tick woke
+  std::int64_t work_ns = 0;      ///< how long the tick's work took
 };
 
 /// The sculpture the loop drives: borrowed, not owned.
 struct Sculpture {
   flight::FlightModel* flight = nullptr;
   std::vector<JointSpec> joints;
-  std::vector<Calibration> calibration;   ///< one per joint
+  std::vector<Calibration> calibration;  ///< one per joint
   std::vector<hal::ServoBus*> buses;
   hal::Clock* clock = nullptr;
-  hal::DigitalIn* estop = nullptr;        ///< optional
-  hal::DigitalOut* power_relay = nullptr; ///< optional
-  hal::DigitalIn* reset_button = nullptr; ///< optional: a press resets a latched e-stop
-  hal::DigitalOut* status_led = nullptr;  ///< optional: the safety state's blink pattern
-  std::vector<std::string> bus_names;     ///< the [[bus]] names, for messages (may be empty)
+  hal::DigitalIn* estop = nullptr;         ///< optional
+  hal::DigitalOut* power_relay = nullptr;  ///< optional
+  hal::DigitalIn* reset_button = nullptr;  ///< optional: a press resets a latched e-stop
+  hal::DigitalOut* status_led = nullptr;   ///< optional: the safety state's blink pattern
+  std::vector<std::string> bus_names;      ///< the [[bus]] names, for messages (may be empty)
 };
 
 /// Sees every tick's sample, on the loop's thread; must not block or allocate.
@@ -147,7 +147,7 @@ class ControlLoop {
   SafetyIo io_{s_};  // after s_, whose lines it drives
   LoopParams p_;
   flight::Maneuver joint_maneuver_;
-  flight::Maneuver trial_;             // scratch for the time warp
+  flight::Maneuver trial_;                   // scratch for the time warp
   std::array<double, 1000> speed_inputs_{};  // per substep of this tick
   double warp_ = 1.0;
   MotionLimiter limiter_;
@@ -162,7 +162,7 @@ class ControlLoop {
   LatencyHistogram lateness_, work_;
   std::atomic<bool> stop_requested_{false};
   std::int64_t start_ns_ = 0;
-  std::int64_t loop_ns_ = 0;    // the tick's nominal time
+  std::int64_t loop_ns_ = 0;  // the tick's nominal time
   std::int64_t period_ns_ = 10000000;
   std::int64_t deadline_ns_ = 0;
   std::int64_t ramp_start_ns_ = 0;

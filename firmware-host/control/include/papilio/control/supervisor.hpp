@@ -42,9 +42,9 @@ struct SupervisorInputs {
   bool stop_requested = false;  ///< SIGINT, SIGTERM, or the end of the run
   bool bus_lost = false;        ///< a bus has failed for longer than its tolerance
   bool loop_stalled = false;
-  bool overruns = false;        ///< too many overruns in a row
-  bool tracking_lost = false;   ///< a servo's feedback has been far from its command for too long
-  bool motion_done = false;     ///< the homing or stopping ramp has arrived
+  bool overruns = false;       ///< too many overruns in a row
+  bool tracking_lost = false;  ///< a servo's feedback has been far from its command for too long
+  bool motion_done = false;    ///< the homing or stopping ramp has arrived
 };
 
 class SafetySupervisor {

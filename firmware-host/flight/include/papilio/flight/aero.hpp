@@ -1,6 +1,7 @@
 #pragma once
 // Quasi-steady aerodynamic force on wing triangles (docs/model.md §3, after Ellington 1984).
 #include <Eigen/Core>
+
 #include <optional>
 #include <string_view>
 
@@ -31,14 +32,13 @@ float atan_first_quadrant(float y, float x);
 /// t the wing's unit span axis, area in m², rho in kg/m³. Drag along V, lift perpendicular to V in
 /// the plane of V and n, on the side n·V points to. Plain and scalar: the kernel below is checked
 /// against it.
-Vec3 triangle_force(const Vec3& V, const Vec3& n, const Vec3& t, double area, LiftModel model,
-                    double rho);
+Vec3 triangle_force(const Vec3& V, const Vec3& n, const Vec3& t, double area, LiftModel model, double rho);
 
 /// The rigid motion of one wing, in the wing's own frame (see WingMesh).
 struct WingMotion {
-  Eigen::Vector3f air;    ///< wind minus the velocity of the wing root
-  Eigen::Vector3f omega;  ///< angular velocity of the wing
-  float span_sign = 1.0f; ///< +1 for a left wing, -1 for its mirror image on the right
+  Eigen::Vector3f air;     ///< wind minus the velocity of the wing root
+  Eigen::Vector3f omega;   ///< angular velocity of the wing
+  float span_sign = 1.0f;  ///< +1 for a left wing, -1 for its mirror image on the right
 };
 
 /// Sum of the triangle forces on one wing, in the wing's frame (N). Vectorised over triangles;

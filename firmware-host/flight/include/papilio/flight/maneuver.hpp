@@ -11,8 +11,7 @@ namespace papilio::flight {
 /// The five maneuvering angles, in the paper's order.
 enum class Angle : int { beta = 0, gamma = 1, zeta = 2, psi = 3, phi = 4 };
 inline constexpr int kAngleCount = 5;
-inline constexpr std::array<std::string_view, kAngleCount> kAngleNames{"beta", "gamma", "zeta",
-                                                                       "psi", "phi"};
+inline constexpr std::array<std::string_view, kAngleCount> kAngleNames{"beta", "gamma", "zeta", "psi", "phi"};
 
 /// One value per angle, indexed by Angle.
 struct AngleSet {
@@ -23,10 +22,10 @@ struct AngleSet {
 
 /// Table 3 of the paper, one row, as docs/model.md reads it (degrees and Hz as in config).
 struct AngleParams {
-  double freq_max_hz = 0.0;   ///< R_f: upper end of the frequency range (own accumulator only)
-  double amp_pp_deg = 0.0;    ///< R_A: peak-to-peak range; the cosine amplitude is R_A / 2
-  double phase_deg = 0.0;     ///< p
-  double mean_deg = 0.0;      ///< m
+  double freq_max_hz = 0.0;      ///< R_f: upper end of the frequency range (own accumulator only)
+  double amp_pp_deg = 0.0;       ///< R_A: peak-to-peak range; the cosine amplitude is R_A / 2
+  double phase_deg = 0.0;        ///< p
+  double mean_deg = 0.0;         ///< m
   Angle follows = Angle::gamma;  ///< whose accumulator drives it; itself means its own
 };
 
@@ -42,12 +41,12 @@ struct ManeuverParams {
       {0.0, 20.0, 0.0, 0.0, Angle::gamma},
       {0.0, 35.0, -180.0, -10.0, Angle::gamma},
   }};
-  double u_max_mps = 3.0;           ///< speed at which the logistic curve saturates
-  double sigma_steepness = 16.0;    ///< σ(s) = 1 / (1 + exp(-k (s - s0)))
-  double sigma_midpoint = 0.5;      ///< s0
-  int window_cycles = 10;           ///< k of the sliding window
+  double u_max_mps = 3.0;              ///< speed at which the logistic curve saturates
+  double sigma_steepness = 16.0;       ///< σ(s) = 1 / (1 + exp(-k (s - s0)))
+  double sigma_midpoint = 0.5;         ///< s0
+  int window_cycles = 10;              ///< k of the sliding window
   double blend_cycle_fraction = 0.25;  ///< a parameter change is blended over this part of a cycle
-  double blend_max_s = 0.25;        ///< ... but never longer than this, so a near-still wing responds
+  double blend_max_s = 0.25;           ///< ... but never longer than this, so a near-still wing responds
   double max_update_interval_s = 0.5;  ///< re-evaluate mid-cycle when a cycle lasts longer than this
 };
 
@@ -137,7 +136,7 @@ class Maneuver {
     int hist_next = 0;
     double since_update_s = 0.0;
     std::uint64_t cycles = 0;
-    double wanted_freq = 0.0;   // before the shaper, at the last update
+    double wanted_freq = 0.0;  // before the shaper, at the last update
     double wanted_level = 0.0;
   };
 

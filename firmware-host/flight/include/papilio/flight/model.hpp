@@ -15,9 +15,9 @@ namespace papilio::flight {
 /// Every constant of the model, in SI units. Defaults are the tuned ones of docs/flight-tuning.md.
 struct FlightParams {
   Species species = Species::monarch;
-  double mass_kg = 0.0;        ///< 0: the species' mass
-  double wing_area_m2 = 0.0;   ///< 0: the species' area (all four wings)
-  int wing_triangles = 2096;   ///< over all four wings
+  double mass_kg = 0.0;       ///< 0: the species' mass
+  double wing_area_m2 = 0.0;  ///< 0: the species' area (all four wings)
+  int wing_triangles = 2096;  ///< over all four wings
   LiftModel lift_model = LiftModel::paper;
   double air_density_kgpm3 = 1.225;
   Vec3 gravity_mps2{0.0, 0.0, -9.81};
@@ -25,15 +25,15 @@ struct FlightParams {
   double dt_s = 0.001;
 
   std::uint64_t seed = 1;
-  double vortex_gain_n = 1.0e-3;             ///< η (N)
-  Vec3 vortex_scale_m{2.2, 2.2, 0.55};       ///< g, per axis (the paper's y-up shape, z up here)
-  Vec3 vortex_scroll_per_s{0.0, 0.0, 0.0};   ///< 0: a frozen field
+  double vortex_gain_n = 1.0e-3;            ///< η (N)
+  Vec3 vortex_scale_m{2.2, 2.2, 0.55};      ///< g, per axis (the paper's y-up shape, z up here)
+  Vec3 vortex_scroll_per_s{0.0, 0.0, 0.0};  ///< 0: a frozen field
 
-  double attraction_force_n = 0.03;    ///< F_att (N), about 7 body weights
-  double sensory_range_m = 4.5;        ///< L
+  double attraction_force_n = 0.03;  ///< F_att (N), about 7 body weights
+  double sensory_range_m = 4.5;      ///< L
 
-  double max_yaw_rate_dps = 360.0;     ///< heading turns toward the horizontal velocity this fast
-  double heading_min_speed_mps = 0.05; ///< below this the heading holds
+  double max_yaw_rate_dps = 360.0;         ///< heading turns toward the horizontal velocity this fast
+  double heading_min_speed_mps = 0.05;     ///< below this the heading holds
   std::optional<double> ground_z_m = 0.0;  ///< a floor the butterfly cannot pass, if set
 
   ManeuverParams maneuver{};

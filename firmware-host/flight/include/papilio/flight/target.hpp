@@ -11,8 +11,7 @@ namespace papilio::flight {
 double attraction_ramp(double d);
 
 /// a_pre = (F_att / m) R(|r| / L) r / |r| with r = q - p, and zero beyond the sensory range L.
-Vec3 preferred_acceleration(const Vec3& position, const Vec3& target, double force_n, double mass_kg,
-                            double range_m);
+Vec3 preferred_acceleration(const Vec3& position, const Vec3& target, double force_n, double mass_kg, double range_m);
 
 /// A flower (one keypoint) or a path of keypoints.
 struct PathParams {

@@ -2,6 +2,7 @@
 // Small shared vocabulary of the flight model: vector type and unit conversions.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+
 #include <numbers>
 
 namespace papilio::flight {

@@ -2,6 +2,7 @@
 // Procedurally generated butterfly wings (docs/model.md §1): a planform outline per species, triangulated
 // to a chosen count and scaled so the four wings add up to the species' area.
 #include <Eigen/Core>
+
 #include <array>
 #include <optional>
 #include <string_view>

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "papilio/app/files/atomic_file.hpp"
 #include "papilio/app/config/settings.hpp"
+#include "papilio/app/files/atomic_file.hpp"
 #include "papilio/control/joint.hpp"
 
 namespace papilio::app {

@@ -75,8 +75,7 @@ class BenchRig {
   bool move_all(const std::vector<double>& target_deg, std::string& error);
   /// Back and forth between `from_us` and `to_us`, `cycles` times, after a slow move to `from_us`.
   /// A period too short for the joint's limits is lengthened (period_s is updated).
-  bool sweep(std::size_t j, double from_us, double to_us, double& period_s, int cycles, bool force,
-             std::string& error);
+  bool sweep(std::size_t j, double from_us, double to_us, double& period_s, int cycles, bool force, std::string& error);
   /// Stops where it is: every joint brakes within its limits and holds.
   void hold();
   /// Lets go: holds, and once every joint is at rest cuts the power.

@@ -1,6 +1,8 @@
 #pragma once
 // Loading a sculpture config (TOML). Typed getters with bounds, after Klipper's configfile: every
 // error names the file, the line, the [section] and key, what is allowed, and how to fix it.
+#include <toml++/toml.h>
+
 #include <array>
 #include <memory>
 #include <optional>
@@ -10,15 +12,13 @@
 #include <string_view>
 #include <vector>
 
-#include <toml++/toml.h>
-
 #include "papilio/app/config/gpio_settings.hpp"
 #include "papilio/configfile/section.hpp"
-#include "papilio/hal/bus_backend.hpp"
 #include "papilio/control/joint.hpp"
 #include "papilio/control/limiter.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/flight/model.hpp"
+#include "papilio/hal/bus_backend.hpp"
 
 namespace papilio::app {
 
@@ -32,16 +32,16 @@ struct LoopSettings {
   double status_interval_s = 0.25;  ///< status line refresh, wall-clock seconds
   bool realtime = true;             ///< ask for SCHED_FIFO (a warning, not a failure, if refused)
   int rt_priority = 50;
-  bool lock_memory = true;          ///< mlockall (a warning if refused)
-  int period_line = 0;              ///< where period_s (or [loop]) stands in the config, for messages
+  bool lock_memory = true;  ///< mlockall (a warning if refused)
+  int period_line = 0;      ///< where period_s (or [loop]) stands in the config, for messages
 };
 
 /// One [[bus]]: its name and type, and what its backend read from the rest of its keys.
 struct BusSettings {
   std::string name;
-  std::string type;                              ///< a registered type: "sim", "modbus-tcp", ...
-  int channels = 16;                             ///< config->channel_count()
-  const hal::BusBackend* backend = nullptr;      ///< the registry's entry for `type`
+  std::string type;                                     ///< a registered type: "sim", "modbus-tcp", ...
+  int channels = 16;                                    ///< config->channel_count()
+  const hal::BusBackend* backend = nullptr;             ///< the registry's entry for `type`
   std::shared_ptr<const hal::BusBackendConfig> config;  ///< what the backend read
   int line = 0;
 
@@ -71,16 +71,16 @@ struct Settings {
   LoopSettings loop;
   TraceSettings trace;
   std::vector<control::JointSpec> joints;
-  std::vector<int> joint_lines;     ///< where each [[joint]] starts, for later messages
+  std::vector<int> joint_lines;  ///< where each [[joint]] starts, for later messages
   std::vector<BusSettings> buses;
-  std::string calibration_file;     ///< absolute or relative to the working folder
-  bool calibration_found = false;   ///< false: every joint uses the nominal map
+  std::string calibration_file;                   ///< absolute or relative to the working folder
+  bool calibration_found = false;                 ///< false: every joint uses the nominal map
   std::vector<control::Calibration> calibration;  ///< one per joint
-  control::LoopParams safety;       ///< [safety], and [loop] period_s
+  control::LoopParams safety;                     ///< [safety], and [loop] period_s
   /// One tick, [loop] period_s; the model takes period / step substeps.
   double period_s() const { return safety.period_s; }
   control::LimiterParams limiter;
-  GpioSettings gpio;                ///< [gpio]: the lines and trigger behaviours (gpio_settings.cpp)
+  GpioSettings gpio;  ///< [gpio]: the lines and trigger behaviours (gpio_settings.cpp)
 };
 
 /// Reads a calibration file for `joints` (one Calibration each; nominal where a joint is absent).

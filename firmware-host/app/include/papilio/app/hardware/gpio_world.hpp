@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "papilio/app/config/settings.hpp"
 #include "papilio/app/config/gpio_settings.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/control/status_led.hpp"
 #include "papilio/control/triggers.hpp"
@@ -72,7 +72,7 @@ class TriggerDriver final : public control::TickObserver {
  public:
   /// `base_speed`: the run's manual speed (--speed), which the butterfly returns to once awake.
   TriggerDriver(GpioWorld& gpio, flight::FlightModel& model, const Settings& settings,
-             std::optional<double> base_speed);
+                std::optional<double> base_speed);
 
   void on_tick(const control::TickSample& sample) override;
 

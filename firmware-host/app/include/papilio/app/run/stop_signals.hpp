@@ -51,7 +51,7 @@ class SignalRoute final : public SignalTarget {
   SignalRoute& operator=(const SignalRoute&) = delete;
 
   void on_stop() override {
-    if constexpr (requires(Driver& d) { d.request_stop(); }) driver_.request_stop();
+    if constexpr (requires(Driver & d) { d.request_stop(); }) driver_.request_stop();
   }
   void on_estop() override { driver_.request_estop(); }
   void on_reset() override { driver_.request_reset(); }

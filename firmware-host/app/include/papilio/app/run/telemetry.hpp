@@ -19,8 +19,8 @@ namespace papilio::app {
 struct RunStats {
   long samples = 0, running_samples = 0, outside_band = 0;
   double z_min = 1e300, z_max = -1e300, speed_sum = 0, speed_max = 0, distance = 0, flap_sum = 0, stroke_sum = 0;
-  std::vector<long> arrivals;                    ///< per keypoint
-  std::vector<double> err_sq_sum, err_max;       ///< per joint, |cmd - fb| while running
+  std::vector<long> arrivals;               ///< per keypoint
+  std::vector<double> err_sq_sum, err_max;  ///< per joint, |cmd - fb| while running
   std::vector<long> err_count;
   double amp_scale_min = 1.0, tempo_scale_min = 1.0, amp_scale_sum = 0.0, tempo_scale_sum = 0.0;
   int last_keypoint = 0;

@@ -18,13 +18,13 @@ enum class Bias : std::uint8_t { as_is, disabled, pull_up, pull_down };
 
 /// One line to request from the kernel.
 struct LineRequest {
-  std::string chip_path;      ///< /dev/gpiochipN
+  std::string chip_path;  ///< /dev/gpiochipN
   unsigned offset = 0;
-  std::string consumer;       ///< shown by gpioinfo as the line's user
+  std::string consumer;  ///< shown by gpioinfo as the line's user
   bool output = false;
   bool initial_high = false;  ///< output: the physical level from the moment of the request
   Bias bias = Bias::as_is;
-  bool edges = false;         ///< input: report rising and falling edges
+  bool edges = false;  ///< input: report rising and falling edges
 };
 
 /// An edge as the kernel reported it: the physical level after it, and when (CLOCK_MONOTONIC, ns).
@@ -39,7 +39,7 @@ struct ChipInfo {
   std::string name;   ///< gpiochipN
   std::string label;  ///< the driver's label, e.g. pinctrl-bcm2711
   unsigned lines = 0;
-  int error = 0;      ///< errno when it could not be opened (EACCES: permission), else 0
+  int error = 0;  ///< errno when it could not be opened (EACCES: permission), else 0
 };
 
 /// A requested line; released when destroyed.

@@ -14,30 +14,30 @@ namespace papilio::hal::maestro {
 enum class Link { usb, serial };
 
 struct BusConfig final : BusBackendConfig {
-  std::string name;                 ///< the [[bus]] name, for logs
+  std::string name;  ///< the [[bus]] name, for logs
   Link link = Link::usb;
-  std::optional<Model> model;       ///< USB: checked against the device when set; serial: required
-  int channels = 6;                 ///< channels used, from 0
+  std::optional<Model> model;  ///< USB: checked against the device when set; serial: required
+  int channels = 6;            ///< channels used, from 0
   // USB
-  std::string serial_number;        ///< which Maestro (empty: the only one plugged in)
+  std::string serial_number;  ///< which Maestro (empty: the only one plugged in)
   // Serial command port
-  std::string device;               ///< the tty: /dev/ttyACM0 (its command port), /dev/serial0 (a UART), a pty
-  int baud = 115200;                ///< a UART's rate; the USB command port ignores it
-  int device_number = -1;           ///< Pololu protocol device number (0..127); -1: the compact protocol
+  std::string device;      ///< the tty: /dev/ttyACM0 (its command port), /dev/serial0 (a UART), a pty
+  int baud = 115200;       ///< a UART's rate; the USB command port ignores it
+  int device_number = -1;  ///< Pololu protocol device number (0..127); -1: the compact protocol
   // Both
-  std::uint16_t speed = 0;          ///< the Maestro's own speed limit per channel, (0.25 µs)/(10 ms); 0: none
-  std::uint16_t acceleration = 0;   ///< (0.25 µs)/(10 ms)/(80 ms), 0..255; 0: none
+  std::uint16_t speed = 0;         ///< the Maestro's own speed limit per channel, (0.25 µs)/(10 ms); 0: none
+  std::uint16_t acceleration = 0;  ///< (0.25 µs)/(10 ms)/(80 ms), 0..255; 0: none
   /// The serial timeout: the Maestro sends its servos home when no command came for this long.
   /// USB: papilio arms it at open (PARAMETER_SERIAL_TIMEOUT). Serial: what the Maestro is set to
   /// in the Maestro Control Center (the command port cannot set it). 0: off.
   double serial_timeout_s = 0.5;
-  bool feedback = true;             ///< read positions and errors back every frame
-  double response_timeout_s = 0.05; ///< a request without its answer this long is a timeout
-  int retries = 1;                  ///< extra tries of a failed request within a frame
-  double reconnect_min_s = 0.05;    ///< back-off after a lost device: doubles from here ...
-  double reconnect_max_s = 2.0;     ///< ... up to here
-  double servo_period_s = 0.02;     ///< the Maestro's pulse period: new targets faster are wasted
-  double max_update_hz = 0.0;       ///< a cap from config; 0: the computed rate
+  bool feedback = true;              ///< read positions and errors back every frame
+  double response_timeout_s = 0.05;  ///< a request without its answer this long is a timeout
+  int retries = 1;                   ///< extra tries of a failed request within a frame
+  double reconnect_min_s = 0.05;     ///< back-off after a lost device: doubles from here ...
+  double reconnect_max_s = 2.0;      ///< ... up to here
+  double servo_period_s = 0.02;      ///< the Maestro's pulse period: new targets faster are wasted
+  double max_update_hz = 0.0;        ///< a cap from config; 0: the computed rate
 
   // BusBackendConfig
   int channel_count() const override { return channels; }

@@ -33,11 +33,11 @@ class MaestroLink;  // the USB or serial transport (src/links.hpp)
 /// Counters by kind.
 struct MaestroStats {
   std::uint64_t frames_ok = 0;
-  std::uint64_t requests = 0;         ///< USB control transfers, or serial command batches
+  std::uint64_t requests = 0;  ///< USB control transfers, or serial command batches
   std::uint64_t retries = 0;
   std::uint64_t timeouts = 0;
-  std::uint64_t stalls = 0;           ///< requests the device refused, short or odd replies
-  std::uint64_t io_errors = 0;        ///< device gone, write errors, failed reconnects
+  std::uint64_t stalls = 0;     ///< requests the device refused, short or odd replies
+  std::uint64_t io_errors = 0;  ///< device gone, write errors, failed reconnects
   std::uint64_t reconnects = 0;
   std::uint64_t dropped_frames = 0;
   std::uint64_t device_errors = 0;    ///< times the error register was non-zero (then cleared)

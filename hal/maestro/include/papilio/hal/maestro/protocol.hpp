@@ -31,9 +31,9 @@ struct ModelInfo {
   Model model;
   std::uint16_t product_id;
   int channels;
-  std::string_view name;        ///< "Micro Maestro 6"
-  std::string_view key;         ///< config name: "micro6", "mini12", ...
-  bool has_set_multiple;        ///< serial 0x9F Set Multiple Targets: the Minis only (5.e)
+  std::string_view name;  ///< "Micro Maestro 6"
+  std::string_view key;   ///< config name: "micro6", "mini12", ...
+  bool has_set_multiple;  ///< serial 0x9F Set Multiple Targets: the Minis only (5.e)
 };
 
 /// The table of models: Micro 6 = 0x0089, Mini 12 = 0x008a, Mini 18 = 0x008b, Mini 24 = 0x008c.
@@ -65,8 +65,8 @@ inline constexpr std::uint8_t reinitialize = 0x90;
 
 /// Parameter numbers (USB SDK, uscParameter).
 namespace parameter {
-inline constexpr std::uint8_t serial_timeout = 6;          ///< 2 bytes, units of 10 ms; 0 = off
-inline constexpr std::uint8_t serial_device_number = 10;   ///< 1 byte, the Pololu protocol's device number
+inline constexpr std::uint8_t serial_timeout = 6;         ///< 2 bytes, units of 10 ms; 0 = off
+inline constexpr std::uint8_t serial_device_number = 10;  ///< 1 byte, the Pololu protocol's device number
 }  // namespace parameter
 
 /// One control transfer's setup packet.
@@ -97,10 +97,10 @@ ControlSetup usb_get_servo_settings(Model m);
 ControlSetup usb_clear_errors();
 ControlSetup usb_reinitialize();
 
-inline constexpr std::size_t kServoStatusBytes = 7;        ///< position, target, speed (u16 LE), acceleration (u8)
-inline constexpr std::size_t kMicroVariablesBytes = 98;    ///< MicroMaestroVariables
-inline constexpr std::size_t kMiniVariablesBytes = 8;      ///< MiniMaestroVariables
-inline constexpr std::size_t kVariablesErrorsOffset = 2;   ///< `errors` (u16 LE) in both structs
+inline constexpr std::size_t kServoStatusBytes = 7;       ///< position, target, speed (u16 LE), acceleration (u8)
+inline constexpr std::size_t kMicroVariablesBytes = 98;   ///< MicroMaestroVariables
+inline constexpr std::size_t kMiniVariablesBytes = 8;     ///< MiniMaestroVariables
+inline constexpr std::size_t kVariablesErrorsOffset = 2;  ///< `errors` (u16 LE) in both structs
 
 /// One channel's state as the device reports it.
 struct ServoStatus {
@@ -149,7 +149,7 @@ inline constexpr std::uint8_t get_moving_state = 0x93;      ///< → 0x00 or 0x0
 inline constexpr std::uint8_t set_multiple_targets = 0x9F;  ///< count, first channel, count × (low, high); Minis only
 inline constexpr std::uint8_t get_errors = 0xA1;            ///< → error bits 0-7, 8-15; then clears them
 inline constexpr std::uint8_t go_home = 0xA2;
-inline constexpr std::uint8_t pololu = 0xAA;                ///< Pololu protocol: 0xAA, device, command & 0x7F, data
+inline constexpr std::uint8_t pololu = 0xAA;  ///< Pololu protocol: 0xAA, device, command & 0x7F, data
 }  // namespace command
 
 /// The default Pololu protocol device number (User's Guide 3.b).
@@ -177,7 +177,10 @@ class SerialEncoder {
   std::size_t size() const { return size_; }
   /// False when a command did not fit (the buffer holds only the ones before it).
   bool ok() const { return ok_; }
-  void clear() { size_ = 0; ok_ = true; }
+  void clear() {
+    size_ = 0;
+    ok_ = true;
+  }
 
  private:
   void head(std::uint8_t cmd);

@@ -30,24 +30,24 @@ enum class EnableKind { none, holding_register, coil };
 /// profile is the generic one with the fields its manual differs in (docs/modbus.md).
 struct Profile {
   std::string name = "generic";
-  int max_channels = 32;              ///< channels the board has
+  int max_channels = 32;  ///< channels the board has
   // Holding registers (read/write).
-  int target_register = 0;            ///< the first channel's target; channel c is at target_register + c
+  int target_register = 0;  ///< the first channel's target; channel c is at target_register + c
   TargetUnit target_unit = TargetUnit::pulse_us;
-  double center_us = 1500.0;          ///< 0.1° units: the pulse that is 0°
+  double center_us = 1500.0;             ///< 0.1° units: the pulse that is 0°
   double us_per_degree = 1000.0 / 90.0;  ///< 0.1° units: the slope
-  std::uint16_t no_pulse_value = 0;   ///< written for a channel without a target
+  std::uint16_t no_pulse_value = 0;      ///< written for a channel without a target
   EnableKind enable = EnableKind::holding_register;
-  int enable_address = 64;            ///< a holding register or a coil, per `enable`
+  int enable_address = 64;  ///< a holding register or a coil, per `enable`
   std::uint16_t enable_on = 1;
   std::uint16_t enable_off = 0;
-  int watchdog_register = 65;         ///< communication watchdog in ms (0 = off); -1: the board has none
+  int watchdog_register = 65;  ///< communication watchdog in ms (0 = off); -1: the board has none
   // Input registers (read-only), all optional (-1: none).
-  int fault_register = 0;             ///< fault bits, 0 is healthy
-  int heartbeat_register = 1;         ///< counts up while the board's firmware runs
-  int position_register = 2;          ///< the first channel's measured position, in the target unit
+  int fault_register = 0;                     ///< fault bits, 0 is healthy
+  int heartbeat_register = 1;                 ///< counts up while the board's firmware runs
+  int position_register = 2;                  ///< the first channel's measured position, in the target unit
   std::uint16_t watchdog_fault_bit = 0x0001;  ///< the fault bit that says the watchdog tripped
-  double pulse_resolution_us = 1.0;   ///< the smallest step the board's outputs resolve
+  double pulse_resolution_us = 1.0;           ///< the smallest step the board's outputs resolve
 
   bool has_position() const { return position_register >= 0; }
   bool has_watchdog() const { return watchdog_register >= 0; }
@@ -81,7 +81,7 @@ enum class RtsMode { none, up, down };        ///< software RTS direction contro
 struct RtuSettings {
   std::string device;
   int baud = 115200;
-  char parity = 'E';   ///< 'N', 'E' or 'O'; the Modbus serial spec's default is even
+  char parity = 'E';  ///< 'N', 'E' or 'O'; the Modbus serial spec's default is even
   int data_bits = 8;
   int stop_bits = 1;
   Rs485Mode rs485 = Rs485Mode::automatic;
@@ -125,12 +125,12 @@ struct BusConfig final : BusBackendConfig {
 /// What one frame costs on the wire, and the update rate that follows.
 struct WireBudget {
   int requests_per_frame = 0;
-  int request_bytes = 0;          ///< Modbus ADU bytes papilio sends per frame
-  int response_bytes = 0;         ///< ... and receives
+  int request_bytes = 0;   ///< Modbus ADU bytes papilio sends per frame
+  int response_bytes = 0;  ///< ... and receives
   double seconds_per_frame = 0.0;
-  double computed_hz = 0.0;       ///< from line rate, frame sizes, gaps and turnaround
-  double max_update_hz = 0.0;     ///< computed_hz, or the config's cap when lower
-  std::string explain;            ///< one line for `papilio check`
+  double computed_hz = 0.0;    ///< from line rate, frame sizes, gaps and turnaround
+  double max_update_hz = 0.0;  ///< computed_hz, or the config's cap when lower
+  std::string explain;         ///< one line for `papilio check`
 };
 
 /// Request and response ADU sizes of the frame's requests, and the sustainable rate. RTU: each

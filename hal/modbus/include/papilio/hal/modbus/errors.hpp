@@ -6,12 +6,12 @@ namespace papilio::hal::modbus {
 
 enum class Fault {
   none,
-  timeout,     ///< no (complete) reply in time: ETIMEDOUT
-  crc,         ///< RTU reply with a bad CRC: EMBBADCRC
-  bad_reply,   ///< a reply that makes no sense: wrong transaction/slave id, length, data (EMBBADDATA,
-               ///< EMBMDATA, EMBBADSLAVE, EMBBADEXC, EMBUNKEXC): garbage on the line
-  exception,   ///< the board answered with a Modbus exception (EMBXILFUN .. EMBXGTAR)
-  io,          ///< the link failed: reset, refused, closed, device gone
+  timeout,    ///< no (complete) reply in time: ETIMEDOUT
+  crc,        ///< RTU reply with a bad CRC: EMBBADCRC
+  bad_reply,  ///< a reply that makes no sense: wrong transaction/slave id, length, data (EMBBADDATA,
+              ///< EMBMDATA, EMBBADSLAVE, EMBBADEXC, EMBUNKEXC): garbage on the line
+  exception,  ///< the board answered with a Modbus exception (EMBXILFUN .. EMBXGTAR)
+  io,         ///< the link failed: reset, refused, closed, device gone
 };
 
 /// Classifies an errno left by a libmodbus call.

@@ -31,18 +31,18 @@ class ModbusLink;  // the link: libmodbus, retries, settle and flush (src/modbus
 /// Counters by kind, beyond BusHealth's (which folds CRC errors, bad replies and exception replies
 /// into protocol_errors).
 struct ModbusStats {
-  std::uint64_t frames_ok = 0;       ///< frames every board took
-  std::uint64_t requests = 0;        ///< requests sent, retries included
+  std::uint64_t frames_ok = 0;  ///< frames every board took
+  std::uint64_t requests = 0;   ///< requests sent, retries included
   std::uint64_t retries = 0;
   std::uint64_t timeouts = 0;
   std::uint64_t crc_errors = 0;
-  std::uint64_t bad_replies = 0;     ///< garbage: wrong ids, lengths or data
-  std::uint64_t exceptions = 0;      ///< exception replies
-  std::uint64_t io_errors = 0;       ///< link failures, failed connects included
-  std::uint64_t reconnects = 0;      ///< links re-established after a failure
-  std::uint64_t dropped_frames = 0;  ///< frames replaced in the mailbox before they were sent
-  std::uint64_t watchdog_trips = 0;  ///< times a board reported its watchdog had tripped
-  std::uint64_t stale_heartbeats = 0;///< times a board's heartbeat stood still
+  std::uint64_t bad_replies = 0;       ///< garbage: wrong ids, lengths or data
+  std::uint64_t exceptions = 0;        ///< exception replies
+  std::uint64_t io_errors = 0;         ///< link failures, failed connects included
+  std::uint64_t reconnects = 0;        ///< links re-established after a failure
+  std::uint64_t dropped_frames = 0;    ///< frames replaced in the mailbox before they were sent
+  std::uint64_t watchdog_trips = 0;    ///< times a board reported its watchdog had tripped
+  std::uint64_t stale_heartbeats = 0;  ///< times a board's heartbeat stood still
 };
 
 class ModbusServoBus final : public ThreadedServoBus {
@@ -64,7 +64,7 @@ class ModbusServoBus final : public ThreadedServoBus {
   struct DriverState {
     Known enabled = Known::unknown;
     bool watchdog_armed = false;
-    bool tripped = false;          // the board reported a watchdog trip, not yet re-enabled
+    bool tripped = false;  // the board reported a watchdog trip, not yet re-enabled
     std::uint16_t heartbeat = 0;
     std::int64_t heartbeat_changed_ns = 0;
     bool heartbeat_seen = false;

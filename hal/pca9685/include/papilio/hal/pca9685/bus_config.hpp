@@ -5,9 +5,9 @@
 #include <memory>
 #include <string>
 
+#include "papilio/hal/bus_backend.hpp"
 #include "papilio/hal/pca9685/i2c_dev_transport.hpp"
 #include "papilio/hal/pca9685/mcp2221_transport.hpp"
-#include "papilio/hal/bus_backend.hpp"
 #include "papilio/hal/pca9685/protocol.hpp"
 
 namespace papilio::hal::pca9685 {
@@ -15,17 +15,17 @@ namespace papilio::hal::pca9685 {
 enum class Link { mcp2221, i2c_dev };
 
 struct BusConfig final : BusBackendConfig {
-  std::string name;                ///< the [[bus]] name, for logs
+  std::string name;  ///< the [[bus]] name, for logs
   Link link = Link::mcp2221;
-  Mcp2221Settings mcp2221;         ///< link mcp2221
-  I2cDevSettings i2c_dev;          ///< link i2c_dev
+  Mcp2221Settings mcp2221;                 ///< link mcp2221
+  I2cDevSettings i2c_dev;                  ///< link i2c_dev
   std::uint8_t address = kDefaultAddress;  ///< 7-bit, 0x40 with the A0..A5 jumpers open
-  int channels = kChannels;        ///< channels used, from 0
-  double pwm_hz = 50.0;            ///< the servo frame rate (analog servos 50 Hz; digital ones take up to 333)
+  int channels = kChannels;                ///< channels used, from 0
+  double pwm_hz = 50.0;                    ///< the servo frame rate (analog servos 50 Hz; digital ones take up to 333)
   double oscillator_hz = kNominalOscillatorHz;  ///< the chip's oscillator, calibrated (docs/pca9685.md)
-  double max_update_hz = 0.0;      ///< a cap from config; 0: what the link sustains
-  double reconnect_min_s = 0.05;   ///< back-off after a lost adapter: doubles from here ...
-  double reconnect_max_s = 1.0;    ///< ... up to here
+  double max_update_hz = 0.0;                   ///< a cap from config; 0: what the link sustains
+  double reconnect_min_s = 0.05;                ///< back-off after a lost adapter: doubles from here ...
+  double reconnect_max_s = 1.0;                 ///< ... up to here
 
   int prescale() const { return prescale_for(oscillator_hz, pwm_hz); }
   /// The frame rate the prescale really gives (within one prescale step of pwm_hz).

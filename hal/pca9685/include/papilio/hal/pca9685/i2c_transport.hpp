@@ -9,11 +9,11 @@ namespace papilio::hal::pca9685 {
 
 enum class I2cResult {
   ok,
-  nack,     ///< the address (or a byte) was not acknowledged: wiring, power or the address
-  timeout,  ///< the bus or the adapter did not finish in time (SCL held, no reply)
-  busy,     ///< the adapter stayed busy (arbitration lost, engine stuck)
-  gone,     ///< the adapter disappeared (unplugged): reopen it
-  io_error, ///< anything else the adapter reported
+  nack,      ///< the address (or a byte) was not acknowledged: wiring, power or the address
+  timeout,   ///< the bus or the adapter did not finish in time (SCL held, no reply)
+  busy,      ///< the adapter stayed busy (arbitration lost, engine stuck)
+  gone,      ///< the adapter disappeared (unplugged): reopen it
+  io_error,  ///< anything else the adapter reported
 };
 
 /// A short name for logs.

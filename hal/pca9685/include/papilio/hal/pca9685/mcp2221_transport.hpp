@@ -55,14 +55,14 @@ void set_hid_port_factory(HidPortFactory factory);  ///< nullptr: back to make_h
 HidPortFactory hid_port_factory();
 
 struct Mcp2221Settings {
-  std::string serial;             ///< the USB serial number; empty: the only MCP2221A found
-  std::string path;               ///< a hidraw path instead of the serial (e.g. /dev/hidraw3)
-  double i2c_hz = 400e3;          ///< the bus speed set at open (the PCA9685 runs up to 1 MHz)
-  double reply_timeout_s = 0.1;   ///< an input report that does not come this long: timeout
+  std::string serial;                ///< the USB serial number; empty: the only MCP2221A found
+  std::string path;                  ///< a hidraw path instead of the serial (e.g. /dev/hidraw3)
+  double i2c_hz = 400e3;             ///< the bus speed set at open (the PCA9685 runs up to 1 MHz)
+  double reply_timeout_s = 0.1;      ///< an input report that does not come this long: timeout
   double transfer_timeout_s = 0.02;  ///< the engine not idle this long after a write: timeout
-  int busy_retries = 5;           ///< a command answered "busy" is sent again this often
-  int retries = 2;                ///< a failed transaction is cancelled and tried again this often
-  double exchange_s = 0.002;      ///< a report out and its reply in (full-speed USB), for the rate estimate
+  int busy_retries = 5;              ///< a command answered "busy" is sent again this often
+  int retries = 2;                   ///< a failed transaction is cancelled and tried again this often
+  double exchange_s = 0.002;         ///< a report out and its reply in (full-speed USB), for the rate estimate
 };
 
 /// How long one write of `bytes` takes through an MCP2221A: a report per 60 bytes and a status

@@ -80,7 +80,7 @@ class Pca9685ServoBus final : public ThreadedServoBus {
   BusConfig config_;
   std::unique_ptr<I2cTransport> transport_;
   int prescale_ = 0;
-  bool link_up_ = false;   // bus thread (and open/close)
+  bool link_up_ = false;  // bus thread (and open/close)
 
   // The PCA9685's own counters (frames ok, reconnects and dropped frames are the base's).
   AtomicCounters<Pca9685Stats, &Pca9685Stats::nacks, &Pca9685Stats::timeouts, &Pca9685Stats::busy,

@@ -13,7 +13,7 @@
 namespace papilio::hal::pca9685 {
 
 inline constexpr int kChannels = 16;
-inline constexpr int kCounts = 4096;            ///< steps per PWM period
+inline constexpr int kCounts = 4096;  ///< steps per PWM period
 inline constexpr double kNominalOscillatorHz = 25e6;
 inline constexpr std::uint8_t kDefaultAddress = 0x40;
 
@@ -83,7 +83,8 @@ Report status_report(bool cancel = false, int divider = -1);
 int divider_for(double hz);
 /// I2C Write Data (or No STOP): the chunk of `data` from `offset`, at most 60 bytes, with the
 /// whole transfer's length (Table 3-20: every chunk carries it) and the 8-bit write address.
-Report write_report(std::uint8_t command, std::uint8_t address7, std::span<const std::uint8_t> data, std::size_t offset);
+Report write_report(std::uint8_t command, std::uint8_t address7, std::span<const std::uint8_t> data,
+                    std::size_t offset);
 /// I2C Read Data Repeated-START for `length` bytes from the 8-bit read address (Table 3-28).
 Report read_report(std::uint8_t address7, std::size_t length);
 
