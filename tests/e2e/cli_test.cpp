@@ -10,6 +10,7 @@
 #include "../support/paths.hpp"
 #include "../support/process.hpp"
 #include "../support/regex.hpp"
+#include "papilio/app/config/settings.hpp"
 
 namespace {
 
@@ -313,6 +314,23 @@ TEST(Cli, ANegativeSeedIsRefusedNotWrapped) {
   EXPECT_NE(r.err.find("--seed: -5 is out of range. Fix: write a whole number from 0 to"), std::string::npos) << r.err;
   const auto t = papilio({"run", "--fast", "--duration", "1", "--tempo", "3.5"}, dir);
   EXPECT_NE(t.err.find("--tempo: 3.5 is out of range. Fix: write a number from 0 to 3"), std::string::npos) << t.err;
+}
+
+// Every registered bus type is listed with its one-line summary, as `papilio check` shows a bus's.
+TEST(Cli, DevicesListsEveryBusTypeAndCheckShowsTheBussSummary) {
+  TempDir dir;
+  const auto d = papilio({"devices"}, dir);
+  EXPECT_EQ(d.exit_code, 0) << d.err;
+  for (const std::string_view type : papilio::app::bus_backends().types()) {
+    const std::string summary(papilio::app::bus_backends().find(type)->summary);
+    EXPECT_NE(d.out.find("  " + std::string(type) + " "), std::string::npos) << type << "\n" << d.out;
+    EXPECT_NE(d.out.find(summary), std::string::npos) << summary << "\n" << d.out;
+  }
+  const auto c = papilio({"check", "--config", kSim}, dir);
+  EXPECT_EQ(c.exit_code, 0) << c.err;
+  EXPECT_NE(c.out.find("\"servos\": sim, 16 channels, up to 333 frames/s\n           a simulated servo board"),
+            std::string::npos)
+      << c.out;
 }
 
 }  // namespace

@@ -45,6 +45,7 @@ bool print_check(const Settings& s) {
     const double max_hz = b.config->frame_rate_bound_hz();
     std::printf("bus        \"%s\": %s, %d channels, up to %g frames/s\n", b.name.c_str(), b.type.c_str(), b.channels,
                 max_hz);
+    std::printf("           %s\n", std::string(b.backend->summary).c_str());
     for (const std::string& line : b.config->describe()) std::printf("           %s\n", line.c_str());
   }
   // load_settings refuses such a loop already; settings made otherwise get the same check.

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "papilio/app/commands.hpp"
+#include "papilio/app/config/settings.hpp"
 #include "papilio/hal/maestro/protocol.hpp"
 #include "papilio/hal/maestro/usb_seam.hpp"
 
@@ -100,6 +101,10 @@ int run_devices() {
   else
     std::printf("papilio devices: %d Maestro%s, %d MCP2221A, %d serial port%s\n", maestros, maestros == 1 ? "" : "s",
                 bridges, ports, ports == 1 ? "" : "s");
+  // What a [[bus]] can name, from the backend registry (docs/config.md, docs/architecture.md).
+  std::printf("bus types  what this papilio drives, as [[bus]] type = ...\n");
+  for (const std::string_view type : bus_backends().types())
+    std::printf("  %-16s %s\n", std::string(type).c_str(), std::string(bus_backends().find(type)->summary).c_str());
   return 0;
 }
 
