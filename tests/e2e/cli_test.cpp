@@ -1,6 +1,7 @@
 // The papilio command as a user runs it: exit codes, errors, trace contract, determinism.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
@@ -331,6 +332,38 @@ TEST(Cli, DevicesListsEveryBusTypeAndCheckShowsTheBussSummary) {
   EXPECT_NE(c.out.find("\"servos\": sim, 16 channels, up to 333 frames/s\n           a simulated servo board"),
             std::string::npos)
       << c.out;
+}
+
+// The outputs of a run (issue 16, item 13): a plot never replaces a device or the trace itself, an
+// empty path is refused, and a FIFO without a reader is refused at once instead of hanging the open.
+TEST(Cli, RunOutputsAreRefusedWhereTheyWouldHangOrReplaceTheWrongFile) {
+  TempDir dir;
+  const auto full = papilio({"run", "--config", kSim, "--fast", "--duration", "2", "-q", "--plot", "/dev/full"}, dir);
+  EXPECT_EQ(full.exit_code, 1) << full.err;
+  EXPECT_NE(full.err.find("'/dev/full': it exists and is not a regular file"), std::string::npos) << full.err;
+  struct stat st {};
+  ASSERT_EQ(::stat("/dev/full", &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode)) << "the device node is still there";
+
+  const auto same = dir / "x.csv";
+  const auto both = papilio({"run", "--config", kSim, "--fast", "--duration", "2", "-q", "--trace", same.string(),
+                             "--plot", same.string()},
+                            dir);
+  EXPECT_EQ(both.exit_code, 2) << both.err;
+  EXPECT_NE(both.err.find("is the trace's own file"), std::string::npos) << both.err;
+
+  for (const std::string option : {"--trace", "--plot"}) {
+    const auto empty = papilio({"run", "--fast", "--duration", "1", option, ""}, dir);
+    EXPECT_EQ(empty.exit_code, 2) << option;
+    EXPECT_NE(empty.err.find(option + ": an empty path names no file"), std::string::npos) << empty.err;
+  }
+
+  const auto fifo = dir / "trace.fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  // Before, the open() waited for a reader for ever (ctest's timeout now fails such a hang).
+  const auto r = papilio({"run", "--config", kSim, "--fast", "--duration", "2", "-q", "--trace", fifo.string()}, dir);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("it is a FIFO with no reader"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -69,8 +69,9 @@ int run_main(int argc, char** argv) {
   auto* dur_opt = run->add_option("--duration,-d", duration, "Seconds to run (default: until Ctrl-C)")
                       ->check(papilio::app::positive_number(1e9, "s"));
   run->add_flag("--fast", run_opt.fast, "Lockstep on a virtual clock, as fast as the CPU allows");
-  run->add_option("--trace", run_opt.trace_path, "Write the trace CSV here");
-  run->add_option("--plot", run_opt.plot_path, "Draw the trace as an SVG here at the end");
+  run->add_option("--trace", run_opt.trace_path, "Write the trace CSV here")->check(papilio::app::nonempty_path());
+  run->add_option("--plot", run_opt.plot_path, "Draw the trace as an SVG here at the end")
+      ->check(papilio::app::nonempty_path());
   auto* speed_opt = run->add_option("--speed", speed, "Manual drive: the speed the angles follow, 0..1")
                         ->check(papilio::app::finite_number(0.0, 1.0));
   auto* tempo_opt = run->add_option("--tempo", tempo, "Multiply every flapping frequency, 0..3")

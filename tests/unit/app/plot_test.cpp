@@ -485,7 +485,7 @@ TEST_F(PlotTest, UnwritableTargetThrowsAndLeavesNothing) {
   expect_error([&] { plot_trace(path("trace.csv"), path("no/such/dir/out.svg")); }, {"out.svg"});
   fs::create_directory(path("out.svg"));  // a directory in the way: the rename fails
   expect_error([&] { plot_trace(path("trace.csv"), path("out.svg")); },
-               {"out.svg", "renaming the temporary file", "Is a directory"});
+               {"out.svg", "it exists and is not a regular file"});
   EXPECT_EQ(listing(), (std::set<std::string>{"trace.csv", "out.svg"}));
 }
 

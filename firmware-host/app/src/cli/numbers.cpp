@@ -76,4 +76,12 @@ CLI::Validator whole_number(long long lo, long long hi) {
       what);
 }
 
+CLI::Validator nonempty_path() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        return text.empty() ? "an empty path names no file. Fix: name one, e.g. flight.csv" : std::string();
+      },
+      "PATH");
+}
+
 }  // namespace papilio::app

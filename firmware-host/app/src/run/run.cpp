@@ -12,6 +12,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <memory>
 
 #include "papilio/app/hardware/gpio_world.hpp"
@@ -251,6 +252,15 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     trace_path = (dot == std::string::npos ? opt.plot_path : opt.plot_path.substr(0, dot)) + ".csv";
   }
   if (opt.latency_test) trace_path.clear();
+  if (!trace_path.empty() && !opt.plot_path.empty()) {
+    std::error_code ec;
+    if (std::filesystem::weakly_canonical(trace_path, ec) == std::filesystem::weakly_canonical(opt.plot_path, ec)) {
+      spdlog::error("papilio run: --plot {} is the trace's own file: the picture would replace the trace. Fix: give "
+                    "the plot a name of its own, e.g. --plot flight.svg",
+                    opt.plot_path);
+      return 2;
+    }
+  }
   std::unique_ptr<TraceWriter> trace;
   try {
     std::vector<std::string> names;

@@ -1,6 +1,9 @@
 #include "papilio/app/run/trace.hpp"
 
+#include <fcntl.h>
 #include <fmt/format.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
@@ -28,8 +31,30 @@ std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& jo
   return cols;
 }
 
+namespace {
+// A FIFO with no reader would block the open for ever (and SIGTERM with it): open it without
+// waiting, and refuse it when nobody reads; a reader that is there gets the trace as a stream.
+std::FILE* open_fifo(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    if (errno == ENXIO)
+      throw std::runtime_error(fmt::format("cannot write the trace {}: it is a FIFO with no reader. Fix: start its "
+                                           "reader first, or name a file",
+                                           path));
+    return nullptr;
+  }
+  const int flags = ::fcntl(fd, F_GETFL);
+  if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);  // then as any file: every row arrives
+  std::FILE* f = ::fdopen(fd, "w");
+  if (!f) ::close(fd);
+  return f;
+}
+}  // namespace
+
 TraceWriter::TraceWriter(const std::string& path, const std::vector<std::string>& joint_names) : path_(path) {
-  file_ = std::fopen(path.c_str(), "w");
+  struct stat st {};
+  const bool fifo = ::stat(path.c_str(), &st) == 0 && S_ISFIFO(st.st_mode);
+  file_ = fifo ? open_fifo(path) : std::fopen(path.c_str(), "w");
   if (!file_)
     throw std::runtime_error(fmt::format("cannot write the trace {}: {}. Fix: check that its folder exists "
                                          "and is writable",

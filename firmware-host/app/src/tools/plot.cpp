@@ -760,6 +760,14 @@ void plot_trace(const std::string& csv_path, const std::string& svg_path, const 
   const Window w = find_window(tr, opts.cycles);
   const std::string title = opts.title.empty() ? fs::path(csv_path).filename().string() : opts.title;
   const std::string svg = render(tr, w, title, opts);
+  // The SVG replaces its target by a rename: never over a device (--plot /dev/full replaced the
+  // device node), a FIFO or a folder.
+  std::error_code ec;
+  const auto status = fs::status(svg_path, ec);
+  if (fs::exists(status) && !fs::is_regular_file(status))
+    throw std::runtime_error(fmt::format("plot: cannot write '{}': it exists and is not a regular file. Fix: name a "
+                                         "new or an SVG file",
+                                         svg_path));
   try {
     // A picture is made again from its trace: no .bak of the previous one.
     write_file_atomically(svg_path, svg, AtomicWriteOptions{.keep_backup = false});

@@ -18,5 +18,7 @@ CLI::Validator positive_number(double hi = std::numeric_limits<double>::max(), c
 CLI::Validator nonnegative_number(double hi = std::numeric_limits<double>::max(), const std::string& unit = "");
 /// A whole number from `lo` to `hi`, written in decimal digits (no sign for lo >= 0).
 CLI::Validator whole_number(long long lo, long long hi);
+/// A path that is not empty (`--trace ""` was ignored, and the run wrote no trace).
+CLI::Validator nonempty_path();
 
 }  // namespace papilio::app
