@@ -25,6 +25,20 @@ std::string type_name(const toml::node& n) {
 
 std::string show(double v) { return fmt::format("{:g}", v); }
 
+// Text from the file, as a message may quote it: control characters (a NUL would cut the message
+// short) written as \xNN, and at most 60 characters of it (a 1 MB value was echoed whole).
+std::string echo(std::string_view text) {
+  constexpr std::size_t kMost = 60;
+  std::string out;
+  for (const char c : text.substr(0, kMost)) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u == 0x7f) out += fmt::format("\\x{:02x}", u);
+    else out += c;
+  }
+  if (text.size() > kMost) out += fmt::format("... ({} characters)", text.size());
+  return out;
+}
+
 std::string with_unit(double v, std::string_view unit) {
   return unit.empty() ? show(v) : fmt::format("{} {}", show(v), unit);
 }
@@ -114,8 +128,8 @@ long long ConfigSection::get_int(std::string_view key, long long fallback, long 
   if (!n) return fallback;
   const auto v = n->value_exact<int64_t>();
   if (!v)
-    fail(key,
-         fmt::format("must be a whole number, but it is {}. Fix: write e.g. {} = {}", type_name(*n), key, fallback));
+    fail(key, fmt::format("must be a whole number, but it is {}. Fix: write e.g. {} = {}", type_name(*n), key,
+                          std::clamp(fallback, min, max)));
   if (*v < min || *v > max)
     fail(key, fmt::format("{} is out of range. Fix: use a whole number from {} to {}", *v, min, max));
   return *v;
@@ -148,7 +162,7 @@ std::string ConfigSection::get_choice(std::string_view key, std::string_view fal
   const auto v = n->value_exact<std::string>();
   if (!v) fail(key, fmt::format("must be one of {}, but it is {}", options, type_name(*n)));
   if (std::find(choices.begin(), choices.end(), *v) == choices.end())
-    fail(key, fmt::format("\"{}\" is not known. Fix: use one of {}", *v, options));
+    fail(key, fmt::format("\"{}\" is not known. Fix: use one of {}", echo(*v), options));
   return *v;
 }
 
@@ -183,7 +197,8 @@ std::optional<std::vector<Vec3>> ConfigSection::get_vec3_list(std::string_view k
   const toml::array* a = n->as_array();
   if (!a) fail(key, fmt::format("must be a list of points [[x, y, z], ...], but it is {}", type_name(*n)));
   if (a->size() < min_count)
-    fail(key, fmt::format("needs at least {} point{}, but has {}", min_count, min_count == 1 ? "" : "s", a->size()));
+    fail(key, fmt::format("needs at least {} point{}, but has {}. Fix: write e.g. {} = [[0.0, 0.0, 1.5]]", min_count,
+                          min_count == 1 ? "" : "s", a->size(), key));
   std::vector<Vec3> out;
   for (const toml::node& item : *a) out.push_back(vec3_of(*this, key, item, min, max, unit));
   return out;
@@ -242,8 +257,8 @@ void ConfigSection::finish() const {
     throw ConfigError(file_, static_cast<int>(node.source().begin.line),
                       name_.empty() ? key : fmt::format("{}.{}", name_, key),
                       node.is_table() && name_.empty()
-                          ? fmt::format("unknown section [{}]. Fix: {}", key, hint)
-                          : fmt::format("unknown key \"{}\"{}. Fix: {}", key, where, hint));
+                          ? fmt::format("unknown section [{}]. Fix: {}", echo(key), hint)
+                          : fmt::format("unknown key \"{}\"{}. Fix: {}", echo(key), where, hint));
   }
 }
 

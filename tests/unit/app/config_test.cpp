@@ -1,6 +1,7 @@
 // Config loading: typed getters with bounds, and errors that name file, line, key and fix.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <fstream>
 
@@ -87,7 +88,7 @@ TEST(Config, AConfigThatDrivesNothingOrIsNoFileIsRefused) {
     load_settings((dir / "absent.toml").string());
     ADD_FAILURE() << "a missing file loaded";
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("cannot read the config: No such file or directory. Fix: check the path"),
+    EXPECT_NE(std::string(e.what()).find("cannot read the config: No such file or directory. Fix: name a config file"),
               std::string::npos)
         << e.what();
   }
@@ -269,6 +270,59 @@ TEST(BusBackendRegistry, AFakeBackendIsOneRegistrationAndItsKeysAreItsOwn) {
     EXPECT_NE(std::string(e.what()).find("\"modbus-tcp\" is not known. Fix: use one of \"sim\", \"fake\""),
               std::string::npos)
         << e.what();
+  }
+}
+
+// Messages that misled (issue 16, item 12): each now says what is wrong and the fix.
+TEST(Config, MessagesSayWhatIsWrongAndTheFix) {
+  const std::string bus = "[[bus]]\nname = \"servos\"\ntype = \"sim\"\n";
+  const std::string joint = "[[joint]]\nname = \"flap\"\nangle = \"gamma\"\n";
+  // channel = -1 said "is missing"; channel = 1.5 suggested "e.g. channel = -1".
+  const std::string negative = error_of(bus + joint + "channel = -1\n").what();
+  EXPECT_NE(negative.find("-1 is out of range. Fix: use a whole number from 0 to 15"), std::string::npos) << negative;
+  const std::string fraction = error_of(bus + joint + "channel = 1.5\n").what();
+  EXPECT_NE(fraction.find("Fix: write e.g. channel = 0"), std::string::npos) << fraction;
+  EXPECT_NE(error_of(bus + joint).what(), std::string()) << "a missing channel is still an error";
+  EXPECT_NE(std::string(error_of(bus + joint).what()).find("channel: is missing. Fix: channel = 0 .. 15"),
+            std::string::npos);
+  // keypoints_m = [] had no fix.
+  const std::string empty = error_of("[target]\nkeypoints_m = []\n" + bus + joint + "channel = 0\n").what();
+  EXPECT_NE(empty.find("needs at least 1 point, but has 0. Fix: write e.g. keypoints_m = [[0.0, 0.0, 1.5]]"),
+            std::string::npos)
+      << empty;
+  // A NUL cut the message short, and a 1 MB value was echoed whole.
+  const std::string nul = error_of("[flight]\nspecies = \"mon\\u0000arch\"\n" + bus + joint + "channel = 0\n").what();
+  EXPECT_NE(nul.find("\"mon\\x00arch\" is not known. Fix: use one of \"monarch\""), std::string::npos) << nul;
+  const std::string huge =
+      error_of("[flight]\nspecies = \"" + std::string(1 << 20, 'x') + "\"\n" + bus + joint + "channel = 0\n").what();
+  EXPECT_LT(huge.size(), 400u);
+  EXPECT_NE(huge.find("... (1048576 characters)"), std::string::npos) << huge.substr(0, 300);
+}
+
+// A calibration that cannot be read is not called corrupt, and a directory or a FIFO in its place is
+// named as one. (The permission case, EACCES, cannot happen to root, who runs CI.)
+TEST(Config, AnUnreadableCalibrationSaysWhyNotCorrupt) {
+  TempDir dir;
+  const auto config = dir / "c.toml";
+  std::ofstream(config) << "calibration_file = \"cal\"\n" << kOneJoint;
+  std::filesystem::create_directory(dir / "cal");
+  try {
+    load_settings(config.string());
+    ADD_FAILURE() << "a directory as the calibration loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot read the calibration file: it is a directory"), std::string::npos)
+        << e.what();
+  }
+  // A FIFO in its place would wait for a writer for ever.
+  std::filesystem::remove(dir / "cal");
+  ASSERT_EQ(::mkfifo((dir / "cal").c_str(), 0600), 0);
+  try {
+    load_settings(config.string());
+    ADD_FAILURE() << "a FIFO as the calibration loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot read the calibration file: it is a FIFO"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(std::string(e.what()).find("corrupt"), std::string::npos) << e.what();
   }
 }
 

@@ -192,8 +192,8 @@ void read_joints(ConfigSection& top, Settings& s) {
     if (it == s.buses.end())
       j.fail("bus", fmt::format("\"{}\" is not a [[bus]] name. Fix: use one of the buses' names", bus));
     js.bus = static_cast<int>(it - s.buses.begin());
-    js.channel = static_cast<int>(j.get_int("channel", -1, -1, it->channels - 1));
-    if (js.channel < 0) j.fail("channel", fmt::format("is missing. Fix: channel = 0 .. {}", it->channels - 1));
+    if (!j.has("channel")) j.fail("channel", fmt::format("is missing. Fix: channel = 0 .. {}", it->channels - 1));
+    js.channel = static_cast<int>(j.get_int("channel", 0, 0, it->channels - 1));
     const auto key = std::make_pair(js.bus, js.channel);
     if (used_channels.count(key))
       j.fail("channel", fmt::format("{} on bus \"{}\" is already joint \"{}\". Fix: give each joint its own channel",
@@ -247,9 +247,31 @@ std::vector<control::Calibration> load_calibration_defaults(const std::vector<co
 }
 }  // namespace
 
+namespace {
+// A config or calibration is a regular file that can be read: a directory, a FIFO (whose read would
+// wait for a writer for ever) or a device is refused before the parser sees it, with the errno's
+// words ("corrupt" is for what the parser refuses).
+void check_readable_file(const std::string& path, std::string_view what, std::string_view fix) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0)
+    throw ConfigError(path, 0, "", fmt::format("cannot read {}: {}. Fix: {}", what, std::strerror(errno), fix));
+  if (!S_ISREG(st.st_mode)) {
+    const char* kind = S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO" : "not a regular file";
+    throw ConfigError(path, 0, "", fmt::format("cannot read {}: it is {}. Fix: {}", what, kind, fix));
+  }
+  if (::access(path.c_str(), R_OK) != 0)
+    throw ConfigError(path, 0, "",
+                      fmt::format("cannot read {}: {}. Fix: check its permissions (papilio runs as the "
+                                  "user who reads it)",
+                                  what, std::strerror(errno)));
+}
+}  // namespace
+
 std::vector<control::Calibration> load_calibration(const std::string& path,
                                                    const std::vector<control::JointSpec>& joints) {
   std::vector<control::Calibration> out = load_calibration_defaults(joints);
+  check_readable_file(path, "the calibration file",
+                      "name the file papilio bench wrote (calibration_file), or recalibrate with papilio bench");
   toml::table root;
   try {
     root = toml::parse_file(path);
@@ -301,31 +323,8 @@ void check_loop_rate(const Settings& s) {
   }
 }
 
-namespace {
-// A config is a regular file that can be read: a directory, a FIFO (whose read would wait for a
-// writer for ever) or a device is refused before the parser sees it, with the errno's words.
-void check_config_file(const std::string& path) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0)
-    throw ConfigError(path, 0, "",
-                      fmt::format("cannot read the config: {}. Fix: check the path", std::strerror(errno)));
-  if (!S_ISREG(st.st_mode)) {
-    const char* what = S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO" : "not a regular file";
-    throw ConfigError(path, 0, "",
-                      fmt::format("cannot read the config: it is {}. Fix: name a config file, e.g. "
-                                  "config/sim.toml",
-                                  what));
-  }
-  if (::access(path.c_str(), R_OK) != 0)
-    throw ConfigError(path, 0, "",
-                      fmt::format("cannot read the config: {}. Fix: check its permissions (papilio runs "
-                                  "as the user who reads it)",
-                                  std::strerror(errno)));
-}
-}  // namespace
-
 Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends) {
-  check_config_file(path);
+  check_readable_file(path, "the config", "name a config file, e.g. config/sim.toml");
   toml::table root;
   try {
     root = toml::parse_file(path);
