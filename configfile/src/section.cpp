@@ -245,6 +245,14 @@ std::vector<ConfigSection> ConfigSection::section_array(std::string_view key) {
   return out;
 }
 
+std::vector<std::pair<std::string, int>> ConfigSection::unread_keys() const {
+  std::vector<std::pair<std::string, int>> out;
+  if (!table_) return out;
+  for (const auto& [k, node] : *table_)
+    if (!used_.count(std::string(k.str()))) out.emplace_back(echo(k.str()), static_cast<int>(node.source().begin.line));
+  return out;
+}
+
 void ConfigSection::finish() const {
   if (!table_) return;
   std::vector<std::string> known(used_.begin(), used_.end());

@@ -11,6 +11,7 @@
 #include "../support/paths.hpp"
 #include "../support/process.hpp"
 #include "../support/regex.hpp"
+#include "../support/slow_builds.hpp"
 #include "papilio/app/config/settings.hpp"
 
 namespace {
@@ -204,12 +205,14 @@ TEST(Cli, SighupStopsCleanlyWithASummary) {
   EXPECT_NE(r.out.find("ended parked (stop requested)"), std::string::npos) << r.out;
 }
 
-// `papilio run | head -c 100`: the reader goes away after the banner. The run died of SIGPIPE (141)
+// `papilio run | head -c 100`: the reader goes away after the banner (lockstep, so an emulated
+// build cannot overrun). The run died of SIGPIPE (141)
 // with no park and an empty trace; now the failed write of a status line stops it cleanly.
 TEST(Cli, AClosedStdoutEndsTheRunParkedWithItsTraceWhole) {
   TempDir dir;
   const auto trace = dir / "t.csv";
-  const std::string cmd = std::string(kBin) + " run --config " + kSim + " --duration 8 --trace " + trace.string() +
+  const std::string cmd = papilio::testing::emulator_prefix() + kBin + " run --config " + kSim +
+                          " --fast --duration 8 --trace " + trace.string() +
                           " | head -c 100 >/dev/null; echo ${PIPESTATUS[0]} > " + (dir / "code").string();
   const auto r = run_process({"/bin/bash", "-c", cmd}, dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -338,12 +341,16 @@ TEST(Cli, DevicesListsEveryBusTypeAndCheckShowsTheBussSummary) {
 // empty path is refused, and a FIFO without a reader is refused at once instead of hanging the open.
 TEST(Cli, RunOutputsAreRefusedWhereTheyWouldHangOrReplaceTheWrongFile) {
   TempDir dir;
-  const auto full = papilio({"run", "--config", kSim, "--fast", "--duration", "2", "-q", "--plot", "/dev/full"}, dir);
+  // --plot /dev/full replaced the device node (as root) and exited 0. A FIFO of the test's own stands
+  // in for the device, so a regression cannot harm the machine it runs on.
+  const auto node = dir / "not-a-file";
+  ASSERT_EQ(::mkfifo(node.c_str(), 0600), 0);
+  const auto full = papilio({"run", "--config", kSim, "--fast", "--duration", "2", "-q", "--plot", node.string()}, dir);
   EXPECT_EQ(full.exit_code, 1) << full.err;
-  EXPECT_NE(full.err.find("'/dev/full': it exists and is not a regular file"), std::string::npos) << full.err;
+  EXPECT_NE(full.err.find("it exists and is not a regular file"), std::string::npos) << full.err;
   struct stat st {};
-  ASSERT_EQ(::stat("/dev/full", &st), 0);
-  EXPECT_TRUE(S_ISCHR(st.st_mode)) << "the device node is still there";
+  ASSERT_EQ(::stat(node.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISFIFO(st.st_mode)) << "the node is still there";
 
   const auto same = dir / "x.csv";
   const auto both = papilio({"run", "--config", kSim, "--fast", "--duration", "2", "-q", "--trace", same.string(),
@@ -358,6 +365,13 @@ TEST(Cli, RunOutputsAreRefusedWhereTheyWouldHangOrReplaceTheWrongFile) {
     EXPECT_NE(empty.err.find(option + ": an empty path names no file"), std::string::npos) << empty.err;
   }
 
+  // qemu-user's own open() of a FIFO waits for a reader even with O_NONBLOCK (Linux's does not), so
+  // the arm64 run under emulation leaves this case out, and says so; natively, a Pi included, it runs.
+  if (papilio::testing::kEmulated) {
+    RecordProperty("fifo_case", "not run under qemu-user");
+    std::printf("[   NOTE   ] the FIFO case is not run under qemu-user (its open() blocks on a FIFO)\n");
+    return;
+  }
   const auto fifo = dir / "trace.fifo";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   // Before, the open() waited for a reader for ever (ctest's timeout now fails such a hang).

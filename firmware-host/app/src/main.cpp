@@ -46,6 +46,7 @@ std::string default_config() {
 bool load(const std::string& path, papilio::app::Settings& out) {
   try {
     out = papilio::app::load_settings(path);
+    for (const std::string& w : out.warnings) spdlog::warn("papilio: warning: {}", w);
     return true;
   } catch (const papilio::app::ConfigError& e) {
     // Through the logger, so that under systemd the journal files it as an error, not a warning.

@@ -326,4 +326,22 @@ TEST(Config, AnUnreadableCalibrationSaysWhyNotCorrupt) {
   }
 }
 
+// A joint removed from the config leaves its table in the calibration: that is a warning, not a
+// config error that locks out run and the bench (issue 16, item 10); the bench drops it at its save.
+TEST(Config, ACalibrationOfARemovedJointIsIgnoredWithAWarning) {
+  TempDir dir;
+  const auto config = dir / "c.toml";
+  std::ofstream(config) << "calibration_file = \"c.cal.toml\"\n" << kOneJoint;
+  std::ofstream(dir / "c.cal.toml") << "format = 1\n\n[joint.flap]\nmin_us = 1000\ncenter_us = 1500\nmax_us = 2000\n"
+                                       "reversed = true\n\n[joint.old_flap]\nmin_us = 900\ncenter_us = 1500\n"
+                                       "max_us = 2100\nreversed = false\n";
+  const auto s = load_settings(config.string());
+  ASSERT_EQ(s.calibration.size(), 1u);
+  EXPECT_TRUE(s.calibration[0].reversed) << "the joint that is there keeps its calibration";
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_NE(s.warnings[0].find("c.cal.toml:9: [joint.old_flap] calibrates a joint this config does not have"),
+            std::string::npos)
+      << s.warnings[0];
+}
+
 }  // namespace

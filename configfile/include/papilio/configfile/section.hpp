@@ -69,6 +69,9 @@ class ConfigSection {
   bool has(std::string_view key) const;
   /// Throws for the first key that no getter asked for (with a "did you mean" when one is close).
   void finish() const;
+  /// The keys no getter asked for, with their lines: for a section whose strays are ignored with a
+  /// warning instead of finish()'s error.
+  std::vector<std::pair<std::string, int>> unread_keys() const;
 
   const std::string& name() const { return name_; }
   int line() const { return line_; }

@@ -48,7 +48,9 @@ std::string show_us(std::optional<double> v) { return v ? fmt::format("{:.1f}", 
 // Loads the config (and its calibration: a corrupt one is refused here, never replaced).
 std::optional<Settings> load(const std::string& path) {
   try {
-    return load_settings(path);
+    Settings s = load_settings(path);
+    for (const std::string& w : s.warnings) std::fprintf(stderr, "papilio bench: warning: %s\n", w.c_str());
+    return s;
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "papilio bench: config error: %s\n", e.what());
     return std::nullopt;

@@ -268,7 +268,8 @@ void check_readable_file(const std::string& path, std::string_view what, std::st
 }  // namespace
 
 std::vector<control::Calibration> load_calibration(const std::string& path,
-                                                   const std::vector<control::JointSpec>& joints) {
+                                                   const std::vector<control::JointSpec>& joints,
+                                                   std::vector<std::string>* warnings) {
   std::vector<control::Calibration> out = load_calibration_defaults(joints);
   check_readable_file(path, "the calibration file",
                       "name the file papilio bench wrote (calibration_file), or recalibrate with papilio bench");
@@ -302,7 +303,13 @@ std::vector<control::Calibration> load_calibration(const std::string& path,
                                          cal.min_us, cal.center_us, cal.max_us));
       c->finish();
     }
-    js->finish();  // a calibration for a joint the config does not have
+    // A calibration for a joint the config does not have: the joint was removed. Refusing it would
+    // lock out run and the bench alike, and only the bench should write this file.
+    for (const auto& [name, line] : js->unread_keys())
+      if (warnings)
+        warnings->push_back(fmt::format("{}:{}: [joint.{}] calibrates a joint this config does not have; it is "
+                                        "ignored, and papilio bench drops it at its next save",
+                                        path, line, name));
   }
   top.finish();
   return out;
@@ -393,8 +400,8 @@ Settings load_settings(const std::string& path, const hal::BusBackendRegistry& b
   s.calibration_file = cal.string();
   std::error_code ec;
   s.calibration_found = fs::exists(cal, ec);
-  s.calibration =
-      s.calibration_found ? load_calibration(s.calibration_file, s.joints) : load_calibration_defaults(s.joints);
+  s.calibration = s.calibration_found ? load_calibration(s.calibration_file, s.joints, &s.warnings)
+                                      : load_calibration_defaults(s.joints);
   return s;
 }
 

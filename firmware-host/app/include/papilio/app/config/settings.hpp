@@ -76,7 +76,9 @@ struct Settings {
   std::string calibration_file;                   ///< absolute or relative to the working folder
   bool calibration_found = false;                 ///< false: every joint uses the nominal map
   std::vector<control::Calibration> calibration;  ///< one per joint
-  control::LoopParams safety;                     ///< [safety], and [loop] period_s
+  /// What loading found and let pass, for the user (papilio run, check and bench print each).
+  std::vector<std::string> warnings;
+  control::LoopParams safety;  ///< [safety], and [loop] period_s
   /// One tick, [loop] period_s; the model takes period / step substeps.
   double period_s() const { return safety.period_s; }
   control::LimiterParams limiter;
@@ -85,8 +87,11 @@ struct Settings {
 
 /// Reads a calibration file for `joints` (one Calibration each; nominal where a joint is absent).
 /// Throws ConfigError naming the file, line and key when it is corrupt.
+/// A [joint.NAME] table for a joint the config does not have (one removed from the sculpture) is
+/// ignored, with a warning into `warnings` when given: papilio bench drops it at its next save.
 std::vector<control::Calibration> load_calibration(const std::string& path,
-                                                   const std::vector<control::JointSpec>& joints);
+                                                   const std::vector<control::JointSpec>& joints,
+                                                   std::vector<std::string>* warnings = nullptr);
 
 /// The loop-rate check, the one that check, run and the bench all apply: throws a ConfigError naming
 /// [loop] period_s when the loop would ask a [[bus]] for more frames a second than its backend
