@@ -286,8 +286,6 @@ std::vector<control::Calibration> load_calibration(const std::string& path,
   const long long format = top.get_int("format", 0, 1, 1);
   if (format != 1) top.fail("format", "is missing. Fix: this file was not written by papilio bench; recalibrate");
   if (auto js = top.section("joint")) {
-    std::vector<std::string> names;
-    for (const auto& j : joints) names.push_back(j.name);
     for (std::size_t i = 0; i < joints.size(); ++i) {
       auto c = js->section(joints[i].name);
       if (!c) continue;

@@ -9,7 +9,6 @@
 // and the e-stop exactly as in a run: latched on the button, an unreadable button or SIGUSR1,
 // power cut (relay first) on that tick, a reset refused while the button is held. Power is on only
 // while the bench holds a joint: from the first move until release().
-#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
