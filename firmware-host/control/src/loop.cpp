@@ -40,6 +40,10 @@ ControlLoop::ControlLoop(Sculpture sculpture, LoopParams params, LimiterParams l
   substeps_ = std::clamp(static_cast<int>(std::lround(p_.period_s / s_.flight->params().dt_s)), 1,
                          static_cast<int>(speed_inputs_.size()));
   sample_.joints = static_cast<int>(n);
+  // The ring holds the model's last preview ticks; before the flight begins every entry is where
+  // it starts.
+  const auto preview_ticks = static_cast<std::size_t>(std::max(0L, std::lround(p_.preview_s / p_.period_s)));
+  views_.assign(preview_ticks + 1, view_model());
 }
 
 long ControlLoop::guard_clips() const {
@@ -159,6 +163,29 @@ void ControlLoop::begin_running() {
   for (Rejoin& r : rejoin_) r.start_ns = -1;  // the whole sculpture starts from rest at home
 }
 
+ControlLoop::SpeedWindows ControlLoop::speed_windows(double dt) const {
+  const double model_hz = s_.flight->maneuver().flap_frequency_hz();
+  const double perf_hz = performer_.flap_frequency_hz();
+  const double longest_s = SpeedWindow::kMaxSamples * dt;
+  const double model_beat_s = model_hz > 0.0 ? 1.0 / model_hz : longest_s;
+  // The sculpture's own last two strokes, at least the model's wingbeat: the past that best
+  // predicts the stroke to come, and the stroke's window with a preview too (a stroke that changed
+  // faster would jerk).
+  const double strokes_s = std::max(model_beat_s, perf_hz > 0.0 ? 2.0 / perf_hz : longest_s);
+  double freq_s = strokes_s;
+  if (views_.size() > 1) {
+    // With a preview of D the newest sample is D ahead of the stroke being performed. The
+    // frequency's window is centred where its response lands, its two lags' delay L from now: it
+    // spans now - L ± (D - L) on the performed timeline, at least one model wingbeat.
+    const double preview = static_cast<double>(views_.size() - 1) * p_.period_s;
+    freq_s = std::max(model_beat_s, 2.0 * (preview - performer_.response_delay_s()));
+  }
+  auto samples = [&](double s) {
+    return static_cast<int>(std::lround(std::min(s / dt, double{SpeedWindow::kMaxSamples})));
+  };
+  return {samples(freq_s), samples(strokes_s)};
+}
+
 void ControlLoop::advance_joint_maneuver(double dt) {
   // The performer plans within the limits; its moves between plans could still ask for more (a
   // hair, at most). Then the joints' time runs slower this tick, for every joint at once, so phases
@@ -169,7 +196,8 @@ void ControlLoop::advance_joint_maneuver(double dt) {
   const double T = p_.period_s;
   const auto& mp = s_.flight->params().maneuver;
   trial_ = performer_;
-  for (int k = 0; k < substeps_; ++k) trial_.step(dt, speed_inputs_[static_cast<std::size_t>(k)], tempo);
+  for (int k = 0; k < substeps_; ++k)
+    trial_.step(dt, speed_inputs_[static_cast<std::size_t>(k)], level_inputs_[static_cast<std::size_t>(k)], tempo);
   double lo = 0.0, hi = 1.0;
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     const JointSpec& js = s_.joints[j];
@@ -185,7 +213,9 @@ void ControlLoop::advance_joint_maneuver(double dt) {
   const double warp = std::clamp(lo <= hi ? hi : std::min(lo, hi), 0.0, 1.0);
   if (warp < 1.0) {
     trial_ = performer_;
-    for (int k = 0; k < substeps_; ++k) trial_.step(dt * warp, speed_inputs_[static_cast<std::size_t>(k)], tempo);
+    for (int k = 0; k < substeps_; ++k)
+      trial_.step(dt * warp, speed_inputs_[static_cast<std::size_t>(k)], level_inputs_[static_cast<std::size_t>(k)],
+                  tempo);
   }
   performer_ = trial_;
   warp_ = warp;
@@ -257,25 +287,49 @@ void ControlLoop::read_feedback() {
   }
 }
 
-void ControlLoop::fill_sample() {
+ControlLoop::ModelView ControlLoop::view_model() const {
   const flight::FlightModel& f = *s_.flight;
   const flight::FlightState& fs = f.state();
+  ModelView v;
+  v.target = f.path().target();
+  v.position = fs.position_m;
+  v.velocity = fs.velocity_mps;
+  for (int a = 0; a < flight::kAngleCount; ++a)
+    v.angles_deg[static_cast<std::size_t>(a)] = flight::rad2deg(fs.angles.v[static_cast<std::size_t>(a)]);
+  v.keypoint = f.path().index();
+  v.heading_deg = flight::rad2deg(fs.heading_rad);
+  v.flap_hz = f.maneuver().flap_frequency_hz();
+  v.flap_pp_deg = f.maneuver().flap_amplitude_pp_deg();
+  return v;
+}
+
+void ControlLoop::record_model_view() {
+  view_head_ = (view_head_ + 1) % views_.size();
+  views_[view_head_] = view_model();
+}
+
+void ControlLoop::fill_sample() {
   sample_.t_s = static_cast<double>(loop_ns_ - start_ns_) * 1e-9;
   sample_.state = supervisor_.state();
   sample_.estops = supervisor_.estops();
   sample_.refused_resets = supervisor_.refused_resets();
   sample_.power = io_.power();
-  sample_.target = f.path().target();
-  sample_.position = fs.position_m;
-  sample_.velocity = fs.velocity_mps;
-  for (int a = 0; a < flight::kAngleCount; ++a)
-    sample_.angles_deg[static_cast<std::size_t>(a)] = flight::rad2deg(fs.angles.v[static_cast<std::size_t>(a)]);
-  sample_.keypoint = f.path().index();
-  sample_.heading_deg = flight::rad2deg(fs.heading_rad);
-  sample_.flap_hz = f.maneuver().flap_frequency_hz();
-  sample_.flap_pp_deg = f.maneuver().flap_amplitude_pp_deg();
+  // Without a preview the model as it is now, cues between flights included; with one, the model
+  // as it was preview_s of flight ago (the oldest entry of the ring), which is what the servos
+  // perform now.
+  const ModelView v = views_.size() == 1 ? view_model() : views_[(view_head_ + 1) % views_.size()];
+  sample_.target = v.target;
+  sample_.position = v.position;
+  sample_.velocity = v.velocity;
+  sample_.angles_deg = v.angles_deg;
+  sample_.keypoint = v.keypoint;
+  sample_.heading_deg = v.heading_deg;
+  sample_.flap_hz = v.flap_hz;
+  sample_.flap_pp_deg = v.flap_pp_deg;
   sample_.amp_scale = performer_.amplitude_scale();
   sample_.tempo_scale = performer_.tempo_scale() * warp_;
+  sample_.flap_phase_deg = flight::rad2deg(performer_.flap_phase());
+  sample_.guard_clips = guard_clips();
 }
 
 bool ControlLoop::tick(std::int64_t lateness_ns) {
@@ -340,11 +394,11 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
       // could not show anyway. The joints see how fast the butterfly flies, not where it is in its
       // stroke.
       speed_window_.push(f.speed_input());
-      const double beat_hz = std::min(f.maneuver().flap_frequency_hz(), 0.5 * performer_.flap_frequency_hz());
-      const double beat = beat_hz > 0.0 ? 1.0 / (beat_hz * dt) : SpeedWindow::kMaxSamples;
-      speed_inputs_[static_cast<std::size_t>(k)] =
-          speed_window_.mean(static_cast<int>(std::lround(std::min(beat, double{SpeedWindow::kMaxSamples}))));
+      const SpeedWindows w = speed_windows(dt);
+      speed_inputs_[static_cast<std::size_t>(k)] = speed_window_.mean(w.freq_samples);
+      level_inputs_[static_cast<std::size_t>(k)] = speed_window_.mean(w.level_samples);
     }
+    if (views_.size() > 1) record_model_view();
     advance_joint_maneuver(dt);
   }
   command_joints();

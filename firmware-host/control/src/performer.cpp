@@ -49,20 +49,21 @@ void Performer::steady_flap(double speed_norm, double tempo, double& freq_hz, do
   limiter_->perform(flap(), freq_hz, level);
 }
 
-void Performer::step(double dt, double speed_norm, double tempo) {
-  const double sigma = flight::logistic(speed_norm, params_.sigma_steepness, params_.sigma_midpoint);
+void Performer::step(double dt, double freq_speed_norm, double level_speed_norm, double tempo) {
+  const double sigma_f = flight::logistic(freq_speed_norm, params_.sigma_steepness, params_.sigma_midpoint);
+  const double sigma_l = flight::logistic(level_speed_norm, params_.sigma_steepness, params_.sigma_midpoint);
   for (int o = 0; o < flight::kAngleCount; ++o) {
     if (source_[o] != o) continue;
     Accumulator& a = acc_[o];
-    a.wanted_freq = params_.angle[o].freq_max_hz * sigma * tempo;
-    a.wanted_level = sigma;
+    a.wanted_freq = params_.angle[o].freq_max_hz * sigma_f * tempo;
+    a.wanted_level = sigma_l;
     double f_goal = a.wanted_freq, l_goal = a.wanted_level;
     limiter_->perform(o, f_goal, l_goal);
     // Each heads for its goal only as far as the envelope allows at the other's present value, so
     // the pair stays inside it while they move at their different paces.
     f_goal = std::min(f_goal, limiter_->envelope_hz(o, a.level));
     l_goal = std::min(l_goal, limiter_->envelope_level(o, a.freq));
-    const double lag = std::clamp(kLagCycles / std::max(a.freq, 1e-6), kMinLagS, kMaxLagS);
+    const double lag = lag_s(a.freq);
     const double k = std::min(1.0, dt / lag);
     const double f_before = a.freq;
     a.freq_lag += k * (f_goal - a.freq_lag);
@@ -83,6 +84,10 @@ void Performer::step(double dt, double speed_norm, double tempo) {
                    flight::deg2rad(p.mean_deg);
   }
 }
+
+double Performer::lag_s(double freq_hz) { return std::clamp(kLagCycles / std::max(freq_hz, 1e-6), kMinLagS, kMaxLagS); }
+
+double Performer::response_delay_s() const { return 2.0 * lag_s(acc_[flap()].freq); }
 
 double Performer::amplitude_scale() const {
   const Accumulator& a = acc_[flap()];

@@ -191,6 +191,60 @@ TEST(Motion, WithAConfigEachAngleIsComparedWithItsConfiguredOffset) {
   }
 }
 
+TEST(Motion, InTheFlapPhaseA90DegreeJointIsCoupledExactlyThroughAChirpAndAChangingStroke) {
+  // What the performer does: one phase θ(t) whose rate swings ±30% inside a cycle, a stroke that
+  // grows and shrinks around the flap's mid-stroke (where a joint 90° behind is at its ends), and
+  // joints that are functions of θ. In the trace's flap phase the coupled joint's error is nil and
+  // a joint 3° off shows 3°; measured in time, the chirp alone moves the coupled one by degrees.
+  MotionConfig cfg;
+  cfg.path = "test.toml";
+  control::JointSpec a, b, c;
+  a.name = "flap";
+  a.source = flight::Angle::gamma;
+  b.name = "feather";
+  b.source = flight::Angle::zeta;  // −90° of γ by default
+  c.name = "feather_off";
+  c.source = flight::Angle::zeta;
+  cfg.joints = {a, b, c};
+  auto theta = [](double t) { return 2 * kPi * 1.2 * t + 0.3 * std::sin(2 * kPi * 0.5 * t); };
+  auto level = [](double t) { return 1.0 + 0.3 * std::sin(2 * kPi * 0.13 * t); };
+  auto cmd = [&](std::size_t j, double t) {
+    const double th = theta(t), l = level(t);
+    switch (j) {
+      case 0: return 5.0 + 60.0 * l * std::cos(th);
+      case 1: return -3.0 + 8.0 * l * std::cos(th - 90.0 * kDeg);
+      default: return -3.0 + 8.0 * l * std::cos(th - 90.0 * kDeg + 3.0 * kDeg);
+    }
+  };
+  MotionTrace tr = synth({"flap", "feather", "feather_off"}, 30.0, 0.01, cmd);
+  const MotionReport in_time = analyse_motion(tr, &cfg);
+  for (const double t : tr.t) tr.flap_phase.push_back(theta(t));
+  const MotionReport in_phase = analyse_motion(tr, &cfg);
+  EXPECT_FALSE(in_time.phase_in_flap_phase);
+  EXPECT_TRUE(in_phase.phase_in_flap_phase);
+  ASSERT_EQ(in_phase.joints.size(), 3U);
+  EXPECT_LT(in_phase.joints[1].phase_error_max_abs_deg, 0.1);
+  EXPECT_NEAR(in_phase.joints[2].phase_error_mean_deg, 3.0, 0.1);
+  EXPECT_NEAR(in_phase.joints[2].phase_error_max_abs_deg, 3.0, 0.1);
+  EXPECT_GT(in_time.joints[1].phase_error_max_abs_deg, 1.0) << "the chirp is in the test";
+}
+
+TEST(Motion, GuardClipsAreCountedWhileRunningAndInAll) {
+  MotionTrace tr = synth({"left_fore_flap"}, 10.0, 0.01, [](std::size_t, double t) { return flap(t, 1.0, 100.0); });
+  for (std::size_t i = 0; i < tr.t.size(); ++i) {
+    tr.running[i] = tr.t[i] >= 1.0 ? 1 : 0;  // homing for the first second
+    // Two clips while homing (rows 10 and 20), three while running (rows 400, 401, 700).
+    const long before = (i >= 10) + (i >= 20) + (i >= 400) + (i >= 401) + (i >= 700);
+    tr.guard_clips.push_back(static_cast<double>(before));
+  }
+  const MotionReport r = analyse_motion(tr);
+  EXPECT_EQ(r.guard_clips_running, 3);
+  EXPECT_EQ(r.guard_clips_total, 5);
+  EXPECT_NE(motion_table(r).find("3 clips while running, 5 in all"), std::string::npos) << motion_table(r);
+  tr.guard_clips.clear();
+  EXPECT_EQ(analyse_motion(tr).guard_clips_total, -1);
+}
+
 TEST(Motion, LapsOfKnownDeviation) {
   // A 5 s lap round a circle of radius 1 m through three keypoints; every other lap rises in its
   // middle by h sin²(π u), u the share of the lap: the rms distance between neighbours is

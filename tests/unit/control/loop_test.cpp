@@ -481,6 +481,55 @@ TEST(ControlLoop, DefaultSculptureFliesItsPathWithEveryServoTracking) {
   EXPECT_LT(check.phase_err_max_deg_, 1.0) << check.phase_worst_;
 }
 
+TEST(ControlLoop, APreviewShowsTheModelAsItFlewThatLongBeforeAndTheServosPerformIt) {
+  // The same flight with and without a preview: the model flies the same (nothing the servos do
+  // reaches it), so with a preview of D the sample shows at each tick what the one without showed
+  // D earlier, target and all, while the joints' commands read the speed D ahead of it.
+  constexpr std::int64_t kTicks = 1500;
+  auto flight_of = [&](double preview_s) {
+    app::Settings s = default_settings(true);
+    s.safety.preview_s = preview_s;
+    auto rig = std::make_unique<Rig>(s);
+    std::vector<TickSample> samples;
+    samples.reserve(kTicks);
+    struct Keep final : TickObserver {
+      std::vector<TickSample>* out;
+      void on_tick(const TickSample& x) override { out->push_back(x); }
+    } keep;
+    keep.out = &samples;
+    EXPECT_TRUE(rig->start());
+    EXPECT_TRUE(rig->run(kTicks, &keep));
+    return samples;
+  };
+  const std::vector<TickSample> now = flight_of(0.0), late = flight_of(0.3);
+  ASSERT_EQ(now.size(), static_cast<std::size_t>(kTicks));
+  ASSERT_EQ(late.size(), now.size());
+  const double T = default_settings(true).period_s();
+  const auto lag = static_cast<std::size_t>(std::lround(0.3 / T));
+  std::size_t running_from = 0;
+  while (running_from < now.size() && now[running_from].state != SafetyState::running) ++running_from;
+  ASSERT_LT(running_from + lag + 100, now.size()) << "the flight began";
+  long compared = 0, cmd_differs = 0;
+  for (std::size_t k = running_from + lag; k < now.size(); ++k) {
+    const TickSample& a = late[k];
+    const TickSample& b = now[k - lag];
+    ASSERT_EQ(a.state, SafetyState::running);
+    EXPECT_EQ(a.position, b.position) << "tick " << k;
+    EXPECT_EQ(a.velocity, b.velocity) << "tick " << k;
+    EXPECT_EQ(a.target, b.target) << "tick " << k;
+    EXPECT_EQ(a.angles_deg, b.angles_deg) << "tick " << k;
+    EXPECT_EQ(a.keypoint, b.keypoint) << "tick " << k;
+    ++compared;
+    if (std::abs(a.cmd_deg[1] - now[k].cmd_deg[1]) > 1e-6) ++cmd_differs;
+  }
+  EXPECT_GT(compared, 1000);
+  // Before the flight the preview shows where the model starts.
+  EXPECT_EQ(late[running_from].position, now[running_from - 1].position);
+  // The commands are the performer's, on the servos' own timeline: not delayed, but steered by
+  // the speed to come, so they differ from the run without a preview once the speed changes.
+  EXPECT_GT(cmd_differs, 100);
+}
+
 TEST(ControlLoop, DefaultSculptureKeepsThePhasesWhenTheLimiterShrinksTheStroke) {
   // limit_tempo_scale = 1 and limit_trade = 0: the flapping keeps the model's tempo (up to the
   // loop's cap) and the stroke shrinks to what the servos can follow. The coupling must hold just
@@ -780,6 +829,9 @@ TEST(ControlLoop, AServoThatStopsFollowingEndsInAControlledStop) {
 TEST(ControlLoop, NoPulseLeavesTheServoEnvelopeWhateverTheCalibration) {
   app::Settings s = default_settings(true);
   s.calibration[1] = {100.0, 1500.0, 3500.0, false, false};  // left_fore_flap, far past both ends
+  // A servo held at the clamp cannot follow its command, which the tracking check would stop for
+  // (its own tests): here the flight must go on, stroke after stroke, against the clamp.
+  s.safety.tracking_timeout_s = 0.0;
   auto rig = std::make_unique<Rig>(s);
   ASSERT_TRUE(rig->start());
   const int channel = rig->s.joints[1].channel;
@@ -789,7 +841,7 @@ TEST(ControlLoop, NoPulseLeavesTheServoEnvelopeWhateverTheCalibration) {
     lo = std::min(lo, us);
     hi = std::max(hi, us);
   }
-  ASSERT_EQ(rig->loop->sample().state, SafetyState::running);
+  ASSERT_EQ(rig->loop->sample().state, SafetyState::running) << to_string(rig->loop->supervisor().reason());
   EXPECT_GE(lo, kMinPulseUs);
   EXPECT_LE(hi, kMaxPulseUs);
   EXPECT_DOUBLE_EQ(hi, kMaxPulseUs) << "the stroke should have reached the clamp: this test tests nothing";

@@ -290,12 +290,15 @@ flee_distance_m = 2.0
     const double ts = t.num(i, "t_s");
     if (t.str(i, "state") == "running" && ts < 4.0) flap_before = std::max(flap_before, t.num(i, "flap_hz"));
     if (ts > 7.0 && ts < 10.0) flap_after = std::max(flap_after, t.num(i, "flap_hz"));
-    if (at_door == 0 && ts >= 10.0) at_door = i;
+    // The trigger acts on the model at 10 s; the trace shows the model as the servos perform it,
+    // [safety] preview_s (0.4 s by default) later.
+    if (at_door == 0 && ts >= 10.0 + control::LoopParams{}.preview_s) at_door = i;
   }
   EXPECT_LT(flap_before, 0.5) << "at rest until the visitor came";
   EXPECT_GT(flap_after, 5.0) << "flapping after the wake";
   ASSERT_GT(at_door, 0u);
-  // Right after the door trigger the target is the flee point: farther from the sensor than it is.
+  // Right after the door trigger (as performed) the target is the flee point: farther from the
+  // sensor than the butterfly is.
   const std::size_t k = at_door + 2;
   const flight::Vec3 sensor(0.0, -3.0, 1.5);
   const flight::Vec3 target(t.num(k, "target_x_m"), t.num(k, "target_y_m"), t.num(k, "target_z_m"));

@@ -300,6 +300,7 @@ void read_safety(ConfigSection& f, Settings& s) {
   p.stopping_fraction = f.get_double("stopping_fraction", p.stopping_fraction, 0.01, 1.0);
   p.stopping_min_s = f.get_double("stopping_min_s", p.stopping_min_s, 0.0, 600.0, "s");
   p.restart_after_reset = f.get_bool("restart_after_reset", p.restart_after_reset);
+  p.preview_s = f.get_double("preview_s", p.preview_s, 0.0, 2.0, "s");
   control::LimiterParams& l = s.limiter;
   l.margin = f.get_double("limit_margin", l.margin, 0.1, 1.0);
   l.tempo_scale = f.get_double("limit_tempo_scale", l.tempo_scale, 0.0, 1.0);

@@ -23,6 +23,7 @@
 #include "papilio/app/run/stop_signals.hpp"
 #include "papilio/app/run/telemetry.hpp"
 #include "papilio/app/run/trace.hpp"
+#include "papilio/app/tools/motion.hpp"
 #include "papilio/app/tools/plot.hpp"
 #include "papilio/control/loop.hpp"
 
@@ -301,6 +302,38 @@ void print_summary(const Settings& s, const control::ControlLoop& loop, const Te
                     : "");
 }
 
+// The summary's motion lines: what the servos performed, from the trace just written (the report
+// of `papilio motion --config`, its main figures). A trace that cannot be measured (a FIFO, too
+// short a flight) says why in one line.
+void print_motion_summary(const Settings& s, const std::string& config_path, const std::string& trace_path) {
+  if (s.joints.empty()) return;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(trace_path, ec)) {
+    std::printf("  motion     n/a: the trace is not a file to read back (papilio motion TRACE measures one)\n");
+    return;
+  }
+  try {
+    const MotionConfig mc{config_path, s.joints, s.flight.maneuver};
+    const MotionReport r = analyse_motion(read_motion_trace_file(trace_path), &mc);
+    std::printf("  motion     flap %.2f / %.2f / %.2f Hz (p5/p50/p95) over %ld strokes, stroke %.0f°; vs speed per "
+                "stroke Pearson %+.2f Spearman %+.2f\n",
+                r.frequency_hz.p5, r.frequency_hz.p50, r.frequency_hz.p95, r.cycles, r.stroke_deg.p50,
+                r.frequency_vs_speed.pearson, r.frequency_vs_speed.spearman);
+    std::printf("             period change p50 %.1f%% p95 %.1f%%, jerk x%.2f of a sinusoid, %ld hesitations, "
+                "phase error worst %.2f°, %ld guard clips while running (papilio motion %s: all of it)\n",
+                100 * r.period_change_p50, 100 * r.period_change_p95, r.jerk_ratio, r.hesitations,
+                std::max(std::isnan(r.flap_phase_error_max_deg) ? 0.0 : r.flap_phase_error_max_deg,
+                         std::isnan(r.other_phase_error_max_deg) ? 0.0 : r.other_phase_error_max_deg),
+                std::max(0L, r.guard_clips_running), trace_path.c_str());
+  } catch (const std::exception& e) {
+    // The reader's message is "motion: ... . Fix: ..."; the summary gives its reason only.
+    std::string why = e.what();
+    if (why.rfind("motion: ", 0) == 0) why.erase(0, 8);
+    if (const auto fix = why.find(". Fix:"); fix != std::string::npos) why.erase(fix);
+    std::printf("  motion     n/a: %s\n", why.c_str());
+  }
+}
+
 // The show inputs' line of the summary: every packet's fate, the cues, and how soon a packet took
 // effect.
 void print_show_summary(const ShowDriver& d, double period_s) {
@@ -525,6 +558,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   // counts are the ones each bus reports when it closes.
   if (!opt.fast) settle_buses(world);
   print_summary(settings, loop, telemetry, wall_s, trace.get(), world, opt.fast);
+  if (trace && code == 0) print_motion_summary(settings, settings.file, trace->path());
   if (show_driver) print_show_summary(*show_driver, settings.period_s());
 
   const control::StopReason why = loop.supervisor().reason();

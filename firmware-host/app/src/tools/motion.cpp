@@ -165,24 +165,55 @@ double at(const MotionTrace& tr, const std::vector<double>& x, double t) {
   return x[i] + u * (x[i + 1] - x[i]);
 }
 
-/// The phase (degrees, cosine convention: x = A cos(ω (t − t0) + p) gives p) of x's fundamental
-/// over one cycle [t0, t1], by the trapezoid rule over the rows, its ends interpolated.
-double cycle_phase_deg(const MotionTrace& tr, const std::vector<double>& x, const Cycle& c) {
+/// The mean of x over the running rows.
+double running_mean(const MotionTrace& tr, const std::vector<double>& x) {
+  double sum = 0.0;
+  long n = 0;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (tr.running[i]) {
+      sum += x[i];
+      ++n;
+    }
+  return n > 0 ? sum / static_cast<double>(n) : kNaN;
+}
+
+/// The phase (degrees, cosine convention: x = A cos(θ + p) + m gives p) of x over one cycle
+/// [t0, t1], from where it crosses its mid-level m (its mean over the flight): going down at θ + p = 90°,
+/// up at 270°, the two estimates averaged on the circle. θ runs from 0 to 2π over the cycle: the
+/// trace's flap phase when it has one (so a tempo that changes inside the cycle moves no offset),
+/// else time at the cycle's mean frequency. The crossings do not move when the stroke grows or
+/// shrinks inside the cycle, which a fit of the fundamental would read as a phase shift of the
+/// joints 90° from the flap (their stroke ends fall where the flap's stroke changes). NaN for a
+/// joint that does not cross both ways.
+double cycle_phase_deg(const MotionTrace& tr, const std::vector<double>& x, double mid, const Cycle& c) {
+  const bool by_phase = !tr.flap_phase.empty();
   const double w = 2.0 * kPi / (c.t1 - c.t0);
-  std::vector<std::pair<double, double>> pts;
+  // The flap phase as it is (the reference's crossings are read in it too, so where the cycle's
+  // top falls in it cancels out); time scaled to one turn over the cycle.
+  const double phase0 = by_phase ? at(tr, tr.flap_phase, c.t0) : 0.0;
+  auto theta = [&](double t) { return by_phase ? at(tr, tr.flap_phase, t) - phase0 : w * (t - c.t0); };
+  std::vector<std::pair<double, double>> pts;  // (t, x)
   pts.emplace_back(c.t0, at(tr, x, c.t0));
-  // The refined tops lie within a sample of their rows.
   for (std::size_t i = c.i0 > 0 ? c.i0 - 1 : 0; i <= std::min(c.i1 + 1, tr.t.size() - 1); ++i)
     if (tr.t[i] > c.t0 && tr.t[i] < c.t1) pts.emplace_back(tr.t[i], x[i]);
   pts.emplace_back(c.t1, at(tr, x, c.t1));
-  double cs = 0, sn = 0;
+  double sum_c = 0.0, sum_s = 0.0;
+  int found = 0;
+  bool down = false, up = false;
   for (std::size_t k = 0; k + 1 < pts.size(); ++k) {
-    const double h = pts[k + 1].first - pts[k].first;
-    const double th0 = w * (pts[k].first - c.t0), th1 = w * (pts[k + 1].first - c.t0);
-    cs += 0.5 * h * (pts[k].second * std::cos(th0) + pts[k + 1].second * std::cos(th1));
-    sn += 0.5 * h * (pts[k].second * std::sin(th0) + pts[k + 1].second * std::sin(th1));
+    const double a = pts[k].second - mid, b = pts[k + 1].second - mid;
+    const bool falls = a > 0.0 && b <= 0.0, rises = a < 0.0 && b >= 0.0;
+    if ((!falls || down) && (!rises || up)) continue;
+    const double u = a / (a - b);
+    const double th = theta(pts[k].first + u * (pts[k + 1].first - pts[k].first));
+    const double p = (falls ? 0.5 * kPi : 1.5 * kPi) - th;
+    sum_c += std::cos(p);
+    sum_s += std::sin(p);
+    ++found;
+    (falls ? down : up) = true;
   }
-  return std::atan2(-sn, cs) * 180.0 / kPi;
+  if (!down || !up) return kNaN;
+  return std::atan2(sum_s, sum_c) * 180.0 / kPi;
 }
 
 /// Hesitations of one joint (docs/motion.md): in each half-stroke between two reversals, dips of
@@ -326,6 +357,7 @@ MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
   const int c_state = rd.select("state", TraceValues::text);
   const int c_kp = rd.select("keypoint");
   const int c_tempo = rd.select("limit_tempo_scale"), c_amp = rd.select("limit_amp_scale");
+  const int c_phase = rd.select("flap_phase_deg"), c_clips = rd.select("guard_clips");
   std::vector<std::pair<int, int>> joint_slots;  // cmd, fb (-1 when absent)
   for (const auto& name : rd.names()) {
     if (!ends_with(name, kCmd)) continue;
@@ -363,11 +395,26 @@ MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
     }
     if (c_tempo >= 0) tr.tempo_scale.push_back(rd.value(c_tempo));
     if (c_amp >= 0) tr.amp_scale.push_back(rd.value(c_amp));
+    if (c_phase >= 0) {
+      // Unwrapped to the nearest turn of the row before's.
+      double p = rd.value(c_phase) * kPi / 180.0;
+      if (!tr.flap_phase.empty()) p += 2.0 * kPi * std::round((tr.flap_phase.back() - p) / (2.0 * kPi));
+      tr.flap_phase.push_back(p);
+    }
+    if (c_clips >= 0) tr.guard_clips.push_back(rd.value(c_clips));
     for (std::size_t j = 0; j < tr.joints.size(); ++j) {
       tr.joints[j].cmd.push_back(rd.value(joint_slots[j].first));
       tr.joints[j].fb.push_back(joint_slots[j].second >= 0 ? rd.value(joint_slots[j].second) : kNaN);
     }
   }
+  // A stroke takes at least 20 ticks, so a row every tick moves the phase by 18° at most; a trace
+  // thinned so far that a row moves it by more than 150° cannot be unwrapped for sure, and its
+  // phases are measured in time instead.
+  for (std::size_t i = 1; i < tr.flap_phase.size(); ++i)
+    if (tr.running[i] && tr.running[i - 1] && std::abs(tr.flap_phase[i] - tr.flap_phase[i - 1]) > 150.0 * kPi / 180.0) {
+      tr.flap_phase.clear();
+      break;
+    }
   return tr;
 }
 
@@ -493,7 +540,7 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
 
   // The phases of the reference, cycle by cycle.
   std::vector<double> ref_phase;
-  for (const auto& c : cycles) ref_phase.push_back(cycle_phase_deg(tr, xs, c));
+  for (const auto& c : cycles) ref_phase.push_back(cycle_phase_deg(tr, xs, running_mean(tr, xs), c));
 
   // Within a group without a config, the first joint of the group is the one compared with.
   std::vector<std::size_t> group_first(flight::kAngleCount, tr.joints.size());
@@ -551,20 +598,27 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
         xj[i] = sign * x[i];
         xa[i] = a_sign * tr.joints[a].cmd[i];
       }
+      // A joint's mid-level is its mean over the flight: the level it oscillates about, which the
+      // middle of one cycle's extremes is not while the stroke changes.
+      const double mid_j = running_mean(tr, xj), mid_a = running_mean(tr, xa);
       double sum = 0, worst = 0;
+      long compared = 0;  // cycles in which both crossed their mid-level both ways
       for (std::size_t k = 0; k < cycles.size(); ++k) {
-        const double pa = a == ref ? ref_phase[k] : cycle_phase_deg(tr, xa, cycles[k]);
-        const double e = wrap_deg(cycle_phase_deg(tr, xj, cycles[k]) - pa - expected);
+        const double pa = a == ref ? ref_phase[k] : cycle_phase_deg(tr, xa, mid_a, cycles[k]);
+        const double pj = cycle_phase_deg(tr, xj, mid_j, cycles[k]);
+        if (std::isnan(pa) || std::isnan(pj)) continue;
+        const double e = wrap_deg(pj - pa - expected);
         sum += e;
         worst = std::max(worst, std::abs(e));
+        ++compared;
       }
       jm.phase_against = tr.joints[a].name;
       jm.phase_expected_deg = wrap_deg(expected);
-      jm.phase_error_mean_deg = sum / static_cast<double>(cycles.size());
-      jm.phase_error_max_abs_deg = worst;
+      jm.phase_error_mean_deg = compared > 0 ? sum / static_cast<double>(compared) : kNaN;
+      jm.phase_error_max_abs_deg = compared > 0 ? worst : kNaN;
       double& slot =
           grp[j].angle == flight::Angle::gamma ? rep.flap_phase_error_max_deg : rep.other_phase_error_max_deg;
-      slot = std::isnan(slot) ? worst : std::max(slot, worst);
+      if (compared > 0) slot = std::isnan(slot) ? worst : std::max(slot, worst);
     } else {
       jm.phase_expected_deg = jm.phase_error_mean_deg = jm.phase_error_max_abs_deg = kNaN;
     }
@@ -593,6 +647,18 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
     else lo = kNaN;
   };
   mean_min(tr.tempo_scale, rep.tempo_mean, rep.tempo_min);
+  rep.phase_in_flap_phase = !tr.flap_phase.empty();
+  if (!tr.guard_clips.empty()) {
+    // The column counts clips so far: each row's rise is that tick's (a rise on a row that is not
+    // running belongs to homing or the stop).
+    rep.guard_clips_running = rep.guard_clips_total = 0;
+    for (std::size_t i = 1; i < tr.guard_clips.size(); ++i) {
+      const auto rise = static_cast<long>(std::max(0.0, tr.guard_clips[i] - tr.guard_clips[i - 1]));
+      rep.guard_clips_total += rise;
+      if (tr.running[i]) rep.guard_clips_running += rise;
+    }
+    rep.guard_clips_total += static_cast<long>(std::max(0.0, tr.guard_clips.front()));
+  }
   mean_min(tr.amp_scale, rep.amp_mean, rep.amp_min);
   return rep;
 }
@@ -661,8 +727,13 @@ std::string motion_table(const MotionReport& r) {
                  num(r.jerk_p99_dps3, 0), num(r.steady_jerk_dps3, 0), num(r.jerk_ratio, 2));
   fmt::format_to(out, "  hesitations {} over all joints, {} per minute of running\n", r.hesitations,
                  num(r.hesitations_per_min, 2));
-  fmt::format_to(out, "  phase       worst |error| over cycles: flaps {}°, other joints {}°\n",
-                 num(r.flap_phase_error_max_deg, 3), num(r.other_phase_error_max_deg, 3));
+  fmt::format_to(out, "  phase       worst |error| over cycles: flaps {}°, other joints {}° (in {})\n",
+                 num(r.flap_phase_error_max_deg, 3), num(r.other_phase_error_max_deg, 3),
+                 r.phase_in_flap_phase ? "the performer's flap phase" : "time, at each cycle's mean frequency");
+  if (r.guard_clips_total >= 0)
+    fmt::format_to(out, "  guard       {} clips while running, {} in all\n", r.guard_clips_running,
+                   r.guard_clips_total);
+  else fmt::format_to(out, "  guard       n/a (no guard_clips column)\n");
   if (r.laps) {
     const auto& l = *r.laps;
     fmt::format_to(out,
@@ -709,8 +780,13 @@ std::string motion_json(const MotionReport& r) {
                  json_number(r.jerk_p99_dps3), json_number(r.steady_jerk_dps3), json_number(r.jerk_ratio));
   fmt::format_to(out, "\"hesitations\": {{\"count\": {}, \"per_minute\": {}}}, ", r.hesitations,
                  json_number(r.hesitations_per_min));
-  fmt::format_to(out, "\"phase_error_max_deg\": {{\"flaps\": {}, \"others\": {}}}, ",
-                 json_number(r.flap_phase_error_max_deg), json_number(r.other_phase_error_max_deg));
+  fmt::format_to(out, "\"phase_error_max_deg\": {{\"flaps\": {}, \"others\": {}}}, \"phase_in\": {}, ",
+                 json_number(r.flap_phase_error_max_deg), json_number(r.other_phase_error_max_deg),
+                 json_string(r.phase_in_flap_phase ? "flap_phase" : "time"));
+  if (r.guard_clips_total >= 0)
+    fmt::format_to(out, "\"guard_clips\": {{\"running\": {}, \"total\": {}}}, ", r.guard_clips_running,
+                   r.guard_clips_total);
+  else o += "\"guard_clips\": null, ";
   if (r.laps) {
     const auto& l = *r.laps;
     fmt::format_to(out,

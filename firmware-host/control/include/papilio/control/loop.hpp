@@ -47,6 +47,12 @@ struct LoopParams {
   /// ticks' motion, a stroke at the limiter's fastest is drawn with five (0: never).
   double bus_rate_stop_fraction = 0.25;
   double bus_rate_window_s = 1.0;
+  /// The servos perform the flight this long after the model flies it (0 to 2 s). The joints'
+  /// maneuver then reads the speed of the stretch of flight each stroke belongs to, not only the
+  /// speed before it: a stroke cannot follow a speed it has not seen yet (docs/flight-tuning.md,
+  /// "Preview"). The trace's flight columns are the model's at the time performed. Show cues and
+  /// triggers act on the model, so they show this much later; safety acts on the servos at once.
+  double preview_s = 0.4;
 };
 
 /// Everything one tick did, for telemetry and the trace. Plain data, fixed size.
@@ -65,6 +71,8 @@ struct TickSample {
   std::array<double, kMaxJoints> cmd_deg{};  ///< after limiter and guard
   std::array<double, kMaxJoints> fb_deg{};   ///< NaN where the bus gives no feedback
   double amp_scale = 1.0, tempo_scale = 1.0;
+  double flap_phase_deg = 0.0;        ///< the performer's flap phase, [0, 360): what drives every stroke
+  long guard_clips = 0;               ///< ControlLoop::guard_clips() so far
   std::int64_t lateness_ns = 0;       ///< how late the tick woke
   std::int64_t work_ns = 0;           ///< how long the tick's work took, on the real clock (also under --fast)
   std::uint32_t rejoining_buses = 0;  ///< bit b: bus b's joints are homing again to rejoin the flight
@@ -186,11 +194,27 @@ class ControlLoop {
   double rejoining_degrees(std::size_t j, double flight_deg);
   /// How long a rejoining joint takes to blend from home into the flight.
   double rejoin_blend_s() const { return std::max(p_.homing_min_s, 10.0 * p_.period_s); }
+  /// How many model steps of speed the joints' maneuver averages, for its frequency and its stroke.
+  struct SpeedWindows {
+    int freq_samples = 1, level_samples = 1;
+  };
+  SpeedWindows speed_windows(double dt) const;
   void advance_joint_maneuver(double dt);
   void command_joints();
   void write_buses();
   void read_feedback();
   void fill_sample();
+  // What the trace shows of the model: its state at one tick, kept for the preview.
+  struct ModelView {
+    flight::Vec3 target{0, 0, 0}, position{0, 0, 0}, velocity{0, 0, 0};
+    std::array<double, flight::kAngleCount> angles_deg{};
+    int keypoint = 0;
+    double heading_deg = 0.0, flap_hz = 0.0, flap_pp_deg = 0.0;
+  };
+  /// The model's state now, as the trace shows it.
+  ModelView view_model() const;
+  /// Notes the model's state after this tick's steps; the sample then shows the one preview_s ago.
+  void record_model_view();
   // The buses' health beyond failing: their devices' fault bits, and the frames they deliver.
   // A span of the window while the bus was failing.
   struct Outage {
@@ -221,7 +245,10 @@ class ControlLoop {
   Performer performer_;                      // what the joints perform (after limiter_, which it reads)
   Performer trial_;                          // scratch for the time warp
   SpeedWindow speed_window_;                 // the model's speed over its last wingbeat
-  std::array<double, 1000> speed_inputs_{};  // per substep of this tick: that mean
+  std::array<double, 1000> speed_inputs_{};  // per substep of this tick: the frequency's mean
+  std::array<double, 1000> level_inputs_{};  // ... and the stroke's
+  std::vector<ModelView> views_;             // the model's last preview ticks, a ring (size ticks + 1)
+  std::size_t view_head_ = 0;                // the newest entry of views_
   double warp_ = 1.0;
   SafetySupervisor supervisor_;
   std::vector<JointGuard> guards_;

@@ -50,7 +50,10 @@ class Performer {
   void reset();
   /// Advances by dt seconds. `speed_norm` is the smoothed |u| / u_max (or the manual speed) in
   /// [0, 1]; `tempo` multiplies every frequency the model wants.
-  void step(double dt, double speed_norm, double tempo);
+  void step(double dt, double speed_norm, double tempo) { step(dt, speed_norm, speed_norm, tempo); }
+  /// The same, with the frequency following `freq_speed_norm` and the stroke `level_speed_norm`:
+  /// a frequency may follow a shorter stretch of flight than a stroke can without jerks.
+  void step(double dt, double freq_speed_norm, double level_speed_norm, double tempo);
 
   /// Angles in radians after the last step.
   const flight::AngleSet& angles() const { return angles_; }
@@ -60,6 +63,8 @@ class Performer {
   double flap_level() const { return acc_[flap()].level; }
   /// The flapping accumulator's phase in [0, 2π).
   double flap_phase() const { return acc_[flap()].phase; }
+  /// How long the flap's frequency takes to follow a change of its goal: its two lags in series.
+  double response_delay_s() const;
   /// Performed level over what the model wants now (flapping accumulator).
   double amplitude_scale() const;
   /// Performed frequency over what the model wants now (flapping accumulator).
@@ -75,6 +80,8 @@ class Performer {
     double level = 0.0, level_lag = 0.0;           // σ scale
     double wanted_freq = 0.0, wanted_level = 0.0;  // what the model wants, before the curve
   };
+  /// Each lag's time constant at frequency `freq_hz`.
+  static double lag_s(double freq_hz);
   int flap() const { return source_[static_cast<int>(flight::Angle::gamma)]; }
 
   flight::ManeuverParams params_;

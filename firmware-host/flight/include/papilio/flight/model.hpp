@@ -41,7 +41,7 @@ struct FlightParams {
   /// Restlessness: the attraction's strength wanders by up to this share either way (smooth noise
   /// from the seed), so the cruise speed, and the flapping with it, changes over seconds (0: the
   /// paper's constant F_att).
-  double attraction_wander = 0.3;
+  double attraction_wander = 0.4;
   double attraction_wander_period_s = 20.0;  ///< ... about this long from one swing to the next
 
   double max_yaw_rate_dps = 360.0;  ///< heading turns toward the horizontal velocity up to this fast

@@ -29,6 +29,11 @@ struct MotionTrace {
   std::vector<int> keypoint;        ///< empty without a keypoint column
   std::vector<double> tempo_scale;  ///< empty without limit_tempo_scale
   std::vector<double> amp_scale;    ///< empty without limit_amp_scale
+  /// The performer's flap phase, unwrapped (radians); empty without flap_phase_deg. A phase is
+  /// then measured in this phase, not in time, so a tempo that changes inside a cycle moves no
+  /// offset.
+  std::vector<double> flap_phase;
+  std::vector<double> guard_clips;  ///< the loop's clips so far; empty without guard_clips
   std::vector<MotionJoint> joints;  ///< every <joint>_cmd_deg of the header, in its order
 };
 
@@ -104,6 +109,9 @@ struct MotionReport {
   double other_phase_error_max_deg = 0;  ///< worst among the others compared (NaN: none)
   std::optional<LapMotion> laps;         ///< none without a keypoint column
   double tempo_mean = 0, tempo_min = 0, amp_mean = 0, amp_min = 0;  ///< NaN without the columns
+  bool phase_in_flap_phase = false;  ///< phases measured in the trace's flap_phase_deg (else in time)
+  long guard_clips_running = -1;     ///< clips on running rows (-1: no guard_clips column)
+  long guard_clips_total = -1;       ///< ... and in the whole trace
   std::vector<JointMotion> joints;
 };
 
