@@ -114,10 +114,11 @@ TEST(Cli, TraceHeaderMatchesTheContract) {
   EXPECT_EQ(header.substr(contract.size(), joints.size()), joints);
   const auto abdomen = header.find(",abdomen_cmd_deg,abdomen_fb_deg,limit_amp_scale,limit_tempo_scale");
   EXPECT_NE(abdomen, std::string::npos) << header;
-  // ... then keypoint, heading_deg, flap_hz, flap_pp_deg, state, flap_phase_deg and guard_clips.
-  EXPECT_TRUE(header.ends_with(",keypoint,heading_deg,flap_hz,flap_pp_deg,state,flap_phase_deg,guard_clips")) << header;
+  // ... then keypoint, heading_deg, flap_hz, flap_pp_deg, state, flap_phase_deg, guard_clips, gliding.
+  EXPECT_TRUE(header.ends_with(",keypoint,heading_deg,flap_hz,flap_pp_deg,state,flap_phase_deg,guard_clips,gliding"))
+      << header;
   const auto columns = std::count(header.begin(), header.end(), ',') + 1;
-  EXPECT_EQ(columns, 16 + 2 * 10 + 2 + 7);
+  EXPECT_EQ(columns, 16 + 2 * 10 + 2 + 8);
   // One row per 10 ms tick, every row complete, through homing, running and the stop.
   std::istringstream in(text);
   std::string line;

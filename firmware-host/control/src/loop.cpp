@@ -300,6 +300,7 @@ ControlLoop::ModelView ControlLoop::view_model() const {
   v.heading_deg = flight::rad2deg(fs.heading_rad);
   v.flap_hz = f.maneuver().flap_frequency_hz();
   v.flap_pp_deg = f.maneuver().flap_amplitude_pp_deg();
+  v.gliding = fs.gliding;
   return v;
 }
 
@@ -326,6 +327,7 @@ void ControlLoop::fill_sample() {
   sample_.heading_deg = v.heading_deg;
   sample_.flap_hz = v.flap_hz;
   sample_.flap_pp_deg = v.flap_pp_deg;
+  sample_.gliding = v.gliding;
   sample_.amp_scale = performer_.amplitude_scale();
   sample_.tempo_scale = performer_.tempo_scale() * warp_;
   sample_.flap_phase_deg = flight::rad2deg(performer_.flap_phase());
@@ -399,6 +401,9 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
       level_inputs_[static_cast<std::size_t>(k)] = speed_window_.mean(w.level_samples);
     }
     if (views_.size() > 1) record_model_view();
+    // The newest model state, as the speed: with a preview the wings ease into a glide as the
+    // flight they perform reaches it, and out of it as it ends.
+    performer_.set_gliding(f.state().gliding);
     advance_joint_maneuver(dt);
   }
   command_joints();

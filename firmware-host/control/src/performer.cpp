@@ -39,6 +39,8 @@ Performer::Performer(const flight::ManeuverParams& params, const MotionLimiter& 
 
 void Performer::reset() {
   acc_ = {};
+  gliding_ = false;
+  glide_ = 0.0;
   for (int i = 0; i < flight::kAngleCount; ++i) angles_.v[i] = flight::deg2rad(params_.angle[i].mean_deg);
 }
 
@@ -52,13 +54,22 @@ void Performer::steady_flap(double speed_norm, double tempo, double& freq_hz, do
 void Performer::step(double dt, double freq_speed_norm, double level_speed_norm, double tempo) {
   const double sigma_f = flight::logistic(freq_speed_norm, params_.sigma_steepness, params_.sigma_midpoint);
   const double sigma_l = flight::logistic(level_speed_norm, params_.sigma_steepness, params_.sigma_midpoint);
+  // A glide eases in and out over one performed stroke (at least kMinGlideBlendS), so the stroke
+  // it takes away, or gives back, moves the level as smoothly as a change of speed does.
+  const double stroke_s = std::max(kMinGlideBlendS, 1.0 / std::max(acc_[flap()].freq, 1e-6));
+  glide_ = std::clamp(glide_ + (gliding_ ? dt : -dt) / stroke_s, 0.0, 1.0);
+  const double held = glide_ * glide_ * (3.0 - 2.0 * glide_);  // smoothstep
   for (int o = 0; o < flight::kAngleCount; ++o) {
     if (source_[o] != o) continue;
     Accumulator& a = acc_[o];
     a.wanted_freq = params_.angle[o].freq_max_hz * sigma_f * tempo;
-    a.wanted_level = sigma_l;
-    double f_goal = a.wanted_freq, l_goal = a.wanted_level;
+    a.wanted_level = sigma_l * (1.0 - held);
+    // The curve is read at the flapping stroke, and the glide then takes the stroke away: the
+    // frequency stays the one the flapping will take up at, not the faster one a small stroke
+    // would allow.
+    double f_goal = a.wanted_freq, l_goal = sigma_l;
     limiter_->perform(o, f_goal, l_goal);
+    l_goal *= 1.0 - held;
     // Each heads for its goal only as far as the envelope allows at the other's present value, so
     // the pair stays inside it while they move at their different paces.
     f_goal = std::min(f_goal, limiter_->envelope_hz(o, a.level));
@@ -72,7 +83,9 @@ void Performer::step(double dt, double freq_speed_norm, double level_speed_norm,
     // the 2), zero at both stroke ends.
     const double s = std::sin(a.phase + flight::deg2rad(params_.angle[o].phase_deg));
     a.level_lag += k * (l_goal - a.level_lag);
-    a.level += std::min(1.0, 2.0 * s * s * k) * (a.level_lag - a.level);
+    // Into a glide the wings settle wherever they are in the stroke: a stroke end held short is
+    // the glide's pose coming, not a hesitation.
+    a.level += (held > 0.0 && gliding_ ? k : std::min(1.0, 2.0 * s * s * k)) * (a.level_lag - a.level);
     // Trapezoidal phase increment: exact for a linearly changing frequency.
     a.phase += flight::kTwoPi * 0.5 * (f_before + a.freq) * dt;
     if (a.phase >= flight::kTwoPi) a.phase = std::fmod(a.phase, flight::kTwoPi);
@@ -91,7 +104,8 @@ double Performer::response_delay_s() const { return 2.0 * lag_s(acc_[flap()].fre
 
 double Performer::amplitude_scale() const {
   const Accumulator& a = acc_[flap()];
-  return a.wanted_level > 0.0 ? a.level / a.wanted_level : 1.0;
+  // In a glide (or from rest) the wish is no stroke at all: there is nothing the limiter holds back.
+  return a.wanted_level > kNoStrokeLevel ? a.level / a.wanted_level : 1.0;
 }
 
 double Performer::tempo_scale() const {

@@ -23,18 +23,28 @@ double carry_slope(double x) { return (1.0 - x) * (1.0 - 3.0 * x); }
 
 // Between two positive values the blend is geometric (in log space): then the product of two
 // blended parameters (amplitude × frequency, a joint's peak velocity) never overshoots both ends,
-// which a linear blend of one rising and one falling parameter does. From or to zero it is linear.
+// which a linear blend of one rising and one falling parameter does. From or to (nearly) zero, or
+// with a start slope steep against its start, it is linear: in log space the start slope is divided
+// by the start value, and from a small value that grows without bound (a glide's end, when the level
+// leaves zero while it still falls).
+namespace {
+constexpr double kGeometricMin = 1e-3;
+constexpr double kMaxLogSlope = 4.0;  // |slope| / from: the carry term then scales by e^±0.6 at most
+bool geometric(const Blended& b) {
+  return b.from >= kGeometricMin && b.to >= kGeometricMin && std::abs(b.start_slope) <= kMaxLogSlope * b.from;
+}
+}  // namespace
+
 double Blended::value() const {
   const double h = progress;
   if (h >= 1.0) return to;
-  if (from > 0.0 && to > 0.0)
-    return from * std::exp(std::log(to / from) * smoothstep(h) + (start_slope / from) * carry(h));
+  if (geometric(*this)) return from * std::exp(std::log(to / from) * smoothstep(h) + (start_slope / from) * carry(h));
   return from + (to - from) * smoothstep(h) + start_slope * carry(h);
 }
 double Blended::slope() const {
   const double h = progress;
   if (h >= 1.0) return 0.0;
-  if (from > 0.0 && to > 0.0)
+  if (geometric(*this))
     return value() * (std::log(to / from) * smoothstep_slope(h) + (start_slope / from) * carry_slope(h));
   return (to - from) * smoothstep_slope(h) + start_slope * carry_slope(h);
 }
@@ -80,6 +90,13 @@ AngleSet Maneuver::mean_pose() const {
   return pose;
 }
 
+void Maneuver::set_gliding(bool on) {
+  if (on == gliding_) return;
+  gliding_ = on;
+  // Re-evaluated at the next step, not at the next cycle's start.
+  for (Accumulator& acc : acc_) acc.since_update_s = params_.max_update_interval_s;
+}
+
 double Maneuver::blend_rate(const Accumulator& acc) const {
   const double by_cycle = acc.freq.value() / std::max(params_.blend_cycle_fraction, 1e-6);
   const double by_time = 1.0 / std::max(params_.blend_max_s, 1e-6);
@@ -101,6 +118,14 @@ void Maneuver::update_parameters(Accumulator& acc, double speed_norm, double tem
     }
     f_next = 0.5 * (f_sum / acc.hist_count) + 0.5 * f_now;
     l_next = 0.5 * (l_sum / acc.hist_count) + 0.5 * l_now;
+  }
+  // A glide holds the wings (level 0) at once; its zeros stay out of the history, so the flapping
+  // after it takes up where it was.
+  if (gliding_) {
+    acc.freq.retarget(f_next);
+    acc.level.retarget(0.0);
+    acc.since_update_s = 0.0;
+    return;
   }
   acc.hist_freq[acc.hist_next] = f_next;
   acc.hist_level[acc.hist_next] = l_next;

@@ -36,7 +36,8 @@ FlightModel::FlightModel(const FlightParams& params)
       maneuver_(params.maneuver),
       vortex_(params.seed, params.vortex_scale_m, params.vortex_scroll_per_s),
       restlessness_(params.seed ^ 0x5265737465737321ULL),  // a field of its own, from the same seed
-      path_(params.path) {
+      path_(params.path),
+      glide_rng_(params.seed ^ 0x476c696465732121ULL) {  // a stream of its own, from the same seed
   state_.position_m = params.start_position_m;
   path_.start(params.start_position_m);
   state_.velocity_mps = params.start_velocity_mps;
@@ -45,6 +46,16 @@ FlightModel::FlightModel(const FlightParams& params)
 }
 
 namespace {
+// splitmix64 (Steele, Lea and Flood 2014): one 64-bit state, no allocation, the same on every
+// platform; a uniform double in [0, 1).
+double next_uniform(std::uint64_t& state) {
+  std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  z ^= z >> 31;
+  return static_cast<double>(z >> 11) * 0x1.0p-53;
+}
+
 // The rotation of a left wing relative to the body, and its angular velocity (body frame):
 // sweep ψ about z, then flap γ about x, then feather ζ about the span (y).
 struct WingPose {
@@ -99,10 +110,34 @@ Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) co
   return total;
 }
 
+void FlightModel::update_glide(double speed) {
+  const double dt = params_.dt_s;
+  if (state_.gliding) {
+    state_.glide_left_s -= dt;
+    const bool dropped = path_.target().z() - state_.position_m.z() > params_.glide_max_drop_m;
+    if (state_.glide_left_s <= 0.0 || speed < params_.glide_end_speed_mps || dropped || manual_speed_) {
+      state_.gliding = false;
+      state_.glide_left_s = 0.0;
+    }
+  } else if (params_.glide_rate_per_s > 0.0 && !manual_speed_ && speed >= params_.glide_min_speed_mps &&
+             path_.target().z() - state_.position_m.z() < 0.5 * params_.glide_max_drop_m) {
+    // One draw a step: a Poisson process at glide_rate_per_s while the butterfly may glide. A
+    // manual speed is the artist's: the wings then never stop.
+    if (next_uniform(glide_rng_) < params_.glide_rate_per_s * dt) {
+      state_.gliding = true;
+      ++state_.glides;
+      state_.glide_left_s =
+          params_.glide_min_s + (params_.glide_max_s - params_.glide_min_s) * next_uniform(glide_rng_);
+    }
+  }
+  maneuver_.set_gliding(state_.gliding);
+}
+
 void FlightModel::step() {
   const double dt = params_.dt_s;
   const double speed = state_.velocity_mps.norm();
   speed_input_ = manual_speed_ ? std::clamp(*manual_speed_, 0.0, 1.0) : speed / params_.maneuver.u_max_mps;
+  update_glide(speed);
   maneuver_.step(dt, speed_input_, tempo_);
   state_.angles = maneuver_.angles();
   state_.rates = maneuver_.rates();
@@ -125,7 +160,10 @@ void FlightModel::step() {
           : 1.0;
   forces_.preferred_mps2 = preferred_acceleration(state_.position_m, path_.target(),
                                                   params_.attraction_force_n * wander, mass_, params_.sensory_range_m);
-  if (params_.altitude_hold_gain > 0.0 && params_.attraction_force_n > 0.0 &&
+  // A gliding butterfly steers but does not pull: its wish is a share of what it was, and its
+  // altitude hold waits (its integral would wind up through the glide's descent).
+  if (state_.gliding) forces_.preferred_mps2 *= params_.glide_attraction_share;
+  if (!state_.gliding && params_.altitude_hold_gain > 0.0 && params_.attraction_force_n > 0.0 &&
       (path_.target() - state_.position_m).norm() < params_.sensory_range_m) {
     const double below_m = path_.target().z() - state_.position_m.z();
     state_.altitude_hold_mps2 = std::clamp(state_.altitude_hold_mps2 + params_.altitude_hold_gain * below_m * dt,

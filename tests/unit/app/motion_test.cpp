@@ -229,6 +229,32 @@ TEST(Motion, InTheFlapPhaseA90DegreeJointIsCoupledExactlyThroughAChirpAndAChangi
   EXPECT_GT(in_time.joints[1].phase_error_max_abs_deg, 1.0) << "the chirp is in the test";
 }
 
+TEST(Motion, AGlidesStrokesAndTheSecondAfterItAreLeftOutOfTheStrokeFigures) {
+  // A flap at 1 Hz, held still from 10 s to 12 s: without the gliding column its halt is a long
+  // cycle and a hesitation; with it, the glide's rows and 1 s after are left out.
+  auto cmd = [](std::size_t, double t) {
+    if (t < 10.0) return flap(t, 1.0, 100.0);
+    if (t < 12.0) return flap(10.0, 1.0, 100.0);
+    return flap(t - 2.0, 1.0, 100.0);
+  };
+  MotionTrace tr = synth({"left_fore_flap"}, 30.0, 0.01, cmd);
+  const MotionReport without = analyse_motion(tr);
+  for (const double t : tr.t) tr.gliding.push_back(t >= 10.0 && t < 12.0 ? 1 : 0);
+  const MotionReport with = analyse_motion(tr);
+  EXPECT_EQ(without.glides, -1);
+  EXPECT_EQ(with.glides, 1);
+  EXPECT_NEAR(with.glide_s, 2.0, 0.02);
+  EXPECT_GT(without.period_change_max, 1.0) << "the glide's long cycle, counted";
+  EXPECT_LT(with.period_change_max, 0.01);
+  EXPECT_NEAR(with.frequency_hz.p5, 1.0, 0.01);
+  EXPECT_NEAR(with.frequency_hz.p95, 1.0, 0.01);
+  EXPECT_EQ(with.hesitations, 0);
+  // The strokes before 10 s and after 13 s: about 9 + 16 whole cycles.
+  EXPECT_GE(with.cycles, 23);
+  EXPECT_LE(with.cycles, 26);
+  EXPECT_NE(motion_table(with).find("glides      1 while running"), std::string::npos) << motion_table(with);
+}
+
 TEST(Motion, GuardClipsAreCountedWhileRunningAndInAll) {
   MotionTrace tr = synth({"left_fore_flap"}, 10.0, 0.01, [](std::size_t, double t) { return flap(t, 1.0, 100.0); });
   for (std::size_t i = 0; i < tr.t.size(); ++i) {

@@ -60,6 +60,34 @@ TEST(SpeedWindow, MeansTheLastNSamplesAndKeepsItsPrecisionOverMonths) {
   EXPECT_EQ(w.mean(3), 0.0);
 }
 
+TEST(Performer, AGlideEasesTheStrokeToRestWithinTwoStrokesAndTheFlappingTakesUpAgain) {
+  const flight::ManeuverParams m;
+  const MotionLimiter lim(sculpture(), m, sampled_limits({}, 0.01));
+  Performer p(m, lim);
+  for (int k = 0; k < 20000; ++k) p.step(kDt, 0.65, 1.0);  // settle
+  const double f = p.flap_frequency_hz(), level = p.flap_level();
+  ASSERT_GT(level, 0.3);
+  p.set_gliding(true);
+  const auto two_strokes = static_cast<int>(2.0 / f / kDt);
+  double worst_jerk = 0.0, v_prev = 0.0, a_prev = 0.0, x_prev = p.angles()[Angle::gamma];
+  for (int k = 0; k < two_strokes; ++k) {
+    p.step(kDt, 0.65, 1.0);
+    const double x = p.angles()[Angle::gamma], v = (x - x_prev) / kDt, a = (v - v_prev) / kDt;
+    if (k > 2) worst_jerk = std::max(worst_jerk, std::abs(a - a_prev) / kDt);
+    x_prev = x, v_prev = v, a_prev = a;
+  }
+  EXPECT_LT(p.flap_level(), 0.05 * level) << "held within two strokes";
+  EXPECT_NEAR(p.angles()[Angle::gamma], flight::deg2rad(m.angle[static_cast<int>(Angle::gamma)].mean_deg), 0.05);
+  // Easing in is no harsher than the stroke itself: jerk under twice a full steady stroke's.
+  const double steady_jerk =
+      flight::deg2rad(m.angle[static_cast<int>(Angle::gamma)].amp_pp_deg) * 0.5 * level * std::pow(kTwoPi * f, 3);
+  EXPECT_LT(worst_jerk, 2.0 * steady_jerk);
+  EXPECT_NEAR(p.flap_frequency_hz(), f, 0.02 * f) << "the frequency went on following the speed";
+  p.set_gliding(false);
+  for (int k = 0; k < 4 * two_strokes; ++k) p.step(kDt, 0.65, 1.0);
+  EXPECT_NEAR(p.flap_level(), level, 0.02 * level) << "the flapping took up again";
+}
+
 // A steady flight: the frequency and stroke each speed settles to. Strictly rising with speed, and
 // what steady_flap() (the curve papilio check prints) says.
 TEST(Performer, SteadyFrequencyRisesWithSpeedAndMatchesTheCurveCheckPrints) {

@@ -121,6 +121,27 @@ TEST(Blended, HitsItsEndsWithZeroSlopeAndSlopeIsTheDerivative) {
   }
 }
 
+TEST(Blended, FromNearZeroWithASteepStartSlopeStaysBetweenItsEnds) {
+  // A glide's end: the level leaves a near-zero value while it still falls. Geometric, the carried
+  // slope would be divided by that value (exp(-1 / 0.002 · ...) and then its rise without bound);
+  // linear it stays a bounded cubic.
+  for (const double slope : {-1.0, 1.0, -50.0, 50.0}) {
+    Blended b{0.002, 0.9, 0.0, slope};
+    double lo = 1e9, hi = -1e9;
+    for (double x = 0.0; x <= 1.0; x += 0.01) {
+      b.progress = x;
+      ASSERT_TRUE(std::isfinite(b.value())) << slope << " at " << x;
+      lo = std::min(lo, b.value());
+      hi = std::max(hi, b.value());
+    }
+    // The carry term h(1-h)² peaks at 4/27 of the slope.
+    EXPECT_GE(lo, std::min(0.002, 0.9) - std::abs(slope) * 4.0 / 27.0 - 1e-12) << slope;
+    EXPECT_LE(hi, 0.9 + std::abs(slope) * 4.0 / 27.0 + 1e-12) << slope;
+  }
+  // A gentle slope between two positive values stays geometric.
+  EXPECT_NEAR((Blended{1.0, 4.0, 0.5, 0.0}.value()), 2.0, 1e-15);
+}
+
 TEST(Blended, RetargetStartsFromTheCurrentValue) {
   Blended b{0.0, 4.0, 0.5};
   const double before = b.value();

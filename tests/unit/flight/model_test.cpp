@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <optional>
 
 #include "papilio/flight/model.hpp"
 
@@ -439,6 +440,72 @@ TEST(FlightModel, TheAttractionWandersSmoothlyWithinItsShare) {
   EXPECT_GT(hi, 1.1);
   EXPECT_LT(worst_step, 0.01) << "a jump, not a smooth wander";
   EXPECT_LT((m.state().position_m - p.start_position_m).norm(), 1.0) << "it flew off: R(d) changed under the test";
+}
+
+// The default flight with its glides: a few minutes of the default butterfly round its loop.
+FlightParams gliding_loop() {
+  FlightParams p;
+  p.wing_triangles = 64;  // the glide is the test, not the aerodynamics' detail
+  p.path = PathParams{{Vec3(2.0, 0.0, 1.5), Vec3(2.0, 2.0, 1.8), Vec3(0.0, 3.0, 1.6), Vec3(-2.0, 2.0, 1.4),
+                       Vec3(-2.0, 0.0, 1.7), Vec3(0.0, -1.0, 1.5)},
+                      0.5,
+                      true};
+  return p;
+}
+
+TEST(FlightModel, GlidesHoldTheWingsAtRestSlowTheButterflyAndEndWithinTheirBounds) {
+  const FlightParams p = gliding_loop();
+  FlightModel m(p);
+  const auto steps = static_cast<long>(180.0 / p.dt_s);
+  long glide_steps = 0, flap_steps = 0, held = 0, held_checked = 0;
+  double glide_speed = 0.0, flap_speed = 0.0, longest = 0.0, current = 0.0;
+  const double rest = deg2rad(p.maneuver.angle[static_cast<int>(Angle::gamma)].mean_deg);
+  for (long k = 0; k < steps; ++k) {
+    m.step();
+    const FlightState& s = m.state();
+    ASSERT_TRUE(std::isfinite(s.velocity_mps.norm())) << "step " << k;
+    const double speed = s.velocity_mps.norm();
+    if (s.gliding) {
+      ++glide_steps;
+      glide_speed += speed;
+      current += p.dt_s;
+      longest = std::max(longest, current);
+      // Past a model wingbeat into the glide the flap is at rest, within a degree.
+      if (current > 0.2) {
+        ++held_checked;
+        held += std::abs(s.angles[Angle::gamma] - rest) < deg2rad(1.0);
+      }
+    } else {
+      ++flap_steps;
+      flap_speed += speed;
+      current = 0.0;
+    }
+  }
+  const auto glides = static_cast<double>(m.state().glides);
+  // About one glide every ten seconds of eligible flight.
+  EXPECT_GE(glides, 5.0);
+  EXPECT_LE(glides, 40.0);
+  EXPECT_LE(longest, p.glide_max_s + p.dt_s) << "a glide outlived glide_max_s";
+  ASSERT_GT(held_checked, 100);
+  EXPECT_EQ(held, held_checked) << "the wings held still through every glide";
+  EXPECT_LT(glide_speed / static_cast<double>(glide_steps), flap_speed / static_cast<double>(flap_steps))
+      << "gliding is slower than flapping";
+}
+
+TEST(FlightModel, NoGlidesUnderAManualSpeedOrWithARateOfZeroAndTheSameSeedGlidesTheSame) {
+  FlightParams p = gliding_loop();
+  auto glides_of = [](const FlightParams& q, std::optional<double> manual) {
+    FlightModel m(q);
+    m.set_manual_speed(manual);
+    for (long k = 0; k < static_cast<long>(60.0 / q.dt_s); ++k) m.step();
+    return m.state().glides;
+  };
+  const auto first = glides_of(p, std::nullopt);
+  EXPECT_GT(first, 0U);
+  EXPECT_EQ(glides_of(p, std::nullopt), first);
+  EXPECT_EQ(glides_of(p, 0.7), 0U);
+  p.glide_rate_per_s = 0.0;
+  EXPECT_EQ(glides_of(p, std::nullopt), 0U);
 }
 
 }  // namespace

@@ -96,6 +96,16 @@ void read_flight(ConfigSection& f, Settings& s) {
   p.attraction_wander = f.get_double("attraction_wander", p.attraction_wander, 0.0, 0.9);
   p.attraction_wander_period_s =
       f.get_double("attraction_wander_period_s", p.attraction_wander_period_s, 0.1, 3600.0, "s");
+  p.glide_rate_per_s = f.get_double("glide_rate_per_s", p.glide_rate_per_s, 0.0, 10.0, "1/s");
+  p.glide_min_s = f.get_double("glide_min_s", p.glide_min_s, 0.05, 60.0, "s");
+  p.glide_max_s = f.get_double("glide_max_s", p.glide_max_s, 0.05, 60.0, "s");
+  if (p.glide_max_s < p.glide_min_s)
+    f.fail("glide_max_s", fmt::format("{:g} is below glide_min_s ({:g}). Fix: make it at least glide_min_s",
+                                      p.glide_max_s, p.glide_min_s));
+  p.glide_min_speed_mps = f.get_double("glide_min_speed_mps", p.glide_min_speed_mps, 0.0, 100.0, "m/s");
+  p.glide_end_speed_mps = f.get_double("glide_end_speed_mps", p.glide_end_speed_mps, 0.0, 100.0, "m/s");
+  p.glide_max_drop_m = f.get_double("glide_max_drop_m", p.glide_max_drop_m, 0.0, 100.0, "m");
+  p.glide_attraction_share = f.get_double("glide_attraction_share", p.glide_attraction_share, 0.0, 1.0);
   if (f.has("ground_z_m") && f.get_bool("ground", true) == false) {
     f.fail("ground_z_m", "is set but ground = false. Fix: remove one of them");
   }

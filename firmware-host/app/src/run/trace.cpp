@@ -22,7 +22,7 @@ std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& jo
     cols.push_back(j + "_fb_deg");
   }
   for (const char* c : {"limit_amp_scale", "limit_tempo_scale", "keypoint", "heading_deg", "flap_hz", "flap_pp_deg",
-                        "state", "flap_phase_deg", "guard_clips"})
+                        "state", "flap_phase_deg", "guard_clips", "gliding"})
     cols.emplace_back(c);
   return cols;
 }
@@ -127,9 +127,9 @@ void TraceWriter::write(const control::TickSample& s) {
     else fill_ += ',';  // no feedback from this bus
   }
   // The keypoint counted from 1, as the status line and the summary count it.
-  fmt::format_to(out, ",{:.5f},{:.5f},{},{:.3f},{:.4f},{:.3f},{},{:.3f},{}\n", s.amp_scale, s.tempo_scale,
+  fmt::format_to(out, ",{:.5f},{:.5f},{},{:.3f},{:.4f},{:.3f},{},{:.3f},{},{}\n", s.amp_scale, s.tempo_scale,
                  s.keypoint + 1, s.heading_deg, s.flap_hz, s.flap_pp_deg, control::to_string(s.state), s.flap_phase_deg,
-                 s.guard_clips);
+                 s.guard_clips, s.gliding ? 1 : 0);
   if (fill_.size() < kFlushBytes || hand_over(false) || fill_.size() < kBacklogBytes) {
     ++rows_;
     return;

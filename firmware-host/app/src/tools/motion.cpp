@@ -30,6 +30,7 @@ constexpr double kDipShare = 0.15;         // |v| under this share of the stroke
 constexpr double kRiseShare = 0.05;        // ... and back up by this share: a hesitation
 constexpr int kLapPoints = 200;            // a lap resampled by arc length
 constexpr long kMinCycles = 3;
+constexpr double kGlideRegrowS = 1.0;  // after a glide, the stroke grows back for about a stroke
 
 const std::string kCmd = "_cmd_deg";
 const std::string kFb = "_fb_deg";
@@ -99,22 +100,38 @@ struct Segment {
   std::size_t begin = 0, end = 0;
 };
 
-std::vector<Segment> running_segments(const MotionTrace& tr, double dt) {
+/// The runs of rows where `keep` holds, split where rows were dropped.
+std::vector<Segment> segments_of(const MotionTrace& tr, const std::vector<char>& keep, double dt) {
   std::vector<Segment> out;
   const std::size_t n = tr.t.size();
   std::size_t i = 0;
   while (i < n) {
-    if (!tr.running[i]) {
+    if (!keep[i]) {
       ++i;
       continue;
     }
     std::size_t j = i + 1;
     // A gap (dropped rows) ends a segment as a stop does: differences across it mean nothing.
-    while (j < n && tr.running[j] && tr.t[j] - tr.t[j - 1] < 1.5 * dt) ++j;
+    while (j < n && keep[j] && tr.t[j] - tr.t[j - 1] < 1.5 * dt) ++j;
     out.push_back({i, j});
     i = j;
   }
   return out;
+}
+
+std::vector<Segment> running_segments(const MotionTrace& tr, double dt) { return segments_of(tr, tr.running, dt); }
+
+/// The running rows that flap: not in a glide, nor in the kGlideRegrowS after one while the stroke
+/// grows back (docs/motion.md, "Glides"). Every running row without a gliding column.
+std::vector<char> flapping_rows(const MotionTrace& tr) {
+  std::vector<char> keep = tr.running;
+  if (tr.gliding.empty()) return keep;
+  double glide_end = -1e300;
+  for (std::size_t i = 0; i < keep.size(); ++i) {
+    if (tr.gliding[i]) glide_end = tr.t[i];
+    if (tr.gliding[i] || tr.t[i] - glide_end < kGlideRegrowS) keep[i] = 0;
+  }
+  return keep;
 }
 
 /// The reversals of one joint, segment by segment (none spans a stop).
@@ -358,6 +375,7 @@ MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
   const int c_kp = rd.select("keypoint");
   const int c_tempo = rd.select("limit_tempo_scale"), c_amp = rd.select("limit_amp_scale");
   const int c_phase = rd.select("flap_phase_deg"), c_clips = rd.select("guard_clips");
+  const int c_glide = rd.select("gliding");
   std::vector<std::pair<int, int>> joint_slots;  // cmd, fb (-1 when absent)
   for (const auto& name : rd.names()) {
     if (!ends_with(name, kCmd)) continue;
@@ -402,6 +420,7 @@ MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
       tr.flap_phase.push_back(p);
     }
     if (c_clips >= 0) tr.guard_clips.push_back(rd.value(c_clips));
+    if (c_glide >= 0) tr.gliding.push_back(rd.value(c_glide) != 0.0 ? 1 : 0);
     for (std::size_t j = 0; j < tr.joints.size(); ++j) {
       tr.joints[j].cmd.push_back(rd.value(joint_slots[j].first));
       tr.joints[j].fb.push_back(joint_slots[j].second >= 0 ? rd.value(joint_slots[j].second) : kNaN);
@@ -458,6 +477,19 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   rep.dt_s = dt;
   const auto segs = running_segments(tr, dt);
   for (const auto& s : segs) rep.running_s += static_cast<double>(s.end - s.begin) * dt;
+  // The strokes' figures come from the rows that flap: a glide holds the wings still, and its
+  // cycles, their hesitations and their phases would be the glide's, not the flapping's.
+  const auto fsegs = segments_of(tr, flapping_rows(tr), dt);
+  if (!tr.gliding.empty()) {
+    rep.glides = 0;
+    double glide_rows = 0;
+    for (std::size_t i = 0; i < tr.gliding.size(); ++i) {
+      if (!tr.running[i] || !tr.gliding[i]) continue;
+      ++glide_rows;
+      if (i == 0 || !tr.gliding[i - 1] || !tr.running[i - 1]) ++rep.glides;
+    }
+    rep.glide_s = glide_rows * dt;
+  }
 
   // Group the joints.
   std::vector<Grouped> grp(tr.joints.size());
@@ -490,12 +522,12 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   std::vector<double> xs(xr.size());
   for (std::size_t i = 0; i < xr.size(); ++i) xs[i] = ref_sign * xr[i];
   const double ref_delta = std::max(kHysteresisMinDeg, kHysteresisShare * running_range(tr, xs));
-  const auto rev = joint_reversals(tr, segs, xs, ref_delta);
+  const auto rev = joint_reversals(tr, fsegs, xs, ref_delta);
   std::vector<Cycle> cycles;
   const Reversal* last_top = nullptr;
   for (const auto& r : rev) {
     if (!r.top) continue;
-    if (last_top && segment_of(segs, last_top->index) == segment_of(segs, r.index)) {
+    if (last_top && segment_of(fsegs, last_top->index) == segment_of(fsegs, r.index)) {
       const bool follows = !cycles.empty() && cycles.back().i1 == last_top->index;
       cycles.push_back({last_top->index, r.index, last_top->t, r.t, follows});
     }
@@ -566,7 +598,7 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
     jm.steady_jerk_dps3 = 0.5 * jm.stroke_p50_deg * w3;
     jm.jerk_ratio = jm.steady_jerk_dps3 > 0 ? jm.jerk_p99_dps3 / jm.steady_jerk_dps3 : kNaN;
     const double delta = std::max(kHysteresisMinDeg, kHysteresisShare * running_range(tr, x));
-    jm.hesitations = count_hesitations(joint_reversals(tr, segs, x, delta), segs, x, dt);
+    jm.hesitations = count_hesitations(joint_reversals(tr, fsegs, x, delta), fsegs, x, dt);
     rep.hesitations += jm.hesitations;
 
     // The phase comparison: against the reference flap with a config (the configured offset of
@@ -730,6 +762,11 @@ std::string motion_table(const MotionReport& r) {
   fmt::format_to(out, "  phase       worst |error| over cycles: flaps {}°, other joints {}° (in {})\n",
                  num(r.flap_phase_error_max_deg, 3), num(r.other_phase_error_max_deg, 3),
                  r.phase_in_flap_phase ? "the performer's flap phase" : "time, at each cycle's mean frequency");
+  if (r.glides >= 0)
+    fmt::format_to(out,
+                   "  glides      {} while running, {:.1f} s ({:.1f}% of running); their strokes, and {:g} s after "
+                   "each, are left out above\n",
+                   r.glides, r.glide_s, r.running_s > 0 ? 100.0 * r.glide_s / r.running_s : 0.0, kGlideRegrowS);
   if (r.guard_clips_total >= 0)
     fmt::format_to(out, "  guard       {} clips while running, {} in all\n", r.guard_clips_running,
                    r.guard_clips_total);
@@ -783,6 +820,9 @@ std::string motion_json(const MotionReport& r) {
   fmt::format_to(out, "\"phase_error_max_deg\": {{\"flaps\": {}, \"others\": {}}}, \"phase_in\": {}, ",
                  json_number(r.flap_phase_error_max_deg), json_number(r.other_phase_error_max_deg),
                  json_string(r.phase_in_flap_phase ? "flap_phase" : "time"));
+  if (r.glides >= 0)
+    fmt::format_to(out, "\"glides\": {{\"count\": {}, \"seconds\": {}}}, ", r.glides, json_number(r.glide_s));
+  else o += "\"glides\": null, ";
   if (r.guard_clips_total >= 0)
     fmt::format_to(out, "\"guard_clips\": {{\"running\": {}, \"total\": {}}}, ", r.guard_clips_running,
                    r.guard_clips_total);

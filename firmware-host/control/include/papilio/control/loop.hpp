@@ -73,6 +73,7 @@ struct TickSample {
   double amp_scale = 1.0, tempo_scale = 1.0;
   double flap_phase_deg = 0.0;        ///< the performer's flap phase, [0, 360): what drives every stroke
   long guard_clips = 0;               ///< ControlLoop::guard_clips() so far
+  bool gliding = false;               ///< the model glides (wings held at rest), as performed
   std::int64_t lateness_ns = 0;       ///< how late the tick woke
   std::int64_t work_ns = 0;           ///< how long the tick's work took, on the real clock (also under --fast)
   std::uint32_t rejoining_buses = 0;  ///< bit b: bus b's joints are homing again to rejoin the flight
@@ -210,6 +211,7 @@ class ControlLoop {
     std::array<double, flight::kAngleCount> angles_deg{};
     int keypoint = 0;
     double heading_deg = 0.0, flap_hz = 0.0, flap_pp_deg = 0.0;
+    bool gliding = false;
   };
   /// The model's state now, as the trace shows it.
   ModelView view_model() const;

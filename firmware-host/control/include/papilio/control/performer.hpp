@@ -43,6 +43,10 @@ class Performer {
   static constexpr double kLagCycles = 0.15;
   static constexpr double kMinLagS = 0.04;
   static constexpr double kMaxLagS = 0.6;
+  /// A wished level under this is no stroke (amplitude_scale() is then 1).
+  static constexpr double kNoStrokeLevel = 0.02;
+  /// A glide eases in and out over one performed stroke, at least this long.
+  static constexpr double kMinGlideBlendS = 0.3;
 
   Performer(const flight::ManeuverParams& params, const MotionLimiter& limiter);
 
@@ -54,6 +58,11 @@ class Performer {
   /// The same, with the frequency following `freq_speed_norm` and the stroke `level_speed_norm`:
   /// a frequency may follow a shorter stretch of flight than a stroke can without jerks.
   void step(double dt, double freq_speed_norm, double level_speed_norm, double tempo);
+
+  /// While `on` (the model glides) every stroke settles to the rest pose, around mid-stroke as any
+  /// change of stroke does; the frequency keeps following the speed, so the flapping takes up at
+  /// the right tempo.
+  void set_gliding(bool on) { gliding_ = on; }
 
   /// Angles in radians after the last step.
   const flight::AngleSet& angles() const { return angles_; }
@@ -89,6 +98,8 @@ class Performer {
   std::array<Accumulator, flight::kAngleCount> acc_{};  // indexed by the angle that owns it
   std::array<int, flight::kAngleCount> source_{};
   flight::AngleSet angles_{};
+  bool gliding_ = false;
+  double glide_ = 0.0;  // how far into a glide: 0 flapping, 1 held (eased by a smoothstep)
 };
 
 }  // namespace papilio::control

@@ -99,6 +99,11 @@ class Maneuver {
   /// Completed flapping cycles since construction.
   std::uint64_t flap_cycles() const;
 
+  /// Holds the wings toward the rest pose (level 0) while `on`, at once and not only at the next
+  /// cycle; the frequency keeps following the speed. Off, the level follows σ again.
+  void set_gliding(bool on);
+  bool gliding() const { return gliding_; }
+
   /// Angles at the rest (mean) pose, radians.
   AngleSet mean_pose() const;
 
@@ -129,6 +134,7 @@ class Maneuver {
   std::array<int, kAngleCount> source_{};       // accumulator index per angle
   AngleSet angles_{};
   AngleSet rates_{};
+  bool gliding_ = false;
 };
 
 /// Parses an angle name ("beta", …); nullopt when unknown.

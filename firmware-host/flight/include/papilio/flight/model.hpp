@@ -43,6 +43,16 @@ struct FlightParams {
   /// paper's constant F_att).
   double attraction_wander = 0.4;
   double attraction_wander_period_s = 20.0;  ///< ... about this long from one swing to the next
+  /// Glides (docs/flight-tuning.md §2, "Glides"): while it cruises, the butterfly now and then holds
+  /// its wings at the rest pose and coasts, with only this share of its preferred acceleration (it
+  /// steers, it does not pull). Glides begin at this mean rate (per second of eligible flight, 0:
+  /// never), from the seed ...
+  double glide_rate_per_s = 0.1;
+  double glide_min_s = 1.0, glide_max_s = 2.5;  ///< ... last between these ...
+  double glide_min_speed_mps = 1.5;             ///< ... begin only this fast ...
+  double glide_end_speed_mps = 0.8;             ///< ... and end early this slow ...
+  double glide_max_drop_m = 0.3;                ///< ... or this far below the target's height
+  double glide_attraction_share = 0.6;
 
   double max_yaw_rate_dps = 360.0;  ///< heading turns toward the horizontal velocity up to this fast
   /// ... as a first-order approach with this time constant, saturating smoothly (tanh) at the
@@ -81,6 +91,9 @@ struct FlightState {
   double altitude_hold_mps2 = 0.0;  ///< the altitude hold's integral, added to a_pre's z
   AngleSet angles{};                ///< radians, unconstrained (what the virtual butterfly does)
   AngleSet rates{};                 ///< rad/s
+  bool gliding = false;             ///< wings held, coasting (FlightParams' glide_*)
+  double glide_left_s = 0.0;        ///< ... for at most this much longer
+  std::uint64_t glides = 0;         ///< glides begun so far
 };
 
 class FlightModel {
@@ -116,6 +129,8 @@ class FlightModel {
 
  private:
   Vec3 aerodynamic_force(const Mat3& body, const Vec3& body_omega) const;
+  /// Begins or ends a glide before this step (FlightParams' glide_*).
+  void update_glide(double speed);
 
   FlightParams params_;
   double mass_;
@@ -129,6 +144,7 @@ class FlightModel {
   std::optional<double> manual_speed_;
   double tempo_ = 1.0;
   double speed_input_ = 0.0;
+  std::uint64_t glide_rng_;  // splitmix64 state, from the seed: when glides begin, and how long
 };
 
 /// Rotation about the body x, y or z axis by the right-hand rule.

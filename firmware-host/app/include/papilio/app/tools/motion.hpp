@@ -34,6 +34,7 @@ struct MotionTrace {
   /// offset.
   std::vector<double> flap_phase;
   std::vector<double> guard_clips;  ///< the loop's clips so far; empty without guard_clips
+  std::vector<char> gliding;        ///< the model glides, wings held; empty without gliding
   std::vector<MotionJoint> joints;  ///< every <joint>_cmd_deg of the header, in its order
 };
 
@@ -112,6 +113,8 @@ struct MotionReport {
   bool phase_in_flap_phase = false;  ///< phases measured in the trace's flap_phase_deg (else in time)
   long guard_clips_running = -1;     ///< clips on running rows (-1: no guard_clips column)
   long guard_clips_total = -1;       ///< ... and in the whole trace
+  long glides = -1;                  ///< glides begun while running (-1: no gliding column)
+  double glide_s = 0;                ///< ... and their running time
   std::vector<JointMotion> joints;
 };
 
