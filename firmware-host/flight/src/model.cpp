@@ -30,11 +30,17 @@ double FlightParams::wing_area() const {
 }
 
 FlightModel::FlightModel(const FlightParams& params)
+    : FlightModel(params,
+                  std::make_shared<const CurlNoise>(params.seed, params.vortex_scale_m, params.vortex_scroll_per_s),
+                  std::make_shared<const Wings>(build_wings(params.species, params.wing_triangles, params.wing_area()))) {}
+
+FlightModel::FlightModel(const FlightParams& params, std::shared_ptr<const CurlNoise> vortex,
+                         std::shared_ptr<const Wings> wings)
     : params_(params),
       mass_(params.mass()),
-      wings_(build_wings(params.species, params.wing_triangles, params.wing_area())),
+      wings_(std::move(wings)),
       maneuver_(params.maneuver),
-      vortex_(params.seed, params.vortex_scale_m, params.vortex_scroll_per_s),
+      vortex_(std::move(vortex)),
       restlessness_(params.seed ^ 0x5265737465737321ULL),  // a field of its own, from the same seed
       path_(params.path) {
   state_.position_m = params.start_position_m;
@@ -78,11 +84,12 @@ Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) co
     Vec3 root;
     float sign;
   };
+  const Wings& w = *wings_;
   const Item items[4] = {
-      {&wings_.fore, &fore_l, wings_.fore_root, 1.0f},
-      {&wings_.fore, &fore_r, mirror * wings_.fore_root, -1.0f},
-      {&wings_.hind, &hind_l, wings_.hind_root, 1.0f},
-      {&wings_.hind, &hind_r, mirror * wings_.hind_root, -1.0f},
+      {&w.fore, &fore_l, w.fore_root, 1.0f},
+      {&w.fore, &fore_r, mirror * w.fore_root, -1.0f},
+      {&w.hind, &hind_l, w.hind_root, 1.0f},
+      {&w.hind, &hind_r, mirror * w.hind_root, -1.0f},
   };
   Vec3 total = Vec3::Zero();
   for (const Item& it : items) {
@@ -99,7 +106,10 @@ Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) co
   return total;
 }
 
-void FlightModel::step() {
+void FlightModel::step() { advance(nullptr); }
+void FlightModel::step(const FlockInput& flock) { advance(&flock); }
+
+void FlightModel::advance(const FlockInput* flock) {
   const double dt = params_.dt_s;
   const double speed = state_.velocity_mps.norm();
   speed_input_ = manual_speed_ ? std::clamp(*manual_speed_, 0.0, 1.0) : speed / params_.maneuver.u_max_mps;
@@ -114,7 +124,7 @@ void FlightModel::step() {
   const Vec3 body_omega = state_.yaw_rate_radps * Vec3::UnitZ() + state_.rates[Angle::beta] * (yaw * Vec3::UnitY());
 
   forces_.aero_n = aerodynamic_force(body, body_omega);
-  forces_.vortex_n = params_.vortex_gain_n * vortex_.curl(state_.position_m, state_.t_s);
+  forces_.vortex_n = params_.vortex_gain_n * vortex_->curl(state_.position_m, state_.t_s);
   // Noise along one line, off the lattice's integer points (where it is zero): a smooth swing.
   const double wander =
       params_.attraction_wander > 0.0
@@ -135,11 +145,29 @@ void FlightModel::step() {
 
   // The paper writes (ΣF + F_vor + g)/m; g is an acceleration, so it is added after the division.
   const Vec3 a_loc = (forces_.aero_n + forces_.vortex_n) / mass_ + params_.gravity_mps2;
-  state_.velocity_mps += (a_loc + forces_.preferred_mps2) * dt;
+  Vec3 a = a_loc + forces_.preferred_mps2;
+  if (flock) {
+    forces_.flock_mps2 = flock->steering_mps2;
+    // Only a steering that is there is added: adding a zero would turn a -0 into +0, and a lone
+    // butterfly of a flock must fly bit for bit as one alone.
+    if (flock->steering_mps2 != Vec3::Zero()) a += flock->steering_mps2;
+  }
+  const Vec3 from = state_.position_m;
+  state_.velocity_mps += a * dt;
   state_.position_m += state_.velocity_mps * dt;
   if (params_.ground_z_m && state_.position_m.z() < *params_.ground_z_m) {
     state_.position_m.z() = *params_.ground_z_m;
     state_.velocity_mps.z() = std::max(state_.velocity_mps.z(), 0.0);
+  }
+  if (flock && flock->constraint) {
+    const Vec3 wanted = state_.position_m - from;
+    const Vec3 allowed = flock->constraint->limit(from, wanted);
+    if (allowed != wanted) {
+      // Held back (by a neighbour, in practice): it moves only as far as allowed, and its velocity
+      // is what moved it, so the next step starts from a consistent state.
+      state_.position_m = from + allowed;
+      state_.velocity_mps = allowed / dt;
+    }
   }
 
   // Heading turns toward the horizontal velocity, rate-limited; translation never depends on it

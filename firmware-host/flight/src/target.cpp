@@ -27,7 +27,10 @@ int stop_count(const PathParams& params) {
 Path::Path(PathParams params) : params_(std::move(params)) {
   if (params_.mode == TargetMode::keypoints) {
     if (params_.keypoints.empty()) throw std::invalid_argument("a path needs at least one keypoint");
-    target_ = params_.keypoints.front();
+    if (params_.first_keypoint < 0 || params_.first_keypoint >= static_cast<int>(params_.keypoints.size()))
+      throw std::invalid_argument("a path's first keypoint must be one of its keypoints");
+    index_ = params_.first_keypoint;
+    target_ = params_.keypoints[static_cast<std::size_t>(index_)];
     return;
   }
   if (!(params_.lookahead_m > 0.0) || !std::isfinite(params_.lookahead_m))

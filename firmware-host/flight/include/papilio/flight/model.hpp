@@ -2,6 +2,7 @@
 // The whole flight model of docs/model.md: maneuvering angles, posed wings, forces, target attraction and
 // a semi-implicit Euler integrator at a fixed step. Pure: no I/O, no clock, no threads.
 #include <cstdint>
+#include <memory>
 #include <optional>
 
 #include "papilio/flight/aero.hpp"
@@ -68,6 +69,25 @@ struct ForceBreakdown {
   Vec3 aero_n{0, 0, 0};          ///< Σ over the four wings
   Vec3 vortex_n{0, 0, 0};        ///< F_vor
   Vec3 preferred_mps2{0, 0, 0};  ///< a_pre
+  Vec3 flock_mps2{0, 0, 0};      ///< the flock's steering (docs/model.md §7); zero alone
+};
+
+/// Where a flock lets one butterfly's step take it (docs/model.md §7, the separation guarantee).
+class StepConstraint {
+ public:
+  /// The displacement the butterfly at `from` makes instead of `wanted` (what the step's forces,
+  /// and the floor, would move it by): `wanted` itself when nothing is in the way. Allocates nothing.
+  virtual Vec3 limit(const Vec3& from, const Vec3& wanted) const = 0;
+
+ protected:
+  ~StepConstraint() = default;
+};
+
+/// What a flock adds to one butterfly's step: its steering and its constraint, both computed from
+/// the flock's previous state.
+struct FlockInput {
+  Vec3 steering_mps2{0, 0, 0};  ///< separation, alignment and cohesion, added to a_pre
+  const StepConstraint* constraint = nullptr;  ///< null: nothing limits the step
 };
 
 /// The butterfly's state after a step.
@@ -85,10 +105,20 @@ struct FlightState {
 
 class FlightModel {
  public:
+  /// A butterfly alone, with a vortex field of its own from params.seed.
   explicit FlightModel(const FlightParams& params);
+  /// A butterfly of a flock: it flies in the flock's `vortex` field (params.seed then seeds only its
+  /// restlessness) and on the flock's `wings` (built once for every butterfly that shares them; they
+  /// must be params' species, triangle count and area).
+  FlightModel(const FlightParams& params, std::shared_ptr<const CurlNoise> vortex,
+              std::shared_ptr<const Wings> wings);
 
   /// Advances the simulation by one fixed step dt_s. Allocates nothing.
   void step();
+  /// The same step for a butterfly of a flock: `flock`'s steering joins a_pre, and its constraint
+  /// limits where the step may take it; the velocity becomes what the limited step moved it by.
+  /// A zero steering and an unlimited step fly bit for bit as step(). Allocates nothing.
+  void step(const FlockInput& flock);
 
   /// Overrides the speed the angles follow (s in [0, 1], the seed report's slider); nullopt returns
   /// to the flight speed. The physics keeps running either way.
@@ -109,19 +139,24 @@ class FlightModel {
   const ForceBreakdown& forces() const { return forces_; }
   const Maneuver& maneuver() const { return maneuver_; }
   const Path& path() const { return path_; }
-  const Wings& wings() const { return wings_; }
+  const Wings& wings() const { return *wings_; }
+  /// The vortex field it flies in (its own, or its flock's).
+  const CurlNoise& vortex() const { return *vortex_; }
   const FlightParams& params() const { return params_; }
   /// The normalised speed the angles followed on the last step.
   double speed_input() const { return speed_input_; }
 
  private:
   Vec3 aerodynamic_force(const Mat3& body, const Vec3& body_omega) const;
+  void advance(const FlockInput* flock);
 
   FlightParams params_;
   double mass_;
-  Wings wings_;
+  // Shared, never changed after construction: a flock builds one field and one set of wings for
+  // all its butterflies, so they meet the same eddies and their meshes stay in cache.
+  std::shared_ptr<const Wings> wings_;
   Maneuver maneuver_;
-  CurlNoise vortex_;
+  std::shared_ptr<const CurlNoise> vortex_;
   ImprovedNoise restlessness_;
   Path path_;
   FlightState state_;

@@ -29,6 +29,9 @@ struct PathParams {
   TargetMode mode = TargetMode::keypoints;
   SplineSpec spline{};       ///< path mode: the curve
   double lookahead_m = 1.0;  ///< path mode: how far along the curve the target leads the closest point
+  /// Keypoint mode: the keypoint flown to first (0 .. keypoints - 1), so butterflies of a flock can
+  /// fly one loop a few keypoints apart (docs/model.md §7).
+  int first_keypoint = 0;
 };
 
 /// How many stops the index counts: keypoints, or a spline's anchors (docs/config.md, `keypoint`).
