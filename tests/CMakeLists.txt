@@ -20,6 +20,11 @@ add_executable(flight_tests
 target_link_libraries(flight_tests PRIVATE papilio_flight GTest::gtest_main)
 gtest_discover_tests(flight_tests DISCOVERY_TIMEOUT 60)
 
+# The flock (docs/model.md §7): pure, but its worker pool starts threads (so it runs under TSan too).
+add_executable(flock_tests unit/flock/flock_test.cpp)
+target_link_libraries(flock_tests PRIVATE papilio_flight fmt::fmt GTest::gtest_main)
+gtest_discover_tests(flock_tests DISCOVERY_TIMEOUT 60)
+
 # Unit tests of the HAL's shared bus bookkeeping (failure tracking, rate-limited warnings) and of the
 # threaded-bus base (ThreadedServoBus) with a fake device.
 add_executable(hal_tests unit/hal/bus_bookkeeping_test.cpp unit/hal/threaded_servo_bus_test.cpp)
@@ -153,7 +158,7 @@ add_subdirectory(soak)
 # `all`; their placeholder tests (NAME_NOT_BUILT) and the slow ones are filtered out by the tsan test
 # preset (CMakePresets.json), which says why.
 if(PAPILIO_TSAN)
-  set(papilio_tsan_programs hal_tests modbus_tests maestro_tests pca9685_tests gpiod_tests gpio_run_tests
+  set(papilio_tsan_programs hal_tests flock_tests modbus_tests maestro_tests pca9685_tests gpiod_tests gpio_run_tests
                             control_tests app_tests service_tests e2e_tests soak_tests show_interop_tests)
   function(papilio_tsan_select dir)
     get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
