@@ -1,6 +1,10 @@
 add_executable(flight_bench flight_bench.cpp)
 target_link_libraries(flight_bench PRIVATE papilio_flight benchmark::benchmark_main)
 
+# The flock: 200 butterflies, coarse and full-mesh wings, on 1 and 2 threads (docs/model.md §7).
+add_executable(flock_bench flock_bench.cpp)
+target_link_libraries(flock_bench PRIVATE papilio_flight benchmark::benchmark_main)
+
 add_executable(control_bench control_bench.cpp)
 target_link_libraries(control_bench PRIVATE papilio_app benchmark::benchmark_main)
 target_compile_definitions(control_bench PRIVATE PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -25,6 +29,8 @@ if(PAPILIO_BUILD_TESTS)
   # "0.01s" and "10x" forms came with 1.8). A cross build's programs run under its emulator.
   add_test(NAME bench-smoke.flight_bench COMMAND ${smoke} --benchmarks --
            ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flight_bench> --benchmark_min_time=0.01)
+  add_test(NAME bench-smoke.flock_bench COMMAND ${smoke} --benchmarks --
+           ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flock_bench> --benchmark_min_time=0.01)
   add_test(NAME bench-smoke.control_bench COMMAND ${smoke} --benchmarks --
            ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:control_bench> --benchmark_min_time=0.01)
   add_test(NAME bench-smoke.show_bench COMMAND ${smoke} --benchmarks --
@@ -49,6 +55,6 @@ if(PAPILIO_BUILD_TESTS)
            --expect [[^  ratio papilio / cyclictest +p99 [0-9]+\.[0-9]+, max [0-9]+\.[0-9]+$]]
            -- ${CMAKE_CURRENT_SOURCE_DIR}/latency_vs_cyclictest.sh 1 $<TARGET_FILE:papilio>)
   set_tests_properties(bench-smoke.latency PROPERTIES RUN_SERIAL TRUE)
-  set_tests_properties(bench-smoke.flight_bench bench-smoke.control_bench bench-smoke.modbus_bench bench-smoke.show_bench
+  set_tests_properties(bench-smoke.flight_bench bench-smoke.flock_bench bench-smoke.control_bench bench-smoke.modbus_bench bench-smoke.show_bench
                        bench-smoke.latency PROPERTIES LABELS bench-smoke TIMEOUT 60)
 endif()

@@ -24,7 +24,7 @@ std::int64_t cell_coordinate(double x, double cell_m) {
   return std::isfinite(q) ? static_cast<std::int64_t>(std::clamp(q, -1e15, 1e15)) : 0;
 }
 
-std::uint32_t cell_hash(const std::array<std::int64_t, 3>& c) {
+std::uint32_t cell_hash(const std::array<std::int64_t, 3>& c) {  // a Flock::Cell
   // Teschner et al. (2003)'s three large primes.
   const auto h = static_cast<std::uint64_t>(c[0]) * 73856093u ^ static_cast<std::uint64_t>(c[1]) * 19349663u ^
                  static_cast<std::uint64_t>(c[2]) * 83492791u;
@@ -64,14 +64,17 @@ void allocate(Vec3& total, double& budget, const Vec3& request) {
 
 // One part's scratch: the neighbours of the butterfly being stepped, fixed-capacity.
 struct Flock::Scratch {
-  explicit Scratch(int capacity)
+  Scratch(int capacity, std::size_t buckets)
       : near(static_cast<std::size_t>(capacity)),
         dist(static_cast<std::size_t>(capacity)),
-        normal(static_cast<std::size_t>(capacity)) {}
+        normal(static_cast<std::size_t>(capacity)),
+        stamp(buckets, 0) {}
   std::vector<int> near;     // neighbours within the grid's reach
   std::vector<double> dist;  // their distances
   std::vector<Vec3> normal;  // unit vectors toward them
   int count = 0;
+  std::vector<std::uint64_t> stamp;  // per bucket: the query that last took it
+  std::uint64_t query = 0;
 };
 
 // The separation guarantee, for one butterfly i against the neighbours in its scratch. For each
@@ -190,11 +193,13 @@ Flock::Flock(const FlockParams& params) : rules_(params.rules) {
   while (buckets < 2u * static_cast<std::uint32_t>(n)) buckets *= 2;
   bucket_mask_ = buckets - 1;
   bucket_start_.assign(buckets + 1, 0);
-  items_.assign(static_cast<std::size_t>(n), 0);
+  for (auto* g : {&grid_x_, &grid_y_, &grid_z_}) g->assign(static_cast<std::size_t>(n), 0.0);
+  grid_index_.assign(static_cast<std::size_t>(n), 0);
   cell_.assign(static_cast<std::size_t>(n), {0, 0, 0});
+  bucket_.assign(static_cast<std::size_t>(n), 0);
   cuts_.assign(static_cast<std::size_t>(n), 0);
   contacts_.assign(static_cast<std::size_t>(n), 0);
-  for (int part = 0; part < WorkerPool::kMaxThreads; ++part) scratch_.push_back(std::make_unique<Scratch>(n));
+  for (int part = 0; part < WorkerPool::kMaxThreads; ++part) scratch_.push_back(std::make_unique<Scratch>(n, buckets));
   selected_.reserve(static_cast<std::size_t>(n));
   by_distance_.reserve(static_cast<std::size_t>(n));
 }
@@ -227,16 +232,22 @@ void Flock::build_grid() {
   std::fill(bucket_start_.begin(), bucket_start_.end(), 0);
   for (int i = 0; i < n; ++i) {
     const Vec3& p = k[static_cast<std::size_t>(i)].position;
-    auto& c = cell_[static_cast<std::size_t>(i)];
+    Cell& c = cell_[static_cast<std::size_t>(i)];
     c = {cell_coordinate(p.x(), cell_m_), cell_coordinate(p.y(), cell_m_), cell_coordinate(p.z(), cell_m_)};
-    ++bucket_start_[(cell_hash(c) & bucket_mask_) + 1];
+    bucket_[static_cast<std::size_t>(i)] = cell_hash(c) & bucket_mask_;
+    ++bucket_start_[bucket_[static_cast<std::size_t>(i)] + 1];
   }
   for (std::size_t b = 1; b < bucket_start_.size(); ++b) bucket_start_[b] += bucket_start_[b - 1];
   // Stable: by index within a bucket, so the order neighbours are summed in is always the same.
   // bucket_start_[b] runs ahead as bucket b fills and ends at b + 1's start; shifted back after.
+  // Each entry carries its butterfly's position, so a query reads the arrays in order.
   for (int i = 0; i < n; ++i) {
-    const std::uint32_t b = cell_hash(cell_[static_cast<std::size_t>(i)]) & bucket_mask_;
-    items_[static_cast<std::size_t>(bucket_start_[b]++)] = i;
+    const std::size_t q = static_cast<std::size_t>(bucket_start_[bucket_[static_cast<std::size_t>(i)]]++);
+    const Vec3& p = k[static_cast<std::size_t>(i)].position;
+    grid_x_[q] = p.x();
+    grid_y_[q] = p.y();
+    grid_z_[q] = p.z();
+    grid_index_[q] = i;
   }
   for (std::size_t b = bucket_start_.size() - 1; b > 0; --b) bucket_start_[b] = bucket_start_[b - 1];
   bucket_start_[0] = 0;
@@ -245,28 +256,51 @@ void Flock::build_grid() {
 void Flock::step_one(int i, Scratch& s) {
   const auto& before = kin_[static_cast<std::size_t>(cur_)];
   const Kinematics& me = before[static_cast<std::size_t>(i)];
-  const auto& my_cell = cell_[static_cast<std::size_t>(i)];
+  const Cell& my_cell = cell_[static_cast<std::size_t>(i)];
+  const double cell2 = cell_m_ * cell_m_;
 
-  // Every butterfly within the grid's reach, each once: of the 27 cells round its own, a bucket's
-  // butterflies count only when their cell is that cell (others share the bucket by hash).
-  s.count = 0;
+  // Every butterfly within the grid's reach, each once: the buckets of those of the 27 cells round
+  // its own that come within the reach of it, each bucket once (two cells may hash to one: a stamp
+  // per bucket says it was seen this query), every butterfly in them checked by distance (so one of
+  // a far cell that shares a bucket is left out).
+  std::array<std::uint32_t, 27> buckets{};
+  int bucket_count = 0;
+  ++s.query;
+  // How far the point is from the faces of its cell, below and above, per axis.
+  std::array<std::array<double, 2>, 3> face{};
+  for (int a = 0; a < 3; ++a) {
+    const double lo = me.position[a] - static_cast<double>(my_cell[static_cast<std::size_t>(a)]) * cell_m_;
+    face[static_cast<std::size_t>(a)] = {lo * lo, (cell_m_ - lo) * (cell_m_ - lo)};
+  }
+  auto gap2 = [&](int axis, int d) {
+    return d == 0 ? 0.0 : face[static_cast<std::size_t>(axis)][d < 0 ? 0 : 1];
+  };
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
       for (int dx = -1; dx <= 1; ++dx) {
-        const std::array<std::int64_t, 3> c{my_cell[0] + dx, my_cell[1] + dy, my_cell[2] + dz};
-        const std::uint32_t b = cell_hash(c) & bucket_mask_;
-        for (int q = bucket_start_[b]; q < bucket_start_[b + 1]; ++q) {
-          const int j = items_[static_cast<std::size_t>(q)];
-          if (j == i || cell_[static_cast<std::size_t>(j)] != c) continue;
-          const Vec3 r = before[static_cast<std::size_t>(j)].position - me.position;
-          const double d = r.norm();
-          if (!(d < cell_m_) || d == 0.0) continue;
-          s.near[static_cast<std::size_t>(s.count)] = j;
-          s.dist[static_cast<std::size_t>(s.count)] = d;
-          s.normal[static_cast<std::size_t>(s.count)] = r / d;
-          ++s.count;
-        }
+        if (gap2(0, dx) + gap2(1, dy) + gap2(2, dz) >= cell2) continue;  // the whole cell is out of reach
+        const std::uint32_t b = cell_hash({my_cell[0] + dx, my_cell[1] + dy, my_cell[2] + dz}) & bucket_mask_;
+        if (bucket_start_[b] == bucket_start_[b + 1] || s.stamp[b] == s.query) continue;
+        s.stamp[b] = s.query;
+        buckets[static_cast<std::size_t>(bucket_count++)] = b;
       }
+  s.count = 0;
+  const double px = me.position.x(), py = me.position.y(), pz = me.position.z();
+  for (int k = 0; k < bucket_count; ++k) {
+    const std::uint32_t b = buckets[static_cast<std::size_t>(k)];
+    for (int q = bucket_start_[b]; q < bucket_start_[b + 1]; ++q) {
+      const auto u = static_cast<std::size_t>(q);
+      const double rx = grid_x_[u] - px, ry = grid_y_[u] - py, rz = grid_z_[u] - pz;
+      const double d2 = rx * rx + ry * ry + rz * rz;
+      if (!(d2 < cell2) || grid_index_[u] == i || d2 == 0.0) continue;
+      const double d = std::sqrt(d2);
+      const double inv = 1.0 / d;
+      const auto slot = static_cast<std::size_t>(s.count++);
+      s.near[slot] = grid_index_[u];
+      s.dist[slot] = d;
+      s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
+    }
+  }
 
   // Reynolds' three rules from the state before the step.
   Vec3 separation = Vec3::Zero();

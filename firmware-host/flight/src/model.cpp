@@ -57,11 +57,12 @@ struct WingPose {
   Mat3 rotation;
   Vec3 omega;
 };
-WingPose left_wing_pose(double psi, double gamma, double zeta, double psi_dot, double gamma_dot, double zeta_dot) {
-  const Mat3 rz = rot_z(psi);
-  const Mat3 rzx = rz * rot_x(gamma);
-  return {rzx * rot_y(zeta),
-          psi_dot * Vec3::UnitZ() + gamma_dot * (rz * Vec3::UnitX()) + zeta_dot * (rzx * Vec3::UnitY())};
+// rz = rot_z(ψ), rx = rot_x(γ), ry = rot_y(ζ): passed in, so the fore- and hind-wings share one
+// rot_x(γ) and the hind-wing's ψ = ζ = 0 cost no trigonometry (the same matrices, so the same bits).
+WingPose left_wing_pose(const Mat3& rz, const Mat3& rx, const Mat3& ry, double psi_dot, double gamma_dot,
+                        double zeta_dot) {
+  const Mat3 rzx = rz * rx;
+  return {rzx * ry, psi_dot * Vec3::UnitZ() + gamma_dot * (rz * Vec3::UnitX()) + zeta_dot * (rzx * Vec3::UnitY())};
 }
 }  // namespace
 
@@ -71,8 +72,10 @@ Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) co
   // Fore-wings have flap, feather and sweep; hind-wings flap only (docs/model.md §2).
   const double psi = a[Angle::psi], gamma = a[Angle::gamma], zeta = a[Angle::zeta];
   const double dpsi = r[Angle::psi], dgamma = r[Angle::gamma], dzeta = r[Angle::zeta];
-  const WingPose fore_l = left_wing_pose(psi, gamma, zeta, dpsi, dgamma, dzeta);
-  const WingPose hind_l = left_wing_pose(0.0, gamma, 0.0, 0.0, dgamma, 0.0);
+  static const Mat3 kRz0 = rot_z(0.0), kRy0 = rot_y(0.0);
+  const Mat3 rx = rot_x(gamma);
+  const WingPose fore_l = left_wing_pose(rot_z(psi), rx, rot_y(zeta), dpsi, dgamma, dzeta);
+  const WingPose hind_l = left_wing_pose(kRz0, rx, kRy0, 0.0, dgamma, 0.0);
   // The right side is the mirror image through the body's x-z plane: M R M, with ω an axial vector.
   const Mat3 mirror = Eigen::Vector3d(1.0, -1.0, 1.0).asDiagonal();
   const WingPose fore_r{mirror * fore_l.rotation * mirror, -(mirror * fore_l.omega)};

@@ -164,11 +164,11 @@ TEST(Flock, SeparationPushesApartAndCohesionPullsTogether) {
     EXPECT_EQ(f.butterfly(0).forces().flock_mps2, -f.butterfly(1).forces().flock_mps2);
   }
   {
-    Flock f(pair({0, 0, 1}, {1.2, 0, 1}, Vec3::Zero(), Vec3::Zero()));
+    Flock f(pair({0, 0, 1}, {0.8, 0, 1}, Vec3::Zero(), Vec3::Zero()));
     f.step();
-    // Beyond it but within the neighbourhood: cohesion alone, 0.5/s² times the 1.2 m offset.
-    EXPECT_NEAR(f.butterfly(0).forces().flock_mps2.x(), 0.5 * 1.2, 1e-12);
-    EXPECT_NEAR(f.butterfly(1).forces().flock_mps2.x(), -0.5 * 1.2, 1e-12);
+    // Beyond it but within the neighbourhood: cohesion alone, 0.5/s² times the 0.8 m offset.
+    EXPECT_NEAR(f.butterfly(0).forces().flock_mps2.x(), 0.5 * 0.8, 1e-12);
+    EXPECT_NEAR(f.butterfly(1).forces().flock_mps2.x(), -0.5 * 0.8, 1e-12);
   }
   {
     Flock f(pair({0, 0, 1}, {2.0, 0, 1}, Vec3::Zero(), Vec3::Zero()));
@@ -178,7 +178,7 @@ TEST(Flock, SeparationPushesApartAndCohesionPullsTogether) {
 }
 
 TEST(Flock, AlignmentMatchesTheNeighboursVelocity) {
-  FlockParams p = pair({0, 0, 1}, {0, 1.0, 1}, Vec3(1, 0, 0), Vec3(0, 0, 1));
+  FlockParams p = pair({0, 0, 1}, {0, 0.8, 1}, Vec3(1, 0, 0), Vec3(0, 0, 1));
   p.rules.cohesion_per_s2 = 0.0;
   Flock f(p);
   f.step();

@@ -26,7 +26,7 @@ struct FlockingParams {
   /// ... each by up to this much, rising as (1 - (d - min) / (range - min))² to it at the minimum.
   double separation_mps2 = 40.0;
   /// Alignment and cohesion look this far (Reynolds' neighbourhood; 0: neither acts).
-  double neighbour_range_m = 1.5;
+  double neighbour_range_m = 1.0;
   /// Alignment (velocity matching): the velocity difference to the neighbours' mean, times this (1/s).
   double alignment_per_s = 1.0;
   /// Cohesion (flock centering): the offset to the neighbours' centroid, times this (1/s²).
@@ -146,14 +146,18 @@ class Flock {
 
   // The neighbour grid: a spatial hash of cells cell_m wide (Teschner et al. 2003), built once a
   // step from the "before" buffer by a stable counting sort, so a butterfly's neighbours come in
-  // the same order on every run. bucket_start_ has buckets + 1 entries; items_ the butterflies by
-  // bucket; cell_ each one's integer cell.
+  // the same order on every run. bucket_start_ has buckets + 1 entries; grid_x_, _y_, _z_ and
+  // _index_ the butterflies by bucket, their positions beside them (a query reads them in order);
+  // cell_ and bucket_ each butterfly's.
+  using Cell = std::array<std::int64_t, 3>;
   double cell_m_ = 1.0;
   double reach_m_ = 0.0;  // the most a step may move a butterfly
   std::uint32_t bucket_mask_ = 0;
   std::vector<int> bucket_start_;
-  std::vector<int> items_;
-  std::vector<std::array<std::int64_t, 3>> cell_;
+  std::vector<double> grid_x_, grid_y_, grid_z_;
+  std::vector<int> grid_index_;
+  std::vector<Cell> cell_;
+  std::vector<std::uint32_t> bucket_;
   // Per butterfly, each written only by its own step: speed cuts and contacts.
   std::vector<std::uint64_t> cuts_;
   std::vector<std::uint64_t> contacts_;
