@@ -28,6 +28,8 @@
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/app/run/show_driver.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/flight/flock.hpp"
+#include "papilio/flight/worker_pool.hpp"
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
@@ -410,6 +412,40 @@ TEST(HardwareSteadyState, ThousandsOfTicksAllocateNothing) {
   EXPECT_EQ(obs.ticks, kSteadyTicks);
   EXPECT_EQ(obs.running, kSteadyTicks) << "still flying: the servos followed (no tracking or bus fault)";
   EXPECT_EQ(n, 0) << "heap allocations in " << kSteadyTicks << " steady-state ticks";
+}
+
+// The flock's steady-state step (docs/model.md §7): 24 butterflies packed 0.3 m apart, so
+// neighbours, separation and the step constraint all act, on a pool of two threads and on the
+// caller's alone, with a group flee and a wake through its addressing: nothing allocates, on any
+// thread.
+TEST(FlockSteadyState, StepsOnAPoolAllocateNothing) {
+  flight::FlockParams f;
+  for (int i = 0; i < 24; ++i) {
+    flight::FlightParams p;
+    p.wing_triangles = 16;
+    p.seed = 10 + static_cast<std::uint64_t>(i);
+    p.start_position_m = flight::Vec3(0.3 * (i % 4), 0.3 * ((i / 4) % 3), 1.2 + 0.3 * (i / 12));
+    p.path.keypoints = {{0.5, 0.3, 1.5}};  // one flower for all: they crowd it
+    f.butterflies.push_back(p);
+  }
+  f.rules.separation_mps2 = 1.0;  // too weak to hold them off alone: the constraint must
+  flight::Flock flock(f);
+  flight::WorkerPool pool(2);
+  for (int k = 0; k < 200; ++k) flock.step(pool);  // past start-up
+  const long steps = testing::slow_build_share(5000L, 10);
+  Counting counting;
+  for (long k = 0; k < steps; ++k) {
+    if (k % 2 == 0) {
+      flock.step(pool);
+    } else {
+      flock.step();
+    }
+    if (k == steps / 2) flock.react(flight::Addressee::nearest_to({0.5, 0.3, 1.5}, 3), {flight::Reaction::Kind::flee});
+    if (k == steps / 2 + 100) flock.react(flight::Addressee::everyone(), {flight::Reaction::Kind::wake});
+  }
+  const long n = counting.stop();
+  EXPECT_EQ(n, 0) << "heap allocations in " << steps << " flock steps";
+  EXPECT_GT(flock.contacts(), 0u) << "the step constraint never acted: the test would not see its allocations";
 }
 
 }  // namespace
