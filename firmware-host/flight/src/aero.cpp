@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 namespace papilio::flight {
 
 namespace {
@@ -124,11 +128,152 @@ Vec3 wing_force_kernel(const WingMesh& wing, const WingMotion& m, double rho) {
   return Vec3(fx, fy, fz);
 }
 
+#if defined(__x86_64__)
+#define PAPILIO_WIDE_AERO 1
+// The paper's kernel eight triangles at a time on AVX2, bit for bit the portable kernel as GCC
+// vectorises it for x86-64's SSE2: the same operations on every triangle in the order the source
+// writes them (no FMA: AVX2 alone does not enable it, and ISO mode contracts nothing), summed the
+// same way. The portable loop's `omp simd` reduction keeps four partial sums, lane j taking
+// triangles j, j + 4, j + 8, ... in turn; the triangles after the last whole four go one by one
+// into lane 0; the result is 0 + lane 0 + lane 1 + lane 2 + lane 3, in that order. Here each block
+// of eight adds its low four to the lanes and then its high four, which is the same sequence of
+// additions per lane. AeroKernel.TheWideKernelGivesThePortableBits holds the two together.
+struct Block {
+  __m256 x, y, z;
+};
+
+struct WideMotion {
+  __m256 ax, ay, az, ox, oy, oz, s, half_rho;
+};
+
+__attribute__((target("avx2"))) inline Block paper_block(const float* cx, const float* cy, const float* area,
+                                                          const WideMotion& m) {
+  const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  const __m256 sign_mask = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(0x80000000u)));
+  const __m256 px = _mm256_loadu_ps(cx);
+  const __m256 py = _mm256_mul_ps(m.s, _mm256_loadu_ps(cy));
+  const __m256 vx = _mm256_add_ps(m.ax, _mm256_mul_ps(m.oz, py));
+  const __m256 vy = _mm256_sub_ps(m.ay, _mm256_mul_ps(m.oz, px));
+  const __m256 vz = _mm256_add_ps(_mm256_sub_ps(m.az, _mm256_mul_ps(m.ox, py)), _mm256_mul_ps(m.oy, px));
+  const __m256 avy = _mm256_and_ps(vy, abs_mask);
+  const __m256 avz = _mm256_and_ps(vz, abs_mask);
+  const __m256 h2 = _mm256_add_ps(_mm256_mul_ps(vx, vx), _mm256_mul_ps(vy, vy));
+  const __m256 speed = _mm256_sqrt_ps(_mm256_add_ps(h2, _mm256_mul_ps(vz, vz)));
+  const __m256 h = _mm256_sqrt_ps(h2);
+
+  // atan_quadrant1(avz, avy); both are |…|, so max and min agree with std::max and std::min.
+  const __m256 hi = _mm256_max_ps(avy, avz);
+  const __m256 lo = _mm256_min_ps(avy, avz);
+  const __m256 r = _mm256_div_ps(lo, _mm256_max_ps(hi, _mm256_set1_ps(1e-30f)));
+  const __m256 r2 = _mm256_mul_ps(r, r);
+  __m256 poly = _mm256_add_ps(_mm256_set1_ps(kAtan[4]), _mm256_mul_ps(r2, _mm256_set1_ps(kAtan[5])));
+  poly = _mm256_add_ps(_mm256_set1_ps(kAtan[3]), _mm256_mul_ps(r2, poly));
+  poly = _mm256_add_ps(_mm256_set1_ps(kAtan[2]), _mm256_mul_ps(r2, poly));
+  poly = _mm256_add_ps(_mm256_set1_ps(kAtan[1]), _mm256_mul_ps(r2, poly));
+  poly = _mm256_add_ps(_mm256_set1_ps(kAtan[0]), _mm256_mul_ps(r2, poly));
+  const __m256 p = _mm256_mul_ps(r, poly);
+  const __m256 steep = _mm256_cmp_ps(avz, avy, _CMP_GT_OQ);
+  const __m256 atan = _mm256_blendv_ps(p, _mm256_sub_ps(_mm256_set1_ps(1.5707963f), p), steep);
+  const __m256 a = _mm256_mul_ps(atan, _mm256_set1_ps(57.29577951f));
+
+  const __m256 cl = _mm256_add_ps(
+      _mm256_mul_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(float(kCl2)), a), _mm256_set1_ps(float(kCl1))), a),
+      _mm256_set1_ps(float(kCl0)));
+  __m256 cd = _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(float(kCd3)), a), _mm256_set1_ps(float(kCd2)));
+  cd = _mm256_add_ps(_mm256_mul_ps(cd, a), _mm256_set1_ps(float(kCd1)));
+  cd = _mm256_add_ps(_mm256_mul_ps(cd, a), _mm256_set1_ps(float(kCd0)));
+
+  const __m256 q = _mm256_mul_ps(m.half_rho, _mm256_loadu_ps(area));
+  const __m256 kd = _mm256_mul_ps(_mm256_mul_ps(q, cd), speed);
+  const __m256 has_lift = _mm256_and_ps(_mm256_cmp_ps(h, _mm256_set1_ps(1e-6f), _CMP_GT_OQ), _mm256_set1_ps(1.0f));
+  const __m256 kl = _mm256_div_ps(_mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(has_lift, q), cl), speed),
+                                  _mm256_max_ps(h, _mm256_set1_ps(1e-6f)));
+  const __m256 kl_avz = _mm256_mul_ps(kl, avz);
+  const __m256 signed_h2 = _mm256_or_ps(_mm256_and_ps(h2, abs_mask), _mm256_and_ps(vz, sign_mask));
+  return {_mm256_sub_ps(_mm256_mul_ps(kd, vx), _mm256_mul_ps(kl_avz, vx)),
+          _mm256_sub_ps(_mm256_mul_ps(kd, vy), _mm256_mul_ps(kl_avz, vy)),
+          _mm256_add_ps(_mm256_mul_ps(kd, vz), _mm256_mul_ps(kl, signed_h2))};
+}
+
+// The four partial sums of each component.
+struct Sums {
+  __m128 x, y, z;
+};
+__attribute__((target("avx2"))) inline void add_low(Sums& s, const Block& b) {
+  s.x = _mm_add_ps(s.x, _mm256_castps256_ps128(b.x));
+  s.y = _mm_add_ps(s.y, _mm256_castps256_ps128(b.y));
+  s.z = _mm_add_ps(s.z, _mm256_castps256_ps128(b.z));
+}
+__attribute__((target("avx2"))) inline void add_high(Sums& s, const Block& b) {
+  s.x = _mm_add_ps(s.x, _mm256_extractf128_ps(b.x, 1));
+  s.y = _mm_add_ps(s.y, _mm256_extractf128_ps(b.y, 1));
+  s.z = _mm_add_ps(s.z, _mm256_extractf128_ps(b.z, 1));
+}
+
+__attribute__((target("avx2"))) Vec3 wing_force_paper_avx2(const WingMesh& wing, const WingMotion& m, double rho) {
+  const WideMotion w{_mm256_set1_ps(m.air.x()),   _mm256_set1_ps(m.air.y()),   _mm256_set1_ps(m.air.z()),
+                     _mm256_set1_ps(m.omega.x()), _mm256_set1_ps(m.omega.y()), _mm256_set1_ps(m.omega.z()),
+                     _mm256_set1_ps(m.span_sign), _mm256_set1_ps(static_cast<float>(0.5 * rho))};
+  const float* cx = wing.cx.data();
+  const float* cy = wing.cy.data();
+  const float* area = wing.area.data();
+  const int n = static_cast<int>(wing.cx.size());
+  Sums sums{_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const Block b = paper_block(cx + i, cy + i, area + i, w);
+    add_low(sums, b);
+    add_high(sums, b);
+  }
+  alignas(32) float lanes[3][4];
+  const int rest = n - i;
+  alignas(32) float tail[3][8];
+  if (rest > 0) {
+    // The last few, padded to a block; only the real ones are added.
+    alignas(32) float bx[8] = {}, by[8] = {}, ba[8] = {};
+    for (int k = 0; k < rest; ++k) bx[k] = cx[i + k], by[k] = cy[i + k], ba[k] = area[i + k];
+    const Block b = paper_block(bx, by, ba, w);
+    if (rest >= 4) add_low(sums, b);
+    _mm256_store_ps(tail[0], b.x);
+    _mm256_store_ps(tail[1], b.y);
+    _mm256_store_ps(tail[2], b.z);
+  }
+  _mm_store_ps(lanes[0], sums.x);
+  _mm_store_ps(lanes[1], sums.y);
+  _mm_store_ps(lanes[2], sums.z);
+  for (int k = rest >= 4 ? 4 : 0; k < rest; ++k)
+    for (int c = 0; c < 3; ++c) lanes[c][0] = tail[c][k] + lanes[c][0];
+  float f[3];
+  for (int c = 0; c < 3; ++c) f[c] = (((0.0f + lanes[c][0]) + lanes[c][1]) + lanes[c][2]) + lanes[c][3];
+  return Vec3(f[0], f[1], f[2]);
+}
+
+bool cpu_has_avx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+#endif
+
 }  // namespace
 
-Vec3 wing_force(const WingMesh& wing, const WingMotion& m, LiftModel model, double rho) {
+Vec3 wing_force_portable(const WingMesh& wing, const WingMotion& m, LiftModel model, double rho) {
   return model == LiftModel::paper ? wing_force_kernel<LiftModel::paper>(wing, m, rho)
                                    : wing_force_kernel<LiftModel::dickinson>(wing, m, rho);
+}
+
+bool wing_force_is_wide() {
+#ifdef PAPILIO_WIDE_AERO
+  return cpu_has_avx2();
+#else
+  return false;
+#endif
+}
+
+Vec3 wing_force(const WingMesh& wing, const WingMotion& m, LiftModel model, double rho) {
+#ifdef PAPILIO_WIDE_AERO
+  if (model == LiftModel::paper && cpu_has_avx2()) return wing_force_paper_avx2(wing, m, rho);
+#endif
+  return wing_force_portable(wing, m, model, rho);
 }
 
 }  // namespace papilio::flight

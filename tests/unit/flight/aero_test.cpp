@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <vector>
 #include <random>
 
 #include "papilio/flight/aero.hpp"
@@ -323,6 +325,45 @@ TEST(WingForce, StillAirOnAStillWingGivesNoForce) {
 TEST(WingForce, ZeroDensityGivesNoForce) {
   const WingMotion m{{1.0f, -2.0f, 0.5f}, {30.0f, 0.0f, 5.0f}, 1.0f};
   EXPECT_EQ(wing_force(monarch().fore, m, LiftModel::paper, 0.0), Vec3::Zero());
+}
+
+// docs/model.md §3: on an x86-64 CPU with AVX2, wing_force runs the paper's kernel eight triangles
+// at a time; it must give the portable kernel's bits exactly (else a trace would change with the
+// CPU it was flown on). Wings of 1 to about 30 triangles (every remainder of 8 and of 4), the
+// coarse and full monarch and the swallowtail, both sides, random motions from still air to a
+// stroke at full speed. Where the CPU has no AVX2 both are the portable kernel and this passes
+// trivially: the test says so.
+TEST(AeroKernel, TheWideKernelGivesThePortableBits) {
+  if (!wing_force_is_wide()) GTEST_LOG_(INFO) << "no AVX2 here: wing_force is the portable kernel";
+  std::mt19937 rng(18);
+  std::uniform_real_distribution<float> air(-3.0f, 3.0f), spin(-120.0f, 120.0f);
+  std::vector<WingMesh> meshes;
+  for (int t = 4; t <= 100; t += 2) {
+    const Wings w = build_wings(Species::monarch, t, 26e-4);
+    meshes.push_back(w.fore);
+    meshes.push_back(w.hind);
+  }
+  for (const int t : {64, 2096}) {
+    const Wings w = build_wings(Species::monarch, t, 26e-4);
+    meshes.push_back(w.fore);
+    meshes.push_back(w.hind);
+  }
+  meshes.push_back(build_wings(Species::swallowtail, 4132, 28e-4).fore);
+  int cases = 0;
+  for (const WingMesh& mesh : meshes) {
+    for (int k = 0; k < 40; ++k) {
+      WingMotion m;
+      m.air = k == 0 ? Eigen::Vector3f::Zero() : Eigen::Vector3f(air(rng), air(rng), air(rng));
+      m.omega = k == 1 ? Eigen::Vector3f::Zero() : Eigen::Vector3f(spin(rng), spin(rng), spin(rng));
+      m.span_sign = k % 2 == 0 ? 1.0f : -1.0f;
+      const Vec3 wide = wing_force(mesh, m, LiftModel::paper, 1.225);
+      const Vec3 portable = wing_force_portable(mesh, m, LiftModel::paper, 1.225);
+      ASSERT_EQ(std::memcmp(wide.data(), portable.data(), sizeof(double) * 3), 0)
+          << mesh.size() << " triangles, case " << k << ": " << wide.transpose() << " vs " << portable.transpose();
+      ++cases;
+    }
+  }
+  EXPECT_GT(cases, 3000);
 }
 
 }  // namespace

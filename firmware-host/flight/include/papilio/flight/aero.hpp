@@ -42,7 +42,13 @@ struct WingMotion {
 };
 
 /// Sum of the triangle forces on one wing, in the wing's frame (N). Vectorised over triangles;
-/// allocates nothing.
+/// allocates nothing. On an x86-64 CPU with AVX2 the paper's model runs eight triangles at a time,
+/// with the same bits as wing_force_portable() (docs/model.md §3).
 Vec3 wing_force(const WingMesh& wing, const WingMotion& motion, LiftModel model, double rho);
+/// The portable kernel, as the compiler vectorises it for the target's baseline: what wing_force
+/// runs everywhere else, and the bits its wide kernel must give.
+Vec3 wing_force_portable(const WingMesh& wing, const WingMotion& motion, LiftModel model, double rho);
+/// True when wing_force runs the AVX2 kernel on this CPU.
+bool wing_force_is_wide();
 
 }  // namespace papilio::flight
