@@ -24,7 +24,7 @@ FlockParams crowd(int triangles) {
     FlightParams p;
     p.wing_triangles = triangles;
     p.seed = 1000 + static_cast<std::uint64_t>(i);
-    p.start_position_m = Vec3(0.5 * (i % 10), 0.5 * ((i / 10) % 5), 0.8 + 0.5 * (i / 50));
+    p.start_position_m = Vec3(0.5 * (i % 10), 0.5 * ((i / 10) % 5), 0.8 + 0.5 * static_cast<double>(i / 50));
     p.path = offset_path(kBed, Vec3(0.0, 0.0, 0.15 * (i % 8) - 0.5));
     p.path.first_keypoint = i % 6;
     f.butterflies.push_back(p);
@@ -38,11 +38,11 @@ FlockParams room(int triangles) {
   FlockParams f;
   for (int i = 0; i < 200; ++i) {
     const int g = i / 25, k = i % 25;
-    const Vec3 bed(5.0 * (g % 4), 5.0 * (g / 4), 0.0);
+    const Vec3 bed(5.0 * (g % 4), 5.0 * static_cast<double>(g / 4), 0.0);
     FlightParams p;
     p.wing_triangles = triangles;
     p.seed = 1000 + static_cast<std::uint64_t>(i);
-    p.start_position_m = bed + Vec3(0.4 * (k % 5), 0.4 * (k / 5), 1.5);
+    p.start_position_m = bed + Vec3(0.4 * (k % 5), 0.4 * static_cast<double>(k / 5), 1.5);
     p.path = offset_path(kBed, bed + Vec3(0.0, 0.0, 0.1 * (k % 5) - 0.2));
     p.path.first_keypoint = k % 6;
     f.butterflies.push_back(p);
@@ -57,7 +57,7 @@ void BM_Flock200(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(1));
   Flock flock(state.range(2) == 0 ? room(triangles) : crowd(triangles));
   WorkerPool pool(threads);
-  for (int k = 0; k < 200; ++k) flock.step(pool);  // past the take-off
+  for (int k = 0; k < 50; ++k) flock.step(pool);  // past the first steps
   constexpr int kSteps = 100;
   const double dt = flock.butterfly(0).params().dt_s;
   for (auto _ : state) {

@@ -147,7 +147,7 @@ struct WideMotion {
 };
 
 __attribute__((target("avx2"))) inline Block paper_block(const float* cx, const float* cy, const float* area,
-                                                          const WideMotion& m) {
+                                                         const WideMotion& m) {
   const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
   const __m256 sign_mask = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(0x80000000u)));
   const __m256 px = _mm256_loadu_ps(cx);
@@ -211,8 +211,9 @@ __attribute__((target("avx2"))) inline void add_high(Sums& s, const Block& b) {
 }
 
 __attribute__((target("avx2"))) Vec3 wing_force_paper_avx2(const WingMesh& wing, const WingMotion& m, double rho) {
-  const WideMotion w{_mm256_set1_ps(m.air.x()),   _mm256_set1_ps(m.air.y()),   _mm256_set1_ps(m.air.z()),
-                     _mm256_set1_ps(m.omega.x()), _mm256_set1_ps(m.omega.y()), _mm256_set1_ps(m.omega.z()),
+  const WideMotion w{_mm256_set1_ps(m.air.x()),   _mm256_set1_ps(m.air.y()),
+                     _mm256_set1_ps(m.air.z()),   _mm256_set1_ps(m.omega.x()),
+                     _mm256_set1_ps(m.omega.y()), _mm256_set1_ps(m.omega.z()),
                      _mm256_set1_ps(m.span_sign), _mm256_set1_ps(static_cast<float>(0.5 * rho))};
   const float* cx = wing.cx.data();
   const float* cy = wing.cy.data();

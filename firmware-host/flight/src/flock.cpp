@@ -272,9 +272,7 @@ void Flock::step_one(int i, Scratch& s) {
     const double lo = me.position[a] - static_cast<double>(my_cell[static_cast<std::size_t>(a)]) * cell_m_;
     face[static_cast<std::size_t>(a)] = {lo * lo, (cell_m_ - lo) * (cell_m_ - lo)};
   }
-  auto gap2 = [&](int axis, int d) {
-    return d == 0 ? 0.0 : face[static_cast<std::size_t>(axis)][d < 0 ? 0 : 1];
-  };
+  auto gap2 = [&](int axis, int d) { return d == 0 ? 0.0 : face[static_cast<std::size_t>(axis)][d < 0 ? 0 : 1]; };
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
       for (int dx = -1; dx <= 1; ++dx) {
@@ -334,7 +332,7 @@ void Flock::step_one(int i, Scratch& s) {
   FlightModel& m = models_[static_cast<std::size_t>(i)];
   m.step(FlockInput{steering, &constraint});
   kin_[static_cast<std::size_t>(cur_ ^ 1)][static_cast<std::size_t>(i)] = {m.state().position_m,
-                                                                            m.state().velocity_mps};
+                                                                           m.state().velocity_mps};
 }
 
 void Flock::step_part(int part, int parts) {

@@ -32,7 +32,8 @@ double FlightParams::wing_area() const {
 FlightModel::FlightModel(const FlightParams& params)
     : FlightModel(params,
                   std::make_shared<const CurlNoise>(params.seed, params.vortex_scale_m, params.vortex_scroll_per_s),
-                  std::make_shared<const Wings>(build_wings(params.species, params.wing_triangles, params.wing_area()))) {}
+                  std::make_shared<const Wings>(build_wings(params.species, params.wing_triangles,
+                                                            params.wing_area()))) {}
 
 FlightModel::FlightModel(const FlightParams& params, std::shared_ptr<const CurlNoise> vortex,
                          std::shared_ptr<const Wings> wings)

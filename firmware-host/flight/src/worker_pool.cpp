@@ -67,8 +67,7 @@ void WorkerPool::run(Job job, void* context) {
   generation_.fetch_add(1, std::memory_order_release);
   generation_.notify_all();
   job(context, 0, threads_);
-  for (int left = pending_.load(std::memory_order_acquire); left != 0;
-       left = pending_.load(std::memory_order_acquire))
+  for (int left = pending_.load(std::memory_order_acquire); left != 0; left = pending_.load(std::memory_order_acquire))
     wait_change(pending_, left);
 }
 

@@ -3,8 +3,8 @@
 
 #include <cmath>
 #include <cstring>
-#include <vector>
 #include <random>
+#include <vector>
 
 #include "papilio/flight/aero.hpp"
 #include "papilio/flight/units.hpp"

@@ -91,7 +91,8 @@ TEST(Flock, SameBitsWhateverTheThreadCount) {
       } else {
         flock.step();
       }
-      if (k == steps / 2) flock.react(Addressee::nearest_to(Vec3(1, 1, 1.5), 5), {Reaction::Kind::flee, {1, 1, 1}, 1.5});
+      if (k == steps / 2)
+        flock.react(Addressee::nearest_to(Vec3(1, 1, 1.5), 5), {Reaction::Kind::flee, {1, 1, 1}, 1.5});
       for (int i = 0; i < flock.size(); ++i) append_state(bytes, flock.butterfly(i));
     }
     return bytes;
@@ -226,7 +227,8 @@ TEST(FlockProperty, TheMinimumSeparationIsNeverBroken) {
     const Vec3 other = flower + Vec3(uniform(-2, 2), uniform(-2, 2), uniform(-0.3, 0.3));
     const double spacing = f.rules.min_separation_m * 1.01;
     for (int i = 0; i < n; ++i) {
-      FlightParams p = coarse(flower + spacing * Vec3(i % 4, (i / 4) % 4, i / 16) - Vec3(0.5, 0.5, 0.3), splitmix64(rng));
+      FlightParams p =
+          coarse(flower + spacing * Vec3(i % 4, (i / 4) % 4, i / 16) - Vec3(0.5, 0.5, 0.3), splitmix64(rng));
       p.path.keypoints = trial % 3 == 0 ? std::vector<Vec3>{flower} : std::vector<Vec3>{flower, other};
       p.attraction_force_n = uniform(0.02, 0.06);
       p.start_velocity_mps = Vec3(uniform(-2, 2), uniform(-2, 2), uniform(-1, 1));
@@ -282,8 +284,7 @@ TEST(FlockAddress, RestWakeAndFleeReachOnlyThoseAddressed) {
   // One is scared off alone; then a door makes all flee, the same way: from the door toward the
   // flock's centroid, horizontally, each keeping its height.
   flock.react(Addressee::one_of(0), {Reaction::Kind::flee, Vec3(-5, 0, 1), 2.0});
-  EXPECT_LT((flock.butterfly(0).path().target() - (flock.butterfly(0).state().position_m + Vec3(2, 0, 0))).norm(),
-            0.2);
+  EXPECT_LT((flock.butterfly(0).path().target() - (flock.butterfly(0).state().position_m + Vec3(2, 0, 0))).norm(), 0.2);
   const Vec3 door(-5, 0.25, 3.0);
   flock.react(Addressee::everyone(), {Reaction::Kind::flee, door, 1.5});
   Vec3 centroid = Vec3::Zero();

@@ -55,9 +55,9 @@ struct FlockParams {
 struct Addressee {
   enum class Kind { one, nearest, all };
   Kind kind = Kind::all;
-  int index = 0;           ///< one: this butterfly
-  Vec3 point{0, 0, 0};     ///< nearest: to this point (a PIR, a door) ...
-  int count = 1;           ///< ... the nearest this many (all, when there are fewer)
+  int index = 0;        ///< one: this butterfly
+  Vec3 point{0, 0, 0};  ///< nearest: to this point (a PIR, a door) ...
+  int count = 1;        ///< ... the nearest this many (all, when there are fewer)
 
   static Addressee one_of(int i) { return {Kind::one, i, Vec3::Zero(), 1}; }
   static Addressee nearest_to(const Vec3& p, int k) { return {Kind::nearest, 0, p, k}; }

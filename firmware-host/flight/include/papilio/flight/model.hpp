@@ -78,15 +78,13 @@ class StepConstraint {
   /// The displacement the butterfly at `from` makes instead of `wanted` (what the step's forces,
   /// and the floor, would move it by): `wanted` itself when nothing is in the way. Allocates nothing.
   virtual Vec3 limit(const Vec3& from, const Vec3& wanted) const = 0;
-
- protected:
-  ~StepConstraint() = default;
+  virtual ~StepConstraint() = default;
 };
 
 /// What a flock adds to one butterfly's step: its steering and its constraint, both computed from
 /// the flock's previous state.
 struct FlockInput {
-  Vec3 steering_mps2{0, 0, 0};  ///< separation, alignment and cohesion, added to a_pre
+  Vec3 steering_mps2{0, 0, 0};                 ///< separation, alignment and cohesion, added to a_pre
   const StepConstraint* constraint = nullptr;  ///< null: nothing limits the step
 };
 
@@ -110,8 +108,7 @@ class FlightModel {
   /// A butterfly of a flock: it flies in the flock's `vortex` field (params.seed then seeds only its
   /// restlessness) and on the flock's `wings` (built once for every butterfly that shares them; they
   /// must be params' species, triangle count and area).
-  FlightModel(const FlightParams& params, std::shared_ptr<const CurlNoise> vortex,
-              std::shared_ptr<const Wings> wings);
+  FlightModel(const FlightParams& params, std::shared_ptr<const CurlNoise> vortex, std::shared_ptr<const Wings> wings);
 
   /// Advances the simulation by one fixed step dt_s. Allocates nothing.
   void step();
