@@ -75,69 +75,95 @@ Vec3 triangle_force(const Vec3& V, const Vec3& n, const Vec3& t, double area, Li
 
 namespace {
 
+// One wing's motion, as the kernels read it.
+struct Motion {
+  float ax, ay, az, ox, oy, oz, s, half_rho;
+};
+
+// The force on triangle i: (tx, ty, tz). Branch-free so the compiler vectorises it; the wing is
+// flat, so n = z and t = y for every triangle, and V = air - omega x c with c = (cx, s·cy, 0).
 template <LiftModel kModel>
-Vec3 wing_force_kernel(const WingMesh& wing, const WingMotion& m, double rho) {
+inline void triangle_terms(const float* __restrict cx, const float* __restrict cy, const float* __restrict area, int i,
+                           const Motion& m, float& tx, float& ty, float& tz) {
+  const float px = cx[i];
+  const float py = m.s * cy[i];
+  const float vx = m.ax + m.oz * py;
+  const float vy = m.ay - m.oz * px;
+  const float vz = m.az - m.ox * py + m.oy * px;
+  const float avy = std::fabs(vy);
+  const float avz = std::fabs(vz);
+  const float h2 = vx * vx + vy * vy;
+  const float speed = std::sqrt(h2 + vz * vz);
+  const float h = std::sqrt(h2);
+
+  float cl, cd;
+  if constexpr (kModel == LiftModel::paper) {
+    const float a_deg = atan_quadrant1(avz, avy) * 57.29577951f;
+    cl = paper_cl(a_deg);
+    cd = paper_cd(a_deg);
+  } else {
+    const float r2 = avz * avz + avy * avy;
+    const float inv_r2 = 1.0f / std::max(r2, 1e-30f);
+    cl = 3.6f * avz * avy * inv_r2;           // 1.8 sin 2α
+    cd = 1.9f * avz * avz * inv_r2 + 0.028f;  // 1.9 sin²α + 0.028
+  }
+  const float q = m.half_rho * area[i];
+  // Drag: q |V|² C_d V̂ = q C_d |V| V.
+  const float kd = q * cd * speed;
+  // Lift: q |V|² C_l (n - (n·V̂)V̂)/|…| sgn(n·V), which reduces to
+  // q C_l |V|/h (-|vz| vx, -|vz| vy, sgn(vz) h²) with h = |V - (V·n)n|. With V along n (h = 0)
+  // its direction is undefined and C_l is near zero, so it is dropped.
+  const float has_lift = h > 1e-6f ? 1.0f : 0.0f;
+  const float kl = has_lift * q * cl * speed / std::max(h, 1e-6f);
+  tx = kd * vx - kl * avz * vx;
+  ty = kd * vy - kl * avz * vy;
+  tz = kd * vz + kl * std::copysign(h2, vz);
+}
+
+// The sum is written out, not left to the vectoriser, so it is the same at every optimisation
+// level, on every target and in the AVX2 kernel below: four lane sums, lane j taking triangles
+// j, j + 4, j + 8, ... in turn; the triangles after the last whole four one by one into lane 0; the
+// result 0 + lane 0 + lane 1 + lane 2 + lane 3, in that order. (It is the order GCC 12 gave the
+// earlier `omp simd reduction` loop for SSE2, so the traces flown before are flown again bit for
+// bit.) Each group of four is one vector step of the compiler's.
+template <LiftModel kModel>
+Vec3 wing_force_kernel(const WingMesh& wing, const WingMotion& wm, double rho) {
   const float* __restrict cx = wing.cx.data();
   const float* __restrict cy = wing.cy.data();
   const float* __restrict area = wing.area.data();
   const int n = static_cast<int>(wing.cx.size());
-  const float ax = m.air.x(), ay = m.air.y(), az = m.air.z();
-  const float ox = m.omega.x(), oy = m.omega.y(), oz = m.omega.z();
-  const float s = m.span_sign;
-  const float half_rho = static_cast<float>(0.5 * rho);
-  float fx = 0.0f, fy = 0.0f, fz = 0.0f;
-
-  // Branch-free body so the compiler vectorises it; the wing is flat, so n = z and t = y for every
-  // triangle, and V = air - omega x c with c = (cx, s·cy, 0).
-#pragma omp simd reduction(+ : fx, fy, fz)
-  for (int i = 0; i < n; ++i) {
-    const float px = cx[i];
-    const float py = s * cy[i];
-    const float vx = ax + oz * py;
-    const float vy = ay - oz * px;
-    const float vz = az - ox * py + oy * px;
-    const float avy = std::fabs(vy);
-    const float avz = std::fabs(vz);
-    const float h2 = vx * vx + vy * vy;
-    const float speed = std::sqrt(h2 + vz * vz);
-    const float h = std::sqrt(h2);
-
-    float cl, cd;
-    if constexpr (kModel == LiftModel::paper) {
-      const float a_deg = atan_quadrant1(avz, avy) * 57.29577951f;
-      cl = paper_cl(a_deg);
-      cd = paper_cd(a_deg);
-    } else {
-      const float r2 = avz * avz + avy * avy;
-      const float inv_r2 = 1.0f / std::max(r2, 1e-30f);
-      cl = 3.6f * avz * avy * inv_r2;           // 1.8 sin 2α
-      cd = 1.9f * avz * avz * inv_r2 + 0.028f;  // 1.9 sin²α + 0.028
+  const Motion m{wm.air.x(),   wm.air.y(),   wm.air.z(),   wm.omega.x(),
+                 wm.omega.y(), wm.omega.z(), wm.span_sign, static_cast<float>(0.5 * rho)};
+  alignas(16) float lx[4] = {}, ly[4] = {}, lz[4] = {};
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+#pragma omp simd
+    for (int j = 0; j < 4; ++j) {
+      float tx, ty, tz;
+      triangle_terms<kModel>(cx, cy, area, i + j, m, tx, ty, tz);
+      lx[j] += tx;
+      ly[j] += ty;
+      lz[j] += tz;
     }
-    const float q = half_rho * area[i];
-    // Drag: q |V|² C_d V̂ = q C_d |V| V.
-    const float kd = q * cd * speed;
-    // Lift: q |V|² C_l (n - (n·V̂)V̂)/|…| sgn(n·V), which reduces to
-    // q C_l |V|/h (-|vz| vx, -|vz| vy, sgn(vz) h²) with h = |V - (V·n)n|. With V along n (h = 0)
-    // its direction is undefined and C_l is near zero, so it is dropped.
-    const float has_lift = h > 1e-6f ? 1.0f : 0.0f;
-    const float kl = has_lift * q * cl * speed / std::max(h, 1e-6f);
-    fx += kd * vx - kl * avz * vx;
-    fy += kd * vy - kl * avz * vy;
-    fz += kd * vz + kl * std::copysign(h2, vz);
   }
-  return Vec3(fx, fy, fz);
+  for (; i < n; ++i) {
+    float tx, ty, tz;
+    triangle_terms<kModel>(cx, cy, area, i, m, tx, ty, tz);
+    lx[0] += tx;
+    ly[0] += ty;
+    lz[0] += tz;
+  }
+  return Vec3((((0.0f + lx[0]) + lx[1]) + lx[2]) + lx[3], (((0.0f + ly[0]) + ly[1]) + ly[2]) + ly[3],
+              (((0.0f + lz[0]) + lz[1]) + lz[2]) + lz[3]);
 }
 
 #if defined(__x86_64__)
 #define PAPILIO_WIDE_AERO 1
-// The paper's kernel eight triangles at a time on AVX2, bit for bit the portable kernel as GCC
-// vectorises it for x86-64's SSE2: the same operations on every triangle in the order the source
-// writes them (no FMA: AVX2 alone does not enable it, and ISO mode contracts nothing), summed the
-// same way. The portable loop's `omp simd` reduction keeps four partial sums, lane j taking
-// triangles j, j + 4, j + 8, ... in turn; the triangles after the last whole four go one by one
-// into lane 0; the result is 0 + lane 0 + lane 1 + lane 2 + lane 3, in that order. Here each block
-// of eight adds its low four to the lanes and then its high four, which is the same sequence of
-// additions per lane. AeroKernel.TheWideKernelGivesThePortableBits holds the two together.
+// The paper's kernel eight triangles at a time on AVX2, bit for bit the portable kernel: the same
+// operations on every triangle in the order triangle_terms writes them (no FMA: AVX2 alone does
+// not enable it, and ISO mode contracts nothing), summed the same way, each block of eight adding
+// its low four to the lane sums and then its high four, which is the portable kernel's sequence
+// of additions per lane. AeroKernel.TheWideKernelGivesThePortableBits holds the two together.
 struct Block {
   __m256 x, y, z;
 };
