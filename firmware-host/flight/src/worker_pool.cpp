@@ -5,9 +5,12 @@
 namespace papilio::flight {
 
 namespace {
-// About 20-50 µs of polling: long enough that the next 1 ms substep of a tick finds its workers
-// awake, short enough that they sleep between ticks instead of burning a core.
-constexpr int kSpins = 4000;
+// A waiting thread first polls with a pause between reads (a few microseconds: a flock's parts
+// finish within that of each other), then yields its core between reads (a busy core's other
+// threads, the one it waits for among them, run meanwhile), then sleeps. Within the substeps of
+// one tick the workers stay awake; between ticks they sleep.
+constexpr int kSpins = 256;
+constexpr int kYields = 64;
 
 inline void relax() {
 #if defined(__x86_64__) || defined(__i386__)
@@ -36,6 +39,11 @@ int WorkerPool::wait_change(const std::atomic<int>& value, int seen) {
     const int now = value.load(std::memory_order_acquire);
     if (now != seen) return now;
     relax();
+  }
+  for (int k = 0; k < kYields; ++k) {
+    const int now = value.load(std::memory_order_acquire);
+    if (now != seen) return now;
+    std::this_thread::yield();
   }
   for (;;) {
     value.wait(seen, std::memory_order_acquire);
