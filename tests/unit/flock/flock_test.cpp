@@ -102,6 +102,28 @@ TEST(Flock, SameBitsWhateverTheThreadCount) {
   for (const int threads : {1, 2, 4}) EXPECT_TRUE(fly(threads) == serial) << threads << " threads";
 }
 
+// The rules shape the flight without stopping it: twelve butterflies on one loop, all from its
+// first keypoint, for 20 s: every one goes round (a lone one arrives about 18 times in 20 s), none
+// leaves the band, none comes closer than the minimum.
+TEST(Flock, TwelveOnOneLoopAllFlyIt) {
+  FlockParams f;
+  for (int i = 0; i < 12; ++i) f.butterflies.push_back(coarse(Vec3(0.5 * (i % 4), 0.5 * (i / 4), 1.5), 40 + i));
+  Flock flock(f);
+  const int steps = testing::slow_build_share(20000, 10);
+  double low = 1e9, high = -1e9;
+  for (int k = 0; k < steps; ++k) {
+    flock.step();
+    for (int i = 0; i < 12; ++i) {
+      low = std::min(low, flock.butterfly(i).state().position_m.z());
+      high = std::max(high, flock.butterfly(i).state().position_m.z());
+    }
+  }
+  for (int i = 0; i < 12; ++i) EXPECT_GE(flock.butterfly(i).path().arrivals(), std::max(1, steps / 4000)) << i;
+  EXPECT_GT(low, 0.8);
+  EXPECT_LT(high, 2.4);
+  EXPECT_GE(flock.closest_pair_m(), f.rules.min_separation_m);
+}
+
 TEST(Flock, SharesOneRoom) {
   FlockParams f = lattice(3);
   f.room.gravity_mps2 = Vec3(0, 0, -9.7);
