@@ -69,7 +69,7 @@ struct Flock::Scratch {
         dist(static_cast<std::size_t>(capacity)),
         normal(static_cast<std::size_t>(capacity)),
         stamp(buckets, 0) {}
-  std::vector<int> near;     // neighbours within the grid's reach
+  std::vector<int> near;     // the close neighbours (Flock::close_m_)
   std::vector<double> dist;  // their distances
   std::vector<Vec3> normal;  // unit vectors toward them
   int count = 0;
@@ -187,8 +187,8 @@ Flock::Flock(const FlockParams& params) : rules_(params.rules) {
     throw std::invalid_argument("two butterflies of a flock start closer than its min_separation_m");
 
   reach_m_ = rules_.max_speed_mps * room.dt_s;
-  cell_m_ = std::max({rules_.neighbour_range_m, rules_.separation_range_m,
-                      rules_.min_separation_m + kMarginM + 2.0 * reach_m_});
+  close_m_ = std::max(rules_.separation_range_m, rules_.min_separation_m + kMarginM + 2.0 * reach_m_);
+  cell_m_ = std::max(rules_.neighbour_range_m, close_m_);
   std::uint32_t buckets = 64;
   while (buckets < 2u * static_cast<std::uint32_t>(n)) buckets *= 2;
   bucket_mask_ = buckets - 1;
@@ -282,7 +282,16 @@ void Flock::step_one(int i, Scratch& s) {
         s.stamp[b] = s.query;
         buckets[static_cast<std::size_t>(bucket_count++)] = b;
       }
+  // Within the neighbourhood, a neighbour counts toward alignment and cohesion; within the
+  // separation range or the constraint's (the close ones), its distance and direction are kept
+  // for separation and the constraint. Only those need a square root.
   s.count = 0;
+  Vec3 mean_velocity = Vec3::Zero();
+  Vec3 centroid = Vec3::Zero();
+  int seen = 0;
+  const double near2 = rules_.neighbour_range_m * rules_.neighbour_range_m;
+  const double close2 = close_m_ * close_m_;
+  const double reach2 = std::max(near2, close2);
   const double px = me.position.x(), py = me.position.y(), pz = me.position.z();
   for (int k = 0; k < bucket_count; ++k) {
     const std::uint32_t b = buckets[static_cast<std::size_t>(k)];
@@ -290,33 +299,32 @@ void Flock::step_one(int i, Scratch& s) {
       const auto u = static_cast<std::size_t>(q);
       const double rx = grid_x_[u] - px, ry = grid_y_[u] - py, rz = grid_z_[u] - pz;
       const double d2 = rx * rx + ry * ry + rz * rz;
-      if (!(d2 < cell2) || grid_index_[u] == i || d2 == 0.0) continue;
-      const double d = std::sqrt(d2);
-      const double inv = 1.0 / d;
-      const auto slot = static_cast<std::size_t>(s.count++);
-      s.near[slot] = grid_index_[u];
-      s.dist[slot] = d;
-      s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
+      if (!(d2 < reach2) || grid_index_[u] == i || d2 == 0.0) continue;
+      if (d2 < near2) {
+        const Kinematics& other = before[static_cast<std::size_t>(grid_index_[u])];
+        mean_velocity += other.velocity;
+        centroid += other.position;
+        ++seen;
+      }
+      if (d2 < close2) {
+        const double d = std::sqrt(d2);
+        const double inv = 1.0 / d;
+        const auto slot = static_cast<std::size_t>(s.count++);
+        s.near[slot] = grid_index_[u];
+        s.dist[slot] = d;
+        s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
+      }
     }
   }
 
   // Reynolds' three rules from the state before the step.
   Vec3 separation = Vec3::Zero();
-  Vec3 mean_velocity = Vec3::Zero();
-  Vec3 centroid = Vec3::Zero();
-  int seen = 0;
   const double sep_span = rules_.separation_range_m - rules_.min_separation_m;
   for (int k = 0; k < s.count; ++k) {
     const double d = s.dist[static_cast<std::size_t>(k)];
     if (d < rules_.separation_range_m) {
       const double w = std::min(1.0, (rules_.separation_range_m - d) / sep_span);
       separation -= (rules_.separation_mps2 * w * w) * s.normal[static_cast<std::size_t>(k)];
-    }
-    if (d < rules_.neighbour_range_m) {
-      const Kinematics& other = before[static_cast<std::size_t>(s.near[static_cast<std::size_t>(k)])];
-      mean_velocity += other.velocity;
-      centroid += other.position;
-      ++seen;
     }
   }
   Vec3 steering = Vec3::Zero();

@@ -152,6 +152,7 @@ class Flock {
   using Cell = std::array<std::int64_t, 3>;
   double cell_m_ = 1.0;
   double reach_m_ = 0.0;  // the most a step may move a butterfly
+  double close_m_ = 0.0;  // within this, a neighbour's direction is kept: separation and the constraint
   std::uint32_t bucket_mask_ = 0;
   std::vector<int> bucket_start_;
   std::vector<double> grid_x_, grid_y_, grid_z_;
