@@ -56,14 +56,32 @@ double ImprovedNoise::value(const Vec3& q) const {
   return value_and_gradient(q, g);
 }
 
-double ImprovedNoise::value_and_gradient(const Vec3& q, Vec3& gradient) const {
+ImprovedNoise::Cell ImprovedNoise::cell_of(const Vec3& q) {
   const double fx = std::floor(q.x()), fy = std::floor(q.y()), fz = std::floor(q.z());
-  const int X = static_cast<int>(static_cast<long long>(fx) & 255);
-  const int Y = static_cast<int>(static_cast<long long>(fy) & 255);
-  const int Z = static_cast<int>(static_cast<long long>(fz) & 255);
   const double x = q.x() - fx, y = q.y() - fy, z = q.z() - fz;
-  const double u = fade(x), v = fade(y), w = fade(z);
-  const double du = fade_slope(x), dv = fade_slope(y), dw = fade_slope(z);
+  return {static_cast<int>(static_cast<long long>(fx) & 255),
+          static_cast<int>(static_cast<long long>(fy) & 255),
+          static_cast<int>(static_cast<long long>(fz) & 255),
+          x,
+          y,
+          z,
+          fade(x),
+          fade(y),
+          fade(z),
+          fade_slope(x),
+          fade_slope(y),
+          fade_slope(z)};
+}
+
+double ImprovedNoise::value_and_gradient(const Vec3& q, Vec3& gradient) const {
+  return value_and_gradient(cell_of(q), gradient);
+}
+
+double ImprovedNoise::value_and_gradient(const Cell& cell, Vec3& gradient) const {
+  const int X = cell.X, Y = cell.Y, Z = cell.Z;
+  const double x = cell.x, y = cell.y, z = cell.z;
+  const double u = cell.u, v = cell.v, w = cell.w;
+  const double du = cell.du, dv = cell.dv, dw = cell.dw;
 
   const int A = perm_[X] + Y, AA = perm_[A] + Z, AB = perm_[A + 1] + Z;
   const int B = perm_[X + 1] + Y, BA = perm_[B] + Z, BB = perm_[B + 1] + Z;
@@ -103,9 +121,10 @@ CurlNoise::CurlNoise(std::uint64_t seed, const Vec3& scale, const Vec3& scroll)
 
 Vec3 CurlNoise::curl(const Vec3& p, double t) const {
   const Vec3 q = p.cwiseProduct(inv_scale_) + scroll_ * t;
-  Vec3 d[3];  // d[i] = ∇ψ_i with respect to p
+  const ImprovedNoise::Cell cell = ImprovedNoise::cell_of(q);  // the three fields share q
+  Vec3 d[3];                                                   // d[i] = ∇ψ_i with respect to p
   for (int i = 0; i < 3; ++i) {
-    fields_[i].value_and_gradient(q, d[i]);
+    fields_[i].value_and_gradient(cell, d[i]);
     d[i] = d[i].cwiseProduct(inv_scale_);
   }
   return Vec3(d[2].y() - d[1].z(), d[0].z() - d[2].x(), d[1].x() - d[0].y());

@@ -17,6 +17,16 @@ class ImprovedNoise {
   /// Noise value and its exact gradient at q.
   double value_and_gradient(const Vec3& q, Vec3& gradient) const;
 
+  /// Where q falls in the lattice: what every field sampled at q shares.
+  struct Cell {
+    int X, Y, Z;                 // the lattice cell, wrapped to the permutation
+    double x, y, z;              // the offset in it
+    double u, v, w, du, dv, dw;  // the fade curve and its slope per axis
+  };
+  static Cell cell_of(const Vec3& q);
+  /// value_and_gradient at the point `c` was made for (the same bits).
+  double value_and_gradient(const Cell& c, Vec3& gradient) const;
+
  private:
   std::array<std::uint8_t, 512> perm_{};
 };
