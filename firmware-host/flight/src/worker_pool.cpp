@@ -16,7 +16,7 @@ inline void relax() {
 #if defined(__x86_64__) || defined(__i386__)
   __builtin_ia32_pause();
 #elif defined(__aarch64__)
-  asm volatile("yield");
+  __asm__ __volatile__("yield");
 #endif
 }
 }  // namespace
