@@ -24,7 +24,8 @@ FlockParams crowd(int triangles) {
     FlightParams p;
     p.wing_triangles = triangles;
     p.seed = 1000 + static_cast<std::uint64_t>(i);
-    p.start_position_m = Vec3(0.5 * (i % 10), 0.5 * ((i / 10) % 5), 0.8 + 0.5 * static_cast<double>(i / 50));
+    const int row = (i / 10) % 5, layer = i / 50;
+    p.start_position_m = Vec3(0.5 * (i % 10), 0.5 * row, 0.8 + 0.5 * layer);
     p.path = offset_path(kBed, Vec3(0.0, 0.0, 0.15 * (i % 8) - 0.5));
     p.path.first_keypoint = i % 6;
     f.butterflies.push_back(p);
@@ -37,12 +38,12 @@ FlockParams crowd(int triangles) {
 FlockParams room(int triangles) {
   FlockParams f;
   for (int i = 0; i < 200; ++i) {
-    const int g = i / 25, k = i % 25;
-    const Vec3 bed(5.0 * (g % 4), 5.0 * static_cast<double>(g / 4), 0.0);
+    const int g = i / 25, k = i % 25, bed_row = g / 4, row = k / 5;
+    const Vec3 bed(5.0 * (g % 4), 5.0 * bed_row, 0.0);
     FlightParams p;
     p.wing_triangles = triangles;
     p.seed = 1000 + static_cast<std::uint64_t>(i);
-    p.start_position_m = bed + Vec3(0.4 * (k % 5), 0.4 * static_cast<double>(k / 5), 1.5);
+    p.start_position_m = bed + Vec3(0.4 * (k % 5), 0.4 * row, 1.5);
     p.path = offset_path(kBed, bed + Vec3(0.0, 0.0, 0.1 * (k % 5) - 0.2));
     p.path.first_keypoint = k % 6;
     f.butterflies.push_back(p);

@@ -263,11 +263,11 @@ void Flock::step_one(int i, Scratch& s) {
   // its own that come within the reach of it, each bucket once (two cells may hash to one: a stamp
   // per bucket says it was seen this query), every butterfly in them checked by distance (so one of
   // a far cell that shares a bucket is left out).
-  std::array<std::uint32_t, 27> buckets{};
+  std::array<std::uint32_t, 27> buckets;  // the first bucket_count are set; no need to clear the rest
   int bucket_count = 0;
   ++s.query;
   // How far the point is from the faces of its cell, below and above, per axis.
-  std::array<std::array<double, 2>, 3> face{};
+  std::array<std::array<double, 2>, 3> face;  // every entry set below
   for (int a = 0; a < 3; ++a) {
     const double lo = me.position[a] - static_cast<double>(my_cell[static_cast<std::size_t>(a)]) * cell_m_;
     face[static_cast<std::size_t>(a)] = {lo * lo, (cell_m_ - lo) * (cell_m_ - lo)};
