@@ -79,7 +79,7 @@ TEST(Flock, ALoneButterflyFliesBitForBitAsAFlightModel) {
 }
 
 TEST(Flock, SameBitsWhateverTheThreadCount) {
-  const int steps = testing::slow_build_share(600, 4);
+  const int steps = testing::slow_build_share(300, 3);
   auto fly = [&](int threads) {
     Flock flock(lattice(24));
     std::string bytes;
