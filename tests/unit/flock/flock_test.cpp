@@ -271,6 +271,30 @@ TEST(FlockProperty, TheMinimumSeparationIsNeverBroken) {
   EXPECT_LT(closest_seen, 1.001);
 }
 
+// Head-on at 10 m/s each with no steering, and at 30 m/s (past max_speed_mps, so the step is cut
+// too): they meet at the minimum and no closer.
+TEST(Flock, AHeadOnCollisionStopsAtTheMinimum) {
+  for (const double speed : {10.0, 30.0}) {
+    FlockParams p = pair({0, 0, 1}, {1.0, 0, 1}, Vec3(speed, 0, 0), Vec3(-speed, 0, 0));
+    p.rules.separation_mps2 = 0.0;
+    p.rules.alignment_per_s = 0.0;
+    p.rules.cohesion_per_s2 = 0.0;
+    Flock f(p);
+    double closest = 1e9;
+    for (int k = 0; k < 200; ++k) {
+      f.step();
+      closest = std::min(closest, f.closest_pair_m());
+    }
+    EXPECT_GE(closest, p.rules.min_separation_m) << speed;
+    EXPECT_LT(closest, p.rules.min_separation_m + 1e-5) << speed;  // they did meet
+    EXPECT_GT(f.contacts(), 0u) << speed;
+    EXPECT_EQ(f.speed_cuts() > 0, speed > p.rules.max_speed_mps) << speed;
+    // An inelastic contact: after it neither moves on toward the other.
+    EXPECT_LE(f.butterfly(0).state().velocity_mps.x(), 1e-9) << speed;
+    EXPECT_GE(f.butterfly(1).state().velocity_mps.x(), -1e-9) << speed;
+  }
+}
+
 TEST(FlockAddress, OneNearestOrAll) {
   Flock flock(lattice(12));  // x = 0, 0.5, ... 2.5 on two rows y = 0 and 0.5
   const auto one = flock.select(Addressee::one_of(4));
