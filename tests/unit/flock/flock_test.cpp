@@ -80,8 +80,19 @@ TEST(Flock, ALoneButterflyFliesBitForBitAsAFlightModel) {
 
 TEST(Flock, SameBitsWhateverTheThreadCount) {
   const int steps = testing::slow_build_share(300, 3);
+  // Crowded, so contacts (the constraint's path) happen too: 0.21 m apart, weak separation, and
+  // half of them pulled to one flower among the others.
+  FlockParams crowd = lattice(24);
+  crowd.rules.separation_mps2 = 2.0;
+  for (int i = 0; i < 24; ++i) {
+    FlightParams& p = crowd.butterflies[static_cast<std::size_t>(i)];
+    p.start_position_m = Vec3(0.21 * (i % 6), 0.21 * ((i / 6) % 6), 1.5);
+    if (i % 2 == 0) p.path.keypoints = {{0.5, 0.3, 1.5}};
+    p.path.first_keypoint = std::min<int>(p.path.first_keypoint, static_cast<int>(p.path.keypoints.size()) - 1);
+  }
+  std::uint64_t contacts = 0;
   auto fly = [&](int threads) {
-    Flock flock(lattice(24));
+    Flock flock(crowd);
     std::string bytes;
     std::optional<WorkerPool> pool;
     if (threads > 0) pool.emplace(threads);
@@ -95,9 +106,11 @@ TEST(Flock, SameBitsWhateverTheThreadCount) {
         flock.react(Addressee::nearest_to(Vec3(1, 1, 1.5), 5), {Reaction::Kind::flee, {1, 1, 1}, 1.5});
       for (int i = 0; i < flock.size(); ++i) append_state(bytes, flock.butterfly(i));
     }
+    contacts = flock.contacts();
     return bytes;
   };
   const std::string serial = fly(0);
+  EXPECT_GT(contacts, 0u) << "no contacts: the constraint's path went untested";
   ASSERT_EQ(serial.size(), static_cast<std::size_t>(steps) * 24 * 12 * sizeof(double));
   for (const int threads : {1, 2, 4}) EXPECT_TRUE(fly(threads) == serial) << threads << " threads";
 }
