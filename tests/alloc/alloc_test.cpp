@@ -415,9 +415,9 @@ TEST(HardwareSteadyState, ThousandsOfTicksAllocateNothing) {
 }
 
 // The flock's steady-state step (docs/model.md §7): 24 butterflies packed 0.3 m apart, so
-// neighbours, separation and the step constraint all act, on a pool of two threads and on the
-// caller's alone, with a group flee and a wake through its addressing: nothing allocates, on any
-// thread.
+// neighbours, separation and the step constraint all act, four of them keeping places on a path,
+// on a pool of two threads and on the caller's alone, with a group flee and a wake through its
+// addressing: nothing allocates, on any thread.
 TEST(FlockSteadyState, StepsOnAPoolAllocateNothing) {
   flight::FlockParams f;
   for (int i = 0; i < 24; ++i) {
@@ -426,7 +426,12 @@ TEST(FlockSteadyState, StepsOnAPoolAllocateNothing) {
     p.seed = 10 + static_cast<std::uint64_t>(i);
     p.start_position_m = flight::Vec3(0.3 * (i % 4), 0.3 * ((i / 4) % 3), 1.2 + 0.3 * (i / 12));
     p.path.keypoints = {{0.5, 0.3, 1.5}};  // one flower for all: they crowd it
+    if (i >= 20) {  // and four in a procession on a loop, each keeping its place behind the one before
+      p.path.mode = flight::TargetMode::path;
+      p.path.spline.points = {{0, 0, 1.5}, {2, 0, 1.5}, {2, 2, 1.5}, {0, 2, 1.5}};
+    }
     f.butterflies.push_back(p);
+    f.places.push_back(i > 20 ? flight::PathPlace{i - 1, 1.0} : flight::PathPlace{});
   }
   f.rules.separation_mps2 = 1.0;  // too weak to hold them off alone: the constraint must
   flight::Flock flock(f);

@@ -17,6 +17,8 @@ constexpr double kMarginM = 1e-6;
 // Cyclic projections onto a butterfly's half-spaces before the final scaling (below): enough for
 // two or three contacts at once, which is all a flock ever has.
 constexpr int kProjectionPasses = 4;
+// The path's direction at a butterfly's place: the chord over the next 5 cm.
+constexpr double kTangentStepM = 0.05;
 
 std::int64_t cell_coordinate(double x, double cell_m) {
   const double q = std::floor(x / cell_m);
@@ -180,9 +182,22 @@ Flock::Flock(const FlockParams& params) : rules_(params.rules) {
 
   for (auto& k : kin_) k.resize(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) {
-    const FlightState& s = models_[static_cast<std::size_t>(i)].state();
-    kin_[0][static_cast<std::size_t>(i)] = {s.position_m, s.velocity_mps};
+    const FlightModel& m = models_[static_cast<std::size_t>(i)];
+    kin_[0][static_cast<std::size_t>(i)] = {m.state().position_m, m.state().velocity_mps, m.path().progress_m()};
   }
+  places_ = params.places.empty() ? std::vector<PathPlace>(static_cast<std::size_t>(n)) : params.places;
+  if (static_cast<int>(places_.size()) != n) throw std::invalid_argument("a flock's places must be one per butterfly");
+  for (int i = 0; i < n; ++i) {
+    const PathPlace& pl = places_[static_cast<std::size_t>(i)];
+    if (pl.leader == -1) continue;
+    if (pl.leader < 0 || pl.leader >= n || pl.leader == i || !std::isfinite(pl.behind_m))
+      throw std::invalid_argument("a place on a path follows another butterfly of the flock, a finite distance behind");
+    if (!models_[static_cast<std::size_t>(i)].path().spline() ||
+        !models_[static_cast<std::size_t>(pl.leader)].path().spline())
+      throw std::invalid_argument("a place on a path needs both butterflies in path mode");
+  }
+  if (!finite_non_negative(rules_.place_per_s2) || !finite_non_negative(rules_.place_max_mps2))
+    throw std::invalid_argument("a flock's place gains must be finite and not negative");
   if (closest_pair_m() < rules_.min_separation_m)
     throw std::invalid_argument("two butterflies of a flock start closer than its min_separation_m");
 
@@ -330,6 +345,8 @@ void Flock::step_one(int i, Scratch& s) {
   Vec3 steering = Vec3::Zero();
   double budget = rules_.max_steering_mps2;
   allocate(steering, budget, separation);
+  const PathPlace& place = places_[static_cast<std::size_t>(i)];
+  if (place.leader >= 0) allocate(steering, budget, place_steering(i, place));
   if (seen > 0) {
     const double inv = 1.0 / seen;
     allocate(steering, budget, rules_.alignment_per_s * (mean_velocity * inv - me.velocity));
@@ -339,8 +356,23 @@ void Flock::step_one(int i, Scratch& s) {
   const Constraint constraint(*this, s, i, cuts_[static_cast<std::size_t>(i)], contacts_[static_cast<std::size_t>(i)]);
   FlightModel& m = models_[static_cast<std::size_t>(i)];
   m.step(FlockInput{steering, &constraint});
-  kin_[static_cast<std::size_t>(cur_ ^ 1)][static_cast<std::size_t>(i)] = {m.state().position_m,
-                                                                           m.state().velocity_mps};
+  kin_[static_cast<std::size_t>(cur_ ^ 1)][static_cast<std::size_t>(i)] = {m.state().position_m, m.state().velocity_mps,
+                                                                           m.path().progress_m()};
+}
+
+Vec3 Flock::place_steering(int i, const PathPlace& place) const {
+  const auto& before = kin_[static_cast<std::size_t>(cur_)];
+  const FlightModel& m = models_[static_cast<std::size_t>(i)];
+  // Progress is unwrapped (a loop's laps add its length), so the difference needs no wrapping.
+  const double want = before[static_cast<std::size_t>(place.leader)].progress_m - place.behind_m;
+  const double behind = want - before[static_cast<std::size_t>(i)].progress_m;
+  const SampledSpline& curve = *m.path().spline();
+  const double s = before[static_cast<std::size_t>(i)].progress_m;
+  const Vec3 along = curve.point_at(s + kTangentStepM) - curve.point_at(s);
+  const double len = along.norm();
+  if (len == 0.0) return Vec3::Zero();  // the open end of a path: nowhere to go
+  const double a = std::clamp(rules_.place_per_s2 * behind, -rules_.place_max_mps2, rules_.place_max_mps2);
+  return (a / len) * along;
 }
 
 void Flock::step_part(int part, int parts) {

@@ -308,6 +308,54 @@ TEST(Flock, AHeadOnCollisionStopsAtTheMinimum) {
   }
 }
 
+// A procession: four butterflies on one loop, 3 m of arc apart, each keeping its place behind the
+// one ahead. Their restlessness (±30% of the attraction) makes their speeds differ: left free,
+// their spacing drifts by metres within 25 s; kept, it stays within a metre.
+TEST(FlockPaths, APlaceOnASharedPathIsKept) {
+  PathParams curve;
+  curve.mode = TargetMode::path;
+  curve.spline.points = {{0, 0, 1.5}, {2, -0.5, 1.6}, {4, 0, 1.5}, {4, 3, 1.6}, {2, 3.5, 1.5}, {0, 3, 1.4}};
+  const int steps = testing::slow_build_share(25000, 5);
+  auto worst_spacing_error = [&](bool keep) {
+    FlockParams f;
+    for (int i = 0; i < 4; ++i) {
+      FlightParams p;
+      p.wing_triangles = 16;
+      p.seed = 7 + 13 * static_cast<std::uint64_t>(i);
+      p.path = curve;
+      p.start_position_m = point_along(curve, 3.0 * (3 - i));
+      f.butterflies.push_back(p);
+      f.places.push_back(keep && i > 0 ? PathPlace{i - 1, 3.0} : PathPlace{});
+    }
+    Flock flock(f);
+    double worst = 0.0;
+    for (int k = 0; k < steps; ++k) {
+      flock.step();
+      if (k < steps / 4) continue;  // past the take-off
+      for (int i = 1; i < 4; ++i)
+        worst = std::max(worst, std::abs(flock.butterfly(i - 1).path().progress_m() - 3.0 -
+                                         flock.butterfly(i).path().progress_m()));
+    }
+    // The last one flew on, at half a metre a second at least, not just hung back.
+    EXPECT_GT(flock.butterfly(3).path().progress_m(), 0.5 * steps * 1e-3);
+    return worst;
+  };
+  const double kept = worst_spacing_error(true);
+  const double free = worst_spacing_error(false);
+  EXPECT_LT(kept, 1.2);
+  EXPECT_GT(free, kept);
+  if (steps == 25000) {
+    EXPECT_GT(free, 2.0);  // the full 25 s; a slow build's 5 s drifts less
+  }
+
+  FlockParams bad;
+  bad.butterflies = {coarse({0, 0, 1.5}, 1), coarse({1, 0, 1.5}, 2)};
+  bad.places = {PathPlace{}, PathPlace{0, 1.0}};
+  EXPECT_THROW(Flock{bad}, std::invalid_argument);  // keypoint mode has no arc length
+  bad.places = {PathPlace{}};
+  EXPECT_THROW(Flock{bad}, std::invalid_argument);  // not one per butterfly
+}
+
 TEST(FlockAddress, OneNearestOrAll) {
   Flock flock(lattice(12));  // x = 0, 0.5, ... 2.5 on two rows y = 0 and 0.5
   const auto one = flock.select(Addressee::one_of(4));

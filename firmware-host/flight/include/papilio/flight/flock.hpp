@@ -31,12 +31,26 @@ struct FlockingParams {
   double alignment_per_s = 1.0;
   /// Cohesion (flock centering): the offset to the neighbours' centroid, times this (1/s²).
   double cohesion_per_s2 = 0.5;
-  /// The three together never ask more than this: Reynolds' prioritised allocation, separation
-  /// first, then alignment, then cohesion, each taking what the ones before left.
+  /// Together they never ask more than this: Reynolds' prioritised allocation, separation first,
+  /// then a place on a path (below), then alignment, then cohesion, each taking what the ones
+  /// before left.
   double max_steering_mps2 = 60.0;
   /// A step's displacement is never more than this speed times dt_s: what keeps every neighbour
   /// that could be met within the neighbour grid's reach (never met in flight; counted).
   double max_speed_mps = 20.0;
+  /// Keeping a place on a shared path (PathPlace): the arc length behind (or ahead of) the place,
+  /// times this (1/s²), along the path, ...
+  double place_per_s2 = 20.0;
+  /// ... but never more than this.
+  double place_max_mps2 = 20.0;
+};
+
+/// A place on a path shared with another butterfly: `behind_m` of arc length behind `leader`'s
+/// progress (negative: ahead of it), kept by steering along the path. Both fly path mode on the
+/// same curve, or on offset copies of it (offset_path).
+struct PathPlace {
+  int leader = -1;  ///< -1: no place to keep
+  double behind_m = 0.0;
 };
 
 /// Everything a flock is made of.
@@ -49,6 +63,8 @@ struct FlockParams {
   /// restlessness), maneuver, attraction, start and path.
   std::vector<FlightParams> butterflies;
   FlockingParams rules;
+  /// Empty, or one per butterfly: the place each keeps on a shared path (docs/model.md §7).
+  std::vector<PathPlace> places;
 };
 
 /// Which butterflies a reaction is for.
@@ -84,7 +100,8 @@ class Flock {
   /// Builds every butterfly, one vortex field for all and one set of wings for each distinct
   /// species, triangle count and area. Throws std::invalid_argument for no butterflies or more
   /// than kMaxButterflies, rules that are not positive and ordered (min_separation_m <
-  /// separation_range_m), or two starts closer than min_separation_m.
+  /// separation_range_m), two starts closer than min_separation_m, or places that are not one
+  /// per butterfly, each with a leader of the flock other than itself, both in path mode.
   explicit Flock(const FlockParams& params);
   ~Flock();
   Flock(const Flock&) = delete;
@@ -131,6 +148,8 @@ class Flock {
   void build_grid();
   void step_part(int part, int parts);
   void step_one(int i, Scratch& scratch);
+  /// The steering that keeps butterfly i at its place on its leader's path.
+  Vec3 place_steering(int i, const PathPlace& place) const;
 
   FlockingParams rules_;
   std::vector<FlightModel> models_;
@@ -139,7 +158,9 @@ class Flock {
   struct alignas(64) Kinematics {
     Vec3 position{0, 0, 0};
     Vec3 velocity{0, 0, 0};
+    double progress_m = 0.0;  // along its path (path mode)
   };
+  std::vector<PathPlace> places_;  // one per butterfly
   std::array<std::vector<Kinematics>, 2> kin_;
   int cur_ = 0;
   std::uint64_t steps_ = 0;
