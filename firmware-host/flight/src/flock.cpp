@@ -42,7 +42,8 @@ void check_rules(const FlockingParams& r) {
     throw std::invalid_argument("a flock's separation_range_m must be more than its min_separation_m");
   if (!finite_non_negative(r.separation_mps2) || !finite_non_negative(r.neighbour_range_m) ||
       !finite_non_negative(r.alignment_per_s) || !finite_non_negative(r.cohesion_per_s2) ||
-      !finite_non_negative(r.max_steering_mps2))
+      !finite_non_negative(r.max_steering_mps2) || !finite_non_negative(r.place_per_s2) ||
+      !finite_non_negative(r.place_max_mps2))
     throw std::invalid_argument("a flock's ranges and gains must be finite and not negative");
   if (!finite_positive(r.max_speed_mps)) throw std::invalid_argument("a flock's max_speed_mps must be positive");
 }
@@ -196,8 +197,6 @@ Flock::Flock(const FlockParams& params) : rules_(params.rules) {
         !models_[static_cast<std::size_t>(pl.leader)].path().spline())
       throw std::invalid_argument("a place on a path needs both butterflies in path mode");
   }
-  if (!finite_non_negative(rules_.place_per_s2) || !finite_non_negative(rules_.place_max_mps2))
-    throw std::invalid_argument("a flock's place gains must be finite and not negative");
   if (closest_pair_m() < rules_.min_separation_m)
     throw std::invalid_argument("two butterflies of a flock start closer than its min_separation_m");
 

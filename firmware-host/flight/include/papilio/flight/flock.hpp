@@ -3,8 +3,8 @@
 // and floor, each with its own species, wings, seed, start and target, held together and apart by
 // the three rules of Reynolds (1987), "Flocks, herds, and schools: a distributed behavioral
 // model": separation, alignment and cohesion, as steering that joins each butterfly's a_pre, and a
-// minimum distance that no step ever breaks. Pure: no I/O, no clock; a step allocates nothing and,
-// on a WorkerPool, gives the same bits whatever the number of threads.
+// minimum distance that no step ever breaks; and places kept on shared paths. Pure: no I/O, no clock; a step allocates
+// nothing and, on a WorkerPool, gives the same bits whatever the number of threads.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -123,9 +123,9 @@ class Flock {
   const FlockingParams& rules() const { return rules_; }
   /// Steps taken.
   std::uint64_t steps() const { return steps_; }
-  /// Steps on which some butterfly's displacement was cut to max_speed_mps (0 in any sane flight).
+  /// Butterfly-steps whose displacement was cut to max_speed_mps (0 in any flight a butterfly flies).
   std::uint64_t speed_cuts() const;
-  /// Steps on which a butterfly was held back at the minimum distance, over all butterflies.
+  /// Butterfly-steps held back at the minimum distance from a neighbour.
   std::uint64_t contacts() const;
   /// The smallest distance between two butterflies now (infinity alone). O(N²): for tests and
   /// the summary, not the step.
