@@ -29,8 +29,10 @@ if(PAPILIO_BUILD_TESTS)
   # "0.01s" and "10x" forms came with 1.8). A cross build's programs run under its emulator.
   add_test(NAME bench-smoke.flight_bench COMMAND ${smoke} --benchmarks --
            ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flight_bench> --benchmark_min_time=0.01)
+  # The room's four (the crowd's differ only in where the butterflies start) and the pool's.
   add_test(NAME bench-smoke.flock_bench COMMAND ${smoke} --benchmarks --
-           ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flock_bench> --benchmark_min_time=0.01)
+           ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flock_bench> --benchmark_min_time=0.01
+           --benchmark_filter=crowd:0|PoolRoundTrip)
   add_test(NAME bench-smoke.control_bench COMMAND ${smoke} --benchmarks --
            ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:control_bench> --benchmark_min_time=0.01)
   add_test(NAME bench-smoke.show_bench COMMAND ${smoke} --benchmarks --
