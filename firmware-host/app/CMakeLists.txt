@@ -23,6 +23,7 @@ add_library(papilio_app STATIC
   src/hardware/gpio_world.cpp
   src/hardware/hardware.cpp
   src/run/run.cpp
+  src/run/show_network.cpp
   src/run/service.cpp
   src/run/show_driver.cpp
   src/run/status.cpp

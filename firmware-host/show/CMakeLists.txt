@@ -5,11 +5,13 @@
 add_library(papilio_show STATIC
   src/artnet.cpp              # ArtDmx, ArtSync, ArtPoll (Art-Net 4)
   src/control_personality.cpp # the "control" personality: cue, speed, tempo, intensity, e-stop slots
+  src/direct_personality.cpp  # the "direct" personality: 16 bits a joint
   src/e131.cpp                # E1.31 data, sync and discovery packets (ANSI E1.31-2018)
   src/osc_liblo.cpp           # OSC messages through liblo's deserialiser
   src/show_inputs.cpp         # a datagram through decoder, allow-list, holder and personality
   src/show_receiver.cpp       # the sockets and their thread
-  src/show_settings.cpp       # [sacn] and [artnet]
+  src/sacn_sender.cpp         # sACN out: papilio as the conductor
+  src/show_settings.cpp       # [sacn], [artnet], [osc] and [sacn_out]
   src/universe_input.cpp)     # a universe's holder: priority, sequence, loss
 target_include_directories(papilio_show PUBLIC include)
 # OSC: liblo (Debian liblo-dev) deserialises the messages; papilio_liblo is it, for the tests too.

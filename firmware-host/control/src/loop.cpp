@@ -29,6 +29,7 @@ ControlLoop::ControlLoop(Sculpture sculpture, LoopParams params, LimiterParams l
   scratch_from_.assign(n, 0.0);
   scratch_v_.assign(n, 0.0);
   scratch_to_.assign(n, 0.0);
+  sourced_deg_.assign(n, 0.0);
   frames_.assign(s_.buses.size(), hal::ServoFrame{});
   feedback_.assign(s_.buses.size(), hal::ServoFeedback{});
   feedback_ok_.assign(s_.buses.size(), false);
@@ -63,6 +64,7 @@ bool ControlLoop::start(std::string& error) {
     // Planned once here so the ramp's storage exists before the first tick needs it.
     rejoin_[b].ramp.plan(s_.joints, scratch_from_, scratch_v_, scratch_from_, p_.homing_fraction, p_.homing_min_s);
   }
+  rest_ramp_.plan(s_.joints, scratch_from_, scratch_v_, scratch_from_, p_.homing_fraction, p_.homing_min_s);
   supervisor_.start();
   begin_homing();
   return true;
@@ -157,6 +159,30 @@ void ControlLoop::begin_running() {
   warp_ = 1.0;
   tracking_.reset();
   for (Rejoin& r : rejoin_) r.start_ns = -1;  // the whole sculpture starts from rest at home
+  // A joint source drives the joints once it has a frame; until then they rest where homing left them.
+  following_ = true;  // so that poll_joint_source() plans the rest ramp, from home to home, if none
+}
+
+void ControlLoop::poll_joint_source() {
+  const bool follow = s_.joint_source->poll(sourced_deg_, sample_.sourced);
+  if (following_ && !follow) {
+    // Nothing drives the joints now: home, from each joint's command and velocity (no kink), within
+    // the homing limits, as a stop ramps to its park pose.
+    const auto& mp = s_.flight->params().maneuver;
+    for (std::size_t j = 0; j < s_.joints.size(); ++j) {
+      scratch_from_[j] = guards_[j].position();
+      scratch_v_[j] = guards_[j].velocity();
+      scratch_to_[j] = home_degrees(s_.joints[j], mp);
+    }
+    rest_ramp_.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, p_.homing_fraction, p_.homing_min_s);
+    rest_start_ns_ = loop_ns_ - period_ns_;  // from the last command, as the stop ramp does
+  }
+  following_ = follow;
+}
+
+double ControlLoop::sourced_degrees(std::size_t j) const {
+  if (following_) return sourced_deg_[j];
+  return rest_ramp_.at(j, static_cast<double>(loop_ns_ - rest_start_ns_) * 1e-9);
 }
 
 void ControlLoop::advance_joint_maneuver(double dt) {
@@ -198,7 +224,9 @@ void ControlLoop::command_joints() {
     double want;
     switch (st) {
       case SafetyState::running:
-        want = rejoining_degrees(j, joint_degrees(s_.joints[j], performer_.angles(), s_.flight->params().maneuver));
+        want = rejoining_degrees(j, s_.joint_source ? sourced_degrees(j)
+                                                    : joint_degrees(s_.joints[j], performer_.angles(),
+                                                                    s_.flight->params().maneuver));
         break;
       case SafetyState::homing:
       case SafetyState::stopping:
@@ -347,8 +375,11 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
     }
     advance_joint_maneuver(dt);
   }
+  sample_.sourced = SourcedFrame{};
+  if (st == SafetyState::running && s_.joint_source) poll_joint_source();
   command_joints();
   write_buses();
+  sample_.write_ns = hal::monotonic_ns();
   read_feedback();
   fill_sample();
   io_.show(sample_.state, supervisor_.reason(), sample_.t_s);

@@ -124,6 +124,66 @@ Packet decode(std::span<const std::uint8_t> d) {
   }
 }
 
+namespace {
+void put16(std::span<std::uint8_t> d, std::size_t at, std::size_t v) {
+  d[at] = static_cast<std::uint8_t>(v >> 8);
+  d[at + 1] = static_cast<std::uint8_t>(v);
+}
+void put32(std::span<std::uint8_t> d, std::size_t at, std::uint32_t v) {
+  put16(d, at, v >> 16);
+  put16(d, at + 2, v & 0xffff);
+}
+// Flags 0x7 and the PDU's length from `at` to the packet's end (section 5.4).
+void put_flags_length(std::span<std::uint8_t> d, std::size_t at, std::size_t end) { put16(d, at, 0x7000u | (end - at)); }
+
+// The root layer (section 5) through the CID, for a packet of `size` bytes.
+void put_root(std::span<std::uint8_t> d, std::size_t size, std::uint32_t vector, const Cid& cid) {
+  put16(d, 0, 0x0010);  // preamble size
+  put16(d, 2, 0x0000);  // post-amble size
+  std::copy_n(kPacketIdentifier, sizeof kPacketIdentifier, d.begin() + 4);
+  put_flags_length(d, kRootFlagsLength, size);
+  put32(d, kRootVector, vector);
+  std::copy(cid.begin(), cid.end(), d.begin() + kCid);
+}
+}  // namespace
+
+std::size_t encode_data(std::span<std::uint8_t> out, const DataHeader& h, std::span<const std::uint8_t> slots) {
+  const std::size_t n = std::min<std::size_t>(slots.size(), 512);
+  const std::size_t size = kPropertyValues + 1 + n;
+  std::fill_n(out.begin(), size, std::uint8_t{0});
+  put_root(out, size, kVectorRootData, h.cid);
+  put_flags_length(out, kFramingFlagsLength, size);
+  put32(out, kFramingVector, kVectorDataPacket);
+  std::copy_n(h.source_name.begin(), std::min<std::size_t>(h.source_name.size(), kSourceNameLength - 1),
+              out.begin() + kSourceName);  // the rest is NUL
+  out[kPriority] = std::min(h.priority, kPriorityMax);
+  put16(out, kSyncAddress, h.sync_address);
+  out[kSequence] = h.sequence;
+  out[kOptions] = static_cast<std::uint8_t>((h.preview ? kPreviewBit : 0) | (h.terminated ? kTerminatedBit : 0) |
+                                            (h.force_sync ? kForceSyncBit : 0));
+  put16(out, kUniverse, h.universe);
+  put_flags_length(out, kDmpFlagsLength, size);
+  out[kDmpVector] = kVectorDmpSetProperty;
+  out[kAddressDataType] = kAddressDataTypeValue;
+  put16(out, kFirstAddress, 0);
+  put16(out, kAddressIncrement, 1);
+  put16(out, kPropertyCount, n + 1);
+  out[kPropertyValues] = 0;  // the DMX512-A start code of level data
+  std::copy_n(slots.begin(), n, out.begin() + kPropertyValues + 1);
+  return size;
+}
+
+std::size_t encode_sync(std::span<std::uint8_t> out, const Cid& cid, std::uint8_t sequence,
+                        std::uint16_t sync_address) {
+  std::fill_n(out.begin(), kSyncSize, std::uint8_t{0});
+  put_root(out, kSyncSize, kVectorRootExtended, cid);
+  put_flags_length(out, kFramingFlagsLength, kSyncSize);
+  put32(out, kFramingVector, kVectorExtendedSync);
+  out[kSyncSequence] = sequence;
+  put16(out, kSyncAddressField, sync_address);
+  return kSyncSize;  // octets 47-48 reserved, 0
+}
+
 const char* to_string(Error e) {
   switch (e) {
     case Error::none: return "none";

@@ -26,6 +26,14 @@ void ShowInputs::lost(const Port& port) {
   if (port.patch.on_loss == OnLoss::rest) state_.levels = ControlLevels{};
   // The next source's cue slot counts as new: it has not been seen.
   last_cue_ = Cue::none;
+  if (port.patch.personality == Personality::direct) {
+    direct_.held = state_.held;
+    direct_.on_loss = port.patch.on_loss;
+    ++direct_.loss_serial;
+  }
+  // A frame held for a sync from the lost source is dropped with it; the next source starts
+  // unsynchronised (section 11.1.1: synchronise only once its first sync packet came).
+  if (&port == &sacn_) sync_ = Sync{};
 }
 
 void ShowInputs::refused(const char* protocol, const char* rule) {
@@ -41,20 +49,78 @@ void ShowInputs::new_cue(Cue c, std::uint8_t arg) {
   ++counters_.cues;
 }
 
-void ShowInputs::offer(Port& port, const Offer& o, double now_s) {
+bool ShowInputs::offer(Port& port, const Offer& o, double now_s) {
   if (port.universe.expire(now_s)) lost(port);
   const bool was_held = port.universe.held();
   const Verdict v = port.universe.offer(o, now_s);
   ++counters_.verdicts[static_cast<std::size_t>(v)];
   if (was_held && !port.universe.held()) lost(port);  // the holder terminated its stream
-  if (v != Verdict::accepted) return;
+  if (v != Verdict::accepted) return false;
   ++counters_.accepted;
+  return true;
+}
+
+void ShowInputs::apply(Port& port, std::uint8_t sequence, double now_s) {
   state_.held = true;
+  if (port.patch.personality == Personality::direct) {
+    direct_.held = true;
+    direct_.levels = decode_direct(port.universe.levels(), port.patch.address, port.patch.joints);
+    direct_.sequence = sequence;
+    direct_.arrival_s = now_s;
+    ++direct_.serial;
+    return;
+  }
   state_.levels = decode_control(port.universe.levels(), port.patch.address);
   const ControlLevels& c = state_.levels;
   if (c.cue != Cue::none && (c.cue != last_cue_ || c.cue_arg != last_cue_arg_)) new_cue(c.cue, c.cue_arg);
   last_cue_ = c.cue;
   last_cue_arg_ = c.cue_arg;
+}
+
+bool ShowInputs::sync_active(std::uint16_t address, const SourceId& source, double now_s) const {
+  // Section 11.1.2: synchronisation stops when no sync packet came for E131_NETWORK_DATA_LOSS_TIMEOUT.
+  return sync_.address == address && sync_.source == source && now_s - sync_.last_s < e131::kNetworkDataLossTimeoutS;
+}
+
+void ShowInputs::synchronise(const e131::Data& d, const SourceId& source, double now_s) {
+  sync_.wanted = d.sync_address;
+  if (d.sync_address == 0) {
+    // Section 6.2.4.1: an unsynchronised packet discards any data waiting, and is acted on at once.
+    sync_.pending = false;
+    sync_.synchronised = false;
+    apply(sacn_, d.sequence, now_s);
+    return;
+  }
+  const bool active = sync_active(d.sync_address, source, now_s);
+  // Section 11.1.2: with synchronisation lost, a receiver that was synchronised holds new data
+  // until it resumes, unless the source set Force_Synchronization (section 6.2.6, bit 5).
+  if (!active && sync_.synchronised && d.force_sync) sync_.synchronised = false;
+  if (active || sync_.synchronised) {
+    // Held until the sync packet; a newer packet replaces an older one still waiting (11.2.1).
+    sync_.pending = true;
+    sync_.pending_address = d.sync_address;
+    sync_.pending_force = d.force_sync;
+    sync_.pending_sequence = d.sequence;
+    ++counters_.held_for_sync;
+    return;
+  }
+  // Section 6.2.4.1: no synchronisation before the first sync packet with that address came.
+  apply(sacn_, d.sequence, now_s);
+}
+
+void ShowInputs::on_e131_sync(const e131::Packet& p, double now_s) {
+  ++counters_.sync;
+  // Section 6.3.3.1: a sync packet with address 0 is meaningless, and ignored. Only the holder's
+  // sync packets release its data.
+  if (p.sync.sync_address == 0 || !sacn_.universe.held() || p.cid != sacn_.universe.holder()) return;
+  sync_.address = p.sync.sync_address;
+  sync_.source = p.cid;
+  sync_.last_s = now_s;
+  if (!sync_.pending || sync_.pending_address != p.sync.sync_address) return;
+  sync_.pending = false;
+  sync_.synchronised = true;
+  ++counters_.synced;
+  apply(sacn_, sync_.pending_sequence, now_s);
 }
 
 void ShowInputs::on_e131(std::span<const std::uint8_t> datagram, std::uint32_t from_ip, double now_s) {
@@ -68,7 +134,7 @@ void ShowInputs::on_e131(std::span<const std::uint8_t> datagram, std::uint32_t f
   }
   if (!sacn_.patch.enabled || !allowed(sacn_.patch, from_ip)) return;
   if (p.kind == e131::Kind::sync) {
-    ++counters_.sync;
+    on_e131_sync(p, now_s);
     return;
   }
   if (p.kind == e131::Kind::discovery) {
@@ -87,7 +153,7 @@ void ShowInputs::on_e131(std::span<const std::uint8_t> datagram, std::uint32_t f
   o.terminated = p.data.terminated;
   o.start_code = p.data.start_code;
   o.slots = p.data.slots;
-  offer(sacn_, o, now_s);
+  if (offer(sacn_, o, now_s)) synchronise(p.data, p.cid, now_s);
 }
 
 void ShowInputs::on_artnet(std::span<const std::uint8_t> datagram, std::uint32_t from_ip, std::uint16_t from_port,
@@ -121,7 +187,7 @@ void ShowInputs::on_artnet(std::span<const std::uint8_t> datagram, std::uint32_t
   o.sequenced = p.dmx.sequence != 0;
   o.sequence = p.dmx.sequence;
   o.slots = p.dmx.slots;
-  offer(artnet_, o, now_s);
+  if (offer(artnet_, o, now_s)) apply(artnet_, p.dmx.sequence, now_s);
 }
 
 const char* to_string(OscError e) {
@@ -223,6 +289,13 @@ void ShowInputs::on_osc(std::string_view path, std::span<const OscArg> args, std
 void ShowInputs::expire(double now_s) {
   for (Port* port : {&sacn_, &artnet_})
     if (port->universe.expire(now_s)) lost(*port);
+  // Synchronisation lost (section 11.1.2) with a frame waiting whose source set
+  // Force_Synchronization: it need not wait for a sync packet any more.
+  if (sync_.pending && sync_.pending_force && !sync_active(sync_.pending_address, sync_.source, now_s)) {
+    sync_.pending = false;
+    sync_.synchronised = false;
+    apply(sacn_, sync_.pending_sequence, now_s);
+  }
 }
 
 }  // namespace papilio::show

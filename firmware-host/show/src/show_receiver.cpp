@@ -21,14 +21,6 @@
 namespace papilio::show {
 namespace {
 
-std::string dotted(std::uint32_t host_order) {
-  in_addr a{};
-  a.s_addr = htonl(host_order);
-  char buf[INET_ADDRSTRLEN] = {};
-  inet_ntop(AF_INET, &a, buf, sizeof buf);
-  return buf;
-}
-
 [[noreturn]] void refuse(const char* section, const std::string& what, int err, const char* fix) {
   throw std::runtime_error(std::string("[") + section + "] " + what + ": " + std::strerror(err) + ". Fix: " + fix);
 }
@@ -47,7 +39,7 @@ int bound_socket(std::uint32_t addr, std::uint16_t port, const char* section) {
   if (bind(fd, reinterpret_cast<const sockaddr*>(&sa), sizeof sa) != 0) {
     const int err = errno;
     close(fd);
-    refuse(section, "cannot listen on " + dotted(addr) + ":" + std::to_string(port), err,
+    refuse(section, "cannot listen on " + format_ipv4(addr) + ":" + std::to_string(port), err,
            "check that interface is this board's address and that nothing else holds the port without sharing it");
   }
   return fd;
@@ -98,6 +90,12 @@ void ShowReceiver::open_input(const InputSettings& in, Proto proto, const char* 
                          : std::string(proto == Proto::sacn ? "sACN" : "Art-Net") + " universe " +
                                std::to_string(in.patch.universe) + " at " + std::to_string(in.patch.address) + " on " +
                                in.interface + ":" + std::to_string(in.port);
+  if (proto == Proto::sacn) {
+    sacn_iface_ = iface;
+    sacn_port_ = in.port;
+    sacn_universe_ = in.patch.universe;
+    sacn_multicast_ = in.multicast;
+  }
   if (proto == Proto::sacn && in.multicast) {
     // E1.31 section 9.3.1: the universe's group, joined on the configured interface only. Bound to
     // the group's address, the socket takes that group's datagrams and nothing else.
@@ -111,18 +109,18 @@ void ShowReceiver::open_input(const InputSettings& in, Proto proto, const char* 
     if (setsockopt(fd, IPPROTO_IP, IP_ADD_MEMBERSHIP, &m, sizeof m) != 0) {
       const int err = errno;
       close(fd);
-      refuse(section, "cannot join " + dotted(group) + " on " + in.interface, err,
+      refuse(section, "cannot join " + format_ipv4(group) + " on " + in.interface, err,
              "check that interface is the show network's, or set multicast = false for unicast sACN only");
     }
     sockets_.push_back({fd, proto});
-    what += " and " + dotted(group);
+    what += " and " + format_ipv4(group);
   }
   if (proto == Proto::artnet) {
     // Art-Net 4: a console broadcasts ArtDmx to its network unless a node asked for unicast. A
     // socket bound to the interface's own broadcast address takes those, and no other network's.
     if (const std::uint32_t bcast = broadcast_of(iface); bcast != 0 && bcast != iface) {
       sockets_.push_back({bound_socket(bcast, in.port, section), proto});
-      what += " and " + dotted(bcast);
+      what += " and " + format_ipv4(bcast);
     }
   }
   if (!in.patch.allow.empty()) what += ", from " + std::to_string(in.patch.allow.size()) + " allowed source(s)";
@@ -138,6 +136,7 @@ ShowReceiver::~ShowReceiver() {
 void ShowReceiver::start() {
   if (thread_.joinable()) return;
   mailbox_.publish(ShowSnapshot{inputs_.state(), inputs_.counters(), 0});
+  direct_mailbox_.publish(inputs_.direct());
   // Made here, so the thread allocates nothing once it runs.
   fds_.clear();
   for (const Socket& k : sockets_) fds_.push_back({k.fd, POLLIN, 0});
@@ -153,26 +152,50 @@ void ShowReceiver::stop() {
   thread_.join();
 }
 
+void ShowReceiver::join_sync_group(std::uint16_t address) {
+  sync_group_ = address;
+  const std::uint32_t group = e131::multicast_group(address);
+  try {
+    const int fd = bound_socket(group, sacn_port_, "sacn");
+    ip_mreq m{};
+    m.imr_multiaddr.s_addr = htonl(group);
+    m.imr_interface.s_addr = htonl(sacn_iface_);
+    if (setsockopt(fd, IPPROTO_IP, IP_ADD_MEMBERSHIP, &m, sizeof m) != 0) {
+      const int err = errno;
+      close(fd);
+      spdlog::warn("papilio run: show input: cannot join {}, the sync address {}'s group: {}; data that waits for its "
+                   "sync packets is taken once they stop (E1.31 section 11.1.2)",
+                   format_ipv4(group), address, std::strerror(err));
+      return;
+    }
+    sockets_.push_back({fd, Proto::sacn});
+    fds_.insert(fds_.end() - 1, pollfd{fd, POLLIN, 0});  // before wake_fd_, which stays last
+    spdlog::info("papilio run: show input: joined {} for the sync address {}", format_ipv4(group), address);
+  } catch (const std::exception& e) {
+    spdlog::warn("papilio run: show input: {}", e.what());
+  }
+}
+
 void ShowReceiver::log_refusal(std::uint32_t ip, std::int64_t now_ns) {
   if (auto line = warnings_.admit(Refusal::any, now_ns,
-                                  std::string("papilio run: show input: dropped a packet from ") + dotted(ip) + ": " +
+                                  std::string("papilio run: show input: dropped a packet from ") + format_ipv4(ip) + ": " +
                                       inputs_.last_refusal_protocol() + ", " + inputs_.last_refusal_rule() +
                                       " (docs/show-control.md, \"What papilio drops, and counts\")"))
     spdlog::warn("{}", *line);
 }
 
 void ShowReceiver::run() {
-  std::vector<pollfd>& fds = fds_;
+  std::uint32_t direct_serial = 0, direct_losses = 0;
   std::array<std::uint8_t, 1500> buf{};  // an Ethernet frame's payload: the largest E1.31 is 638
   // Each socket is drained at most this many datagrams a round, so expiry and publishing go on
   // under a flood, and the two protocols take turns.
   constexpr int kBurst = 256;
   while (!stopping_.load()) {
     // The loss timeout is checked at least every 50 ms.
-    if (poll(fds.data(), fds.size(), 50) < 0 && errno != EINTR) break;
+    if (poll(fds_.data(), fds_.size(), 50) < 0 && errno != EINTR) break;
     bool changed = false;
     for (std::size_t i = 0; i < sockets_.size(); ++i) {
-      if ((fds[i].revents & POLLIN) == 0) continue;
+      if ((fds_[i].revents & POLLIN) == 0) continue;
       for (int n = 0; n < kBurst; ++n) {
         sockaddr_in from{};
         socklen_t len = sizeof from;
@@ -201,6 +224,14 @@ void ShowReceiver::run() {
     inputs_.expire(static_cast<double>(hal::monotonic_ns()) * 1e-9);
     if (changed || losses != inputs_.state().loss_serial)
       mailbox_.publish(ShowSnapshot{inputs_.state(), inputs_.counters(), accepted_ns_});
+    const DirectState& direct = inputs_.direct();
+    if (direct.serial != direct_serial || direct.loss_serial != direct_losses) {
+      direct_serial = direct.serial;
+      direct_losses = direct.loss_serial;
+      direct_mailbox_.publish(direct);
+    }
+    const std::uint16_t sync = inputs_.sync_address();
+    if (sacn_multicast_ && sync != 0 && sync != sacn_universe_ && sync != sync_group_) join_sync_group(sync);
   }
 }
 

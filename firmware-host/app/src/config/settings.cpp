@@ -404,9 +404,11 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
   if (auto n = top.section("sacn")) show::read_sacn(*n, s.show);
   if (auto n = top.section("artnet")) show::read_artnet(*n, s.show);
   if (auto n = top.section("osc")) show::read_osc(*n, s.show);
+  if (auto n = top.section("sacn_out")) show::read_sacn_out(*n, s.show);  // papilio as the conductor
   read_buses(top, s, backends);
   read_joints(top, s);
   top.finish();
+  show::fit_direct(s.show, static_cast<int>(s.joints.size()), path);
   // An empty file (a power cut's zero-length copy, say) would give a service that drives nothing
   // for ever, and is never restarted: a config must drive at least one joint.
   if (s.joints.empty())

@@ -20,6 +20,7 @@
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/app/run/service.hpp"
 #include "papilio/app/run/show_driver.hpp"
+#include "papilio/app/run/show_network.hpp"
 #include "papilio/app/run/stop_signals.hpp"
 #include "papilio/app/run/telemetry.hpp"
 #include "papilio/app/run/trace.hpp"
@@ -334,6 +335,26 @@ void print_show_summary(const ShowDriver& d, double period_s) {
   }
 }
 
+// The joints over the network: a node's frames and how soon each reached the servos; a conductor's
+// frames sent.
+void print_network_summary(const DirectJoints* d, const show::SacnSender* out, double period_s) {
+  if (d) {
+    const control::LatencyHistogram& l = d->to_write();
+    const auto ticks = [&](std::int64_t ns) { return static_cast<double>(ns) * 1e-9 / period_s; };
+    std::printf("  show       direct: %llu frames followed, %llu superseded, %llu losses; arrival to servo write: "
+                "p50 %s µs (%.2f ticks), p99 %s µs (%.2f ticks)\n",
+                static_cast<unsigned long long>(d->frames()), static_cast<unsigned long long>(d->superseded()),
+                static_cast<unsigned long long>(d->losses()), us(l.percentile(0.5)).c_str(), ticks(l.percentile(0.5)),
+                us(l.percentile(0.99)).c_str(), ticks(l.percentile(0.99)));
+  }
+  if (out) {
+    const show::SenderCounters c = out->counters();
+    std::printf("  show       sACN out: %llu frames, %llu packets, %llu replaced before sending, %llu send errors\n",
+                static_cast<unsigned long long>(c.frames), static_cast<unsigned long long>(c.packets),
+                static_cast<unsigned long long>(c.replaced), static_cast<unsigned long long>(c.errors));
+  }
+}
+
 }  // namespace
 
 std::optional<SimEvent> parse_sim_event(const std::string& text, std::string& error) {
@@ -406,6 +427,21 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
       return 1;
     }
   }
+  // The joints over the show network: a node's follow the direct personality, a conductor's go out
+  // as sACN ([sacn_out]); nothing is sent without it.
+  std::optional<DirectJoints> direct_joints;
+  if (show_receiver && settings.show.direct()) direct_joints.emplace(*show_receiver, settings.joints);
+  std::unique_ptr<show::SacnSender> sacn_sender;
+  if (settings.show.sacn_out.enabled) {
+    try {
+      sacn_sender = std::make_unique<show::SacnSender>(settings.show.sacn_out, conductor_cid(settings.show.sacn_out));
+    } catch (const std::exception& e) {
+      spdlog::error("papilio run: {}: {}", settings.file, e.what());
+      return 1;
+    }
+  }
+  std::optional<Conductor> conductor;
+  if (sacn_sender) conductor.emplace(*sacn_sender, settings.joints);
   // The loop never asks a bus for more frames than it can take (papilio check shows the rates); the
   // config passed this check, --period-ms may not.
   try {
@@ -414,7 +450,9 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     spdlog::error("papilio run: {}", e.what());
     return 2;
   }
-  control::ControlLoop loop(world.sculpture(model), settings.safety, settings.limiter);
+  control::Sculpture sculpture = world.sculpture(model);
+  if (direct_joints) sculpture.joint_source = &*direct_joints;
+  control::ControlLoop loop(std::move(sculpture), settings.safety, settings.limiter);
 
   std::string trace_path = opt.trace_path.empty() ? settings.trace.path : opt.trace_path;
   if (trace_path.empty() && !opt.plot_path.empty()) {
@@ -438,7 +476,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     // In real time a disk that falls behind costs trace rows, counted; in lockstep it costs time.
     if (!trace_path.empty())
       trace = std::make_unique<TraceWriter>(trace_path, names,
-                                            opt.fast ? TraceWriter::WhenBehind::wait : TraceWriter::WhenBehind::drop);
+                                            opt.fast ? TraceWriter::WhenBehind::wait : TraceWriter::WhenBehind::drop,
+                                            direct_joints || sacn_sender);
   } catch (const std::exception& e) {
     spdlog::error("papilio run: {}", e.what());
     return 1;
@@ -454,6 +493,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
               speed ? fmt::format(", manual speed {:g}", *speed).c_str() : "");
   if (!world.gpio().banner().empty()) std::printf("  gpio       %s\n", world.gpio().banner().c_str());
   if (show_receiver) std::printf("  show       listening: %s\n", show_receiver->banner().c_str());
+  if (direct_joints) std::printf("  show       the joints follow the direct personality\n");
+  if (sacn_sender) std::printf("  show       %s\n", sacn_sender->banner().c_str());
   std::fflush(stdout);
 
   std::string error;
@@ -481,9 +522,16 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   }
   // In this order after each tick: the events and the duration, the triggers, the show, the
   // service, telemetry.
-  control::TickObservers observers{&driver, &triggers, show_driver ? &*show_driver : nullptr, &service, &telemetry};
+  control::TickObservers observers{&driver,
+                                   &triggers,
+                                   show_driver ? &*show_driver : nullptr,
+                                   direct_joints ? &*direct_joints : nullptr,
+                                   conductor ? &*conductor : nullptr,
+                                   &service,
+                                   &telemetry};
   telemetry.start();
   if (show_receiver) show_receiver->start();
+  if (sacn_sender) sacn_sender->start();
   // SIGINT, SIGTERM and SIGHUP (the terminal went away) park the sculpture, SIGUSR1 latches the
   // e-stop, SIGUSR2 is the reset. SIGPIPE is ignored: a write to a closed pipe fails instead, and
   // telemetry stops the run for it.
@@ -495,6 +543,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   loop.run(-1, &observers);
   signals.reset();
   if (show_receiver) show_receiver->stop();
+  if (sacn_sender) sacn_sender->stop();
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   telemetry.finish();
   service.finish();
@@ -526,6 +575,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (!opt.fast) settle_buses(world);
   print_summary(settings, loop, telemetry, wall_s, trace.get(), world, opt.fast);
   if (show_driver) print_show_summary(*show_driver, settings.period_s());
+  print_network_summary(direct_joints ? &*direct_joints : nullptr, sacn_sender.get(), settings.period_s());
 
   const control::StopReason why = loop.supervisor().reason();
   if (why == control::StopReason::bus_lost) {

@@ -27,6 +27,10 @@ std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& jo
   return cols;
 }
 
+std::vector<std::string> TraceWriter::network_columns() {
+  return {"tick", "write_ns", "direct_seq", "direct_arrival_ns"};
+}
+
 namespace {
 // A FIFO with no reader would block the open for ever (and SIGTERM with it): open it without
 // waiting, and refuse it when nobody reads; a reader that is there gets the trace as a stream.
@@ -47,8 +51,9 @@ std::FILE* open_fifo(const std::string& path) {
 }
 }  // namespace
 
-TraceWriter::TraceWriter(const std::string& path, const std::vector<std::string>& joint_names, WhenBehind when_behind)
-    : path_(path), when_behind_(when_behind) {
+TraceWriter::TraceWriter(const std::string& path, const std::vector<std::string>& joint_names, WhenBehind when_behind,
+                         bool network)
+    : path_(path), when_behind_(when_behind), network_(network) {
   struct stat st {};
   const bool fifo = ::stat(path.c_str(), &st) == 0 && S_ISFIFO(st.st_mode);
   file_ = fifo ? open_fifo(path) : std::fopen(path.c_str(), "w");
@@ -58,7 +63,9 @@ TraceWriter::TraceWriter(const std::string& path, const std::vector<std::string>
                                          path, std::strerror(errno)));
   fill_.reserve(kBacklogBytes + kRowSlack);
   pending_.reserve(kBacklogBytes + kRowSlack);
-  const auto cols = columns(joint_names);
+  auto cols = columns(joint_names);
+  if (network_)
+    for (const std::string& c : network_columns()) cols.push_back(c);
   for (std::size_t i = 0; i < cols.size(); ++i) {
     fill_ += cols[i];
     fill_ += i + 1 < cols.size() ? ',' : '\n';
@@ -127,8 +134,14 @@ void TraceWriter::write(const control::TickSample& s) {
     else fill_ += ',';  // no feedback from this bus
   }
   // The keypoint counted from 1, as the status line and the summary count it.
-  fmt::format_to(out, ",{:.5f},{:.5f},{},{:.3f},{:.4f},{:.3f},{}\n", s.amp_scale, s.tempo_scale, s.keypoint + 1,
+  fmt::format_to(out, ",{:.5f},{:.5f},{},{:.3f},{:.4f},{:.3f},{}", s.amp_scale, s.tempo_scale, s.keypoint + 1,
                  s.heading_deg, s.flap_hz, s.flap_pp_deg, control::to_string(s.state));
+  if (network_) {
+    fmt::format_to(out, ",{},{}", s.tick, s.write_ns);
+    if (s.sourced.sequence >= 0) fmt::format_to(out, ",{},{}", s.sourced.sequence, s.sourced.arrival_ns);
+    else fill_ += ",,";
+  }
+  fill_ += '\n';
   if (fill_.size() < kFlushBytes || hand_over(false) || fill_.size() < kBacklogBytes) {
     ++rows_;
     return;

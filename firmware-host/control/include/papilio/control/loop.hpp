@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdint>
 #include <initializer_list>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,12 @@ struct LoopParams {
   double bus_rate_window_s = 1.0;
 };
 
+/// A frame of joint angles from outside the loop (a JointSource), as the trace records it.
+struct SourcedFrame {
+  int sequence = -1;            ///< its sequence number as its source sent it; -1: no new frame this tick
+  std::int64_t arrival_ns = 0;  ///< when it arrived (hal::monotonic_ns)
+};
+
 /// Everything one tick did, for telemetry and the trace. Plain data, fixed size.
 struct TickSample {
   std::int64_t tick = 0;
@@ -68,6 +75,21 @@ struct TickSample {
   std::int64_t lateness_ns = 0;       ///< how late the tick woke
   std::int64_t work_ns = 0;           ///< how long the tick's work took, on the real clock (also under --fast)
   std::uint32_t rejoining_buses = 0;  ///< bit b: bus b's joints are homing again to rejoin the flight
+  std::int64_t write_ns = 0;          ///< when the tick handed its frames to the buses (hal::monotonic_ns)
+  SourcedFrame sourced;               ///< the JointSource's frame this tick took (sequence -1: none)
+};
+
+/// Joint angles from outside the loop: the show's "direct" personality (docs/show-control.md).
+/// While running, the joints follow them in place of their own maneuver, through the same guard,
+/// calibration and safety; while no source drives them, they rest at home (a ramp within the
+/// homing limits). Polled once a tick, on the loop's thread: must not block or allocate.
+class JointSource {
+ public:
+  virtual ~JointSource() = default;
+  /// Fills `deg` (one angle per joint, config order) with what the joints follow now and returns
+  /// true; false: nothing drives them (no source yet, or it was lost and asks for rest). `frame`
+  /// gets the frame taken this tick, if a new one came.
+  virtual bool poll(std::span<double> deg, SourcedFrame& frame) = 0;
 };
 
 /// The sculpture the loop drives: borrowed, not owned.
@@ -82,6 +104,7 @@ struct Sculpture {
   hal::DigitalIn* reset_button = nullptr;  ///< optional: a press resets a latched e-stop
   hal::DigitalOut* status_led = nullptr;   ///< optional: the safety state's blink pattern
   std::vector<std::string> bus_names;      ///< the [[bus]] names, for messages (may be empty)
+  JointSource* joint_source = nullptr;     ///< optional: the joints follow it while running
 };
 
 /// Why a bus made the loop stop (ControlLoop::bus_stop()).
@@ -187,6 +210,10 @@ class ControlLoop {
   /// How long a rejoining joint takes to blend from home into the flight.
   double rejoin_blend_s() const { return std::max(p_.homing_min_s, 10.0 * p_.period_s); }
   void advance_joint_maneuver(double dt);
+  /// Asks the joint source for this tick's angles; on losing it, plans the rest ramp home.
+  void poll_joint_source();
+  /// While running with a joint source: joint j's angle from it, or on the rest ramp.
+  double sourced_degrees(std::size_t j) const;
   void command_joints();
   void write_buses();
   void read_feedback();
@@ -235,6 +262,11 @@ class ControlLoop {
     JointRamp ramp;
   };
   std::vector<Rejoin> rejoin_;
+  // The joint source's angles this tick, and the ramp home while nothing drives the joints.
+  std::vector<double> sourced_deg_;
+  bool following_ = false;
+  JointRamp rest_ramp_;
+  std::int64_t rest_start_ns_ = 0;
   std::vector<double> scratch_from_, scratch_v_, scratch_to_;
   std::vector<hal::ServoFrame> frames_;
   std::vector<hal::ServoFeedback> feedback_;

@@ -102,6 +102,29 @@ constexpr std::uint32_t multicast_group(std::uint16_t universe) {
   return (239u << 24) | (255u << 16) | static_cast<std::uint32_t>(universe);
 }
 
+// ---- Sending (papilio as the conductor, sacn_sender.hpp) ----
+
+/// A full data packet (512 slots) and a sync packet, in bytes (tables 4-1 and 4-2).
+inline constexpr std::size_t kDataPacketMax = 638, kSyncPacketSize = 49;
+
+/// The fields of a data packet a source chooses.
+struct DataHeader {
+  Cid cid{};
+  std::string_view source_name;  ///< up to 63 bytes are sent, NUL-terminated (section 6.2.2)
+  std::uint8_t priority = 100;
+  std::uint16_t sync_address = 0;
+  std::uint8_t sequence = 0;
+  bool preview = false, terminated = false, force_sync = false;
+  std::uint16_t universe = 1;
+};
+
+/// Writes a data packet carrying start code 0 and `slots` (at most 512) into `out`, which holds at
+/// least 126 + slots.size() bytes; returns its size. Every field as table 4-1 lays it out.
+std::size_t encode_data(std::span<std::uint8_t> out, const DataHeader& h, std::span<const std::uint8_t> slots);
+/// Writes a universe synchronisation packet (table 4-2) into `out` (at least 49 bytes); returns 49.
+std::size_t encode_sync(std::span<std::uint8_t> out, const Cid& cid, std::uint8_t sequence,
+                        std::uint16_t sync_address);
+
 /// The error's name, for the counters in `papilio status` ("preamble", "universe", ...).
 const char* to_string(Error e);
 

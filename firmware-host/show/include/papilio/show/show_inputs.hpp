@@ -13,6 +13,7 @@
 
 #include "papilio/show/artnet.hpp"
 #include "papilio/show/control_personality.hpp"
+#include "papilio/show/direct_personality.hpp"
 #include "papilio/show/e131.hpp"
 #include "papilio/show/universe_input.hpp"
 
@@ -25,6 +26,12 @@ enum class OnLoss : std::uint8_t {
   rest,  ///< a rest cue, and the speed and tempo back to the config's
 };
 
+/// Which channel map a patch decodes (docs/show-control.md, "Channel map").
+enum class Personality : std::uint8_t {
+  control,  ///< cue, speed, tempo, intensity, e-stop: the console drives the behaviour
+  direct,   ///< 16 bits per joint: the console (or a conductor) drives the joints
+};
+
 /// Where one protocol finds the butterfly.
 struct Patch {
   bool enabled = false;
@@ -33,6 +40,8 @@ struct Patch {
   double loss_timeout_s = e131::kNetworkDataLossTimeoutS;
   OnLoss on_loss = OnLoss::hold;
   std::vector<std::uint32_t> allow;  ///< IPv4 sources taken (host order); empty: any
+  Personality personality = Personality::control;
+  int joints = 0;  ///< direct: the joints it carries, in config order (the app sets it from [[joint]])
 };
 
 /// One OSC argument as the address map needs it: its type tag and, for a number (i, h, f, d), its
@@ -66,6 +75,17 @@ struct ShowState {
   std::uint32_t estop_serial = 0;  ///< one more for each one-shot software e-stop (OSC /papilio/estop)
 };
 
+/// The direct personality's newest frame: what the node's joints follow (docs/show-control.md).
+struct DirectState {
+  bool held = false;               ///< a live source drives the joints
+  DirectLevels levels;             ///< the newest frame applied (kept on a loss)
+  std::uint32_t serial = 0;        ///< one more for each frame applied
+  std::uint8_t sequence = 0;       ///< the newest frame's sequence number, as its source sent it
+  double arrival_s = 0.0;          ///< when it became the node's: its packet's arrival, or its sync packet's
+  std::uint32_t loss_serial = 0;   ///< one more for each loss of the driving source
+  OnLoss on_loss = OnLoss::hold;   ///< what a loss asks for
+};
+
 /// Every packet's fate, for `papilio status` and the run summary.
 struct ShowCounters {
   std::uint64_t received = 0;   ///< datagrams, both protocols
@@ -76,7 +96,9 @@ struct ShowCounters {
   std::array<std::uint64_t, kVerdictCount> verdicts{};  ///< what a patched universe made of them
   std::uint64_t not_allowed = 0;                        ///< from a source off the allow-list
   std::uint64_t other_universe = 0;                     ///< well-formed, for a universe papilio is not patched to
-  std::uint64_t sync = 0;                               ///< E1.31 universe sync and ArtSync (counted; not acted on yet)
+  std::uint64_t sync = 0;                               ///< E1.31 universe sync and ArtSync packets
+  std::uint64_t held_for_sync = 0;                      ///< E1.31 data held until its sync packet (section 6.2.4.1)
+  std::uint64_t synced = 0;                             ///< held data a sync packet released
   std::uint64_t discovery = 0;                          ///< E1.31 universe discovery
   std::uint64_t poll = 0;                               ///< ArtPoll (papilio does not answer: it sends nothing)
   std::uint64_t other_opcode = 0;                       ///< Art-Net packets of other kinds
@@ -104,6 +126,11 @@ class ShowInputs {
   void expire(double now_s);
 
   const ShowState& state() const { return state_; }
+  /// The direct personality's newest frame (a patch with Personality::direct).
+  const DirectState& direct() const { return direct_; }
+  /// The synchronisation address of the newest data packet on the sACN universe (0: none): the
+  /// receiver joins its multicast group, where the sync packets come (section 6.3.3.1).
+  std::uint16_t sync_address() const { return sync_.wanted; }
   const ShowCounters& counters() const { return counters_; }
   /// Datagrams a decoder or the OSC address map refused, and the newest one's protocol ("E1.31",
   /// "Art-Net", "OSC") and rule (to_string of its error), for the receiver's log.
@@ -116,13 +143,35 @@ class ShowInputs {
     Patch patch;
     UniverseInput universe;
   };
+  // E1.31 universe synchronisation (section 11) on the sACN universe: the sync stream last seen,
+  // and a frame held for it.
+  struct Sync {
+    std::uint16_t wanted = 0;   // the newest data packet's synchronisation address
+    std::uint16_t address = 0;  // the address of the sync packets coming from the holder (0: none yet)
+    SourceId source{};
+    double last_s = 0.0;  // the newest such sync packet's arrival
+    bool synchronised = false;  // a frame was released by a sync: section 11.1's synchronised state
+    bool pending = false;       // an accepted frame waits for its sync packet
+    std::uint16_t pending_address = 0;
+    bool pending_force = false;  // its Force_Synchronization bit
+    std::uint8_t pending_sequence = 0;
+  };
   bool allowed(const Patch& p, std::uint32_t ip);
   void new_cue(Cue c, std::uint8_t arg);
-  void offer(Port& port, const Offer& o, double now_s);
+  /// Offers a packet to the port's universe; true when it was accepted.
+  bool offer(Port& port, const Offer& o, double now_s);
+  /// The port's universe's levels become the personality's: its cue and faders, or its joints.
+  void apply(Port& port, std::uint8_t sequence, double now_s);
+  /// An accepted E1.31 data packet: acted on now, or held for its sync packet (section 11).
+  void synchronise(const e131::Data& d, const SourceId& source, double now_s);
+  void on_e131_sync(const e131::Packet& p, double now_s);
+  bool sync_active(std::uint16_t address, const SourceId& source, double now_s) const;
   void lost(const Port& port);
 
   Port sacn_, artnet_;
   ShowState state_;
+  DirectState direct_;
+  Sync sync_;
   ShowCounters counters_;
   void refused(const char* protocol, const char* rule);
   std::uint64_t refusals_ = 0;

@@ -41,6 +41,9 @@ class ShowReceiver {
   void stop();
   /// The loop's side: copies out the newest snapshot when one came since the last take().
   bool take(ShowSnapshot& out) { return mailbox_.take(out); }
+  /// The loop's joints' side (the direct personality): copies out the newest frame, or the news
+  /// of its loss, when one came since the last take_direct(). Wait-free.
+  bool take_direct(DirectState& out) { return direct_mailbox_.take(out); }
   /// One line for the run's banner: what listens where.
   const std::string& banner() const { return banner_; }
 
@@ -51,6 +54,9 @@ class ShowReceiver {
     Proto proto;
   };
   void open_input(const InputSettings& in, Proto proto, const char* section);
+  /// Joins the multicast group of the sync address the sACN source names (section 6.3.3.1: its
+  /// sync packets go there), once; on the receiver's thread.
+  void join_sync_group(std::uint16_t address);
   void run();
   /// Logs (rate-limited) the rule the datagram from `ip` just broke.
   void log_refusal(std::uint32_t ip, std::int64_t now_ns);
@@ -63,6 +69,12 @@ class ShowReceiver {
   std::thread thread_;
   std::atomic<bool> stopping_{false};
   hal::LatestMailbox<ShowSnapshot> mailbox_;
+  hal::LatestMailbox<DirectState> direct_mailbox_;
+  // The sACN universe's group is joined at start; a sync address's group when a source names it.
+  std::uint32_t sacn_iface_ = 0;
+  std::uint16_t sacn_port_ = 0, sacn_universe_ = 0;
+  bool sacn_multicast_ = false;
+  std::uint16_t sync_group_ = 0;  // the sync address whose group is joined (0: none beyond the universe's)
   std::int64_t accepted_ns_ = 0;  // the thread's own
   // The log of refused datagrams: one line every two seconds at most, so a console sending garbage
   // 40 times a second does not fill the journal (the counters have every one).

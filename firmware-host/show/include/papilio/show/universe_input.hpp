@@ -51,6 +51,8 @@ class UniverseInput {
 
   /// A source holds the universe.
   bool held() const { return held_; }
+  /// The source that holds it (meaningful while held()).
+  const SourceId& holder() const { return holder_; }
   /// The last accepted packet's slots (512, zero past what it carried).
   std::span<const std::uint8_t> levels() const { return levels_; }
 

@@ -37,8 +37,10 @@ class TraceWriter {
 
   /// Opens `path` and writes the header for these joints. Throws std::runtime_error naming the
   /// file on failure.
+  /// `network`: the run sends or takes joint frames over the show network (a direct personality or
+  /// [sacn_out]), and the rows end with the network columns (network_columns()).
   TraceWriter(const std::string& path, const std::vector<std::string>& joint_names,
-              WhenBehind when_behind = WhenBehind::wait);
+              WhenBehind when_behind = WhenBehind::wait, bool network = false);
   ~TraceWriter();
   TraceWriter(const TraceWriter&) = delete;
   TraceWriter& operator=(const TraceWriter&) = delete;
@@ -46,6 +48,11 @@ class TraceWriter {
   /// The header columns, in order: the contract's sixteen, then <joint>_cmd_deg and
   /// <joint>_fb_deg per joint, then limit_amp_scale and limit_tempo_scale, then extras.
   static std::vector<std::string> columns(const std::vector<std::string>& joint_names);
+  /// The columns after those of a run on the show network (docs/show-control.md, "The trace"):
+  /// tick (counted from 1; a conductor's frame carries it mod 256 as its sequence), write_ns (the
+  /// buses' write, CLOCK_MONOTONIC), direct_seq and direct_arrival_ns (the direct frame this tick
+  /// took, empty on a tick that took none).
+  static std::vector<std::string> network_columns();
 
   /// Appends one row (from one thread only: telemetry's).
   void write(const control::TickSample& sample);
@@ -67,6 +74,7 @@ class TraceWriter {
   std::string path_;
   std::FILE* file_ = nullptr;
   WhenBehind when_behind_;
+  bool network_ = false;
   std::string fill_;  ///< telemetry's: rows being formatted
   long rows_ = 0, dropped_ = 0;
 

@@ -1,0 +1,82 @@
+#include "papilio/app/run/show_network.hpp"
+
+#include <systemd/sd-id128.h>
+
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+#include "papilio/show/direct_personality.hpp"
+
+namespace papilio::app {
+
+DirectJoints::DirectJoints(show::ShowReceiver& receiver, const std::vector<control::JointSpec>& joints)
+    : receiver_(receiver), deg_(joints.size(), 0.0) {
+  for (const control::JointSpec& j : joints) {
+    min_deg_.push_back(j.min_deg);
+    max_deg_.push_back(j.max_deg);
+  }
+}
+
+bool DirectJoints::poll(std::span<double> deg, control::SourcedFrame& frame) {
+  if (receiver_.take_direct(state_)) {
+    if (state_.serial != serial_) {
+      superseded_ += state_.serial - serial_ - 1;  // frames the mailbox replaced before this tick
+      serial_ = state_.serial;
+      ++frames_;
+      have_frame_ = true;
+      for (std::size_t j = 0; j < deg_.size(); ++j)
+        deg_[j] = j < static_cast<std::size_t>(state_.levels.joints)
+                      ? show::direct_degrees(state_.levels.value[j], min_deg_[j], max_deg_[j])
+                      : 0.5 * (min_deg_[j] + max_deg_[j]);
+      frame.sequence = state_.sequence;
+      frame.arrival_ns = std::llround(state_.arrival_s * 1e9);
+    }
+    if (state_.loss_serial != loss_serial_) {
+      losses_ += state_.loss_serial - loss_serial_;
+      loss_serial_ = state_.loss_serial;
+    }
+  }
+  // Lost with on_loss = "rest", or never driven: nothing to follow, the loop ramps them home.
+  if (!have_frame_ || (!state_.held && state_.on_loss == show::OnLoss::rest)) return false;
+  std::copy(deg_.begin(), deg_.end(), deg.begin());
+  return true;
+}
+
+void DirectJoints::on_tick(const control::TickSample& sample) {
+  if (sample.sourced.sequence >= 0) to_write_.record(sample.write_ns - sample.sourced.arrival_ns);
+}
+
+Conductor::Conductor(show::SacnSender& sender, const std::vector<control::JointSpec>& joints) : sender_(sender) {
+  for (const control::JointSpec& j : joints) {
+    min_deg_.push_back(j.min_deg);
+    max_deg_.push_back(j.max_deg);
+  }
+  frame_.butterflies = 1;  // today one butterfly a run; a flock fills more, on the next universes
+  frame_.joints = static_cast<int>(std::min<std::size_t>(joints.size(), show::kMaxDirectJoints));
+}
+
+void Conductor::on_tick(const control::TickSample& sample) {
+  for (int j = 0; j < frame_.joints; ++j) {
+    const auto k = static_cast<std::size_t>(j);
+    frame_.value[0][k] = show::direct_value(sample.cmd_deg[k], min_deg_[k], max_deg_[k]);
+  }
+  frame_.sequence = static_cast<std::uint8_t>(sample.tick & 0xff);
+  sender_.publish(frame_);
+}
+
+show::e131::Cid conductor_cid(const show::SacnOutSettings& s) {
+  if (s.has_cid) return s.cid;
+  // papilio's application id: with the machine's id it gives the board's own CID, the same at every
+  // start (E1.31 section 5.6: a CID stays with the component), and no file to keep.
+  constexpr sd_id128_t kApp = SD_ID128_MAKE(6e, 2a, 41, 9c, 0d, 57, 4b, 3e, 9f, 11, 8c, 52, e4, 70, a3, 1d);
+  sd_id128_t id{};
+  if (const int r = sd_id128_get_machine_app_specific(kApp, &id); r < 0)
+    throw std::runtime_error(std::string("[sacn_out] this machine has no id to derive the CID from (/etc/machine-id: ") +
+                             std::strerror(-r) + "). Fix: set cid = \"...\" in [sacn_out], e.g. the output of uuidgen");
+  show::e131::Cid cid{};
+  std::memcpy(cid.data(), id.bytes, cid.size());
+  return cid;
+}
+
+}  // namespace papilio::app
