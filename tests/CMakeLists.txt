@@ -72,6 +72,7 @@ set_tests_properties(ControlLoopProperty PROPERTIES TIMEOUT 900)
 add_executable(show_tests
   unit/show/artnet_test.cpp
   unit/show/control_personality_test.cpp
+  unit/show/direct_test.cpp
   unit/show/e131_test.cpp
   unit/show/osc_test.cpp
   unit/show/show_settings_test.cpp

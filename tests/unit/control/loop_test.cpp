@@ -67,13 +67,15 @@ struct Rig {
     Rig& rig_;
   } driver{*this};
 
-  explicit Rig(app::Settings settings) : s(std::move(settings)) {
+  explicit Rig(app::Settings settings, JointSource* source = nullptr) : s(std::move(settings)) {
     period_ns = std::llround(s.period_s() * 1e9);
     world = std::make_unique<app::Hardware>(s, true);
     model = std::make_unique<flight::FlightModel>(s.flight);
     model->set_manual_speed(s.manual_speed);
     model->set_tempo(s.tempo);
-    loop = std::make_unique<ControlLoop>(world->sculpture(*model), s.safety, s.limiter);
+    Sculpture sculpture = world->sculpture(*model);
+    sculpture.joint_source = source;
+    loop = std::make_unique<ControlLoop>(std::move(sculpture), s.safety, s.limiter);
   }
 
   bool start() {
@@ -617,6 +619,93 @@ TEST(ControlLoop, EstopCutsPowerAtTheNextTickAndNothingMovesUntilReset) {
   EXPECT_TRUE(check.saw(SafetyState::estop, SafetyState::homing));
   check.expect_clean("e-stop and resume");
   for (std::size_t j = 0; j < n; ++j) EXPECT_LT(check.rms_error(j), 10.0) << rig->s.joints[j].name;
+}
+
+// A show's direct personality, as the loop sees it: angles to follow, or nothing.
+class FakeJointSource final : public JointSource {
+ public:
+  bool poll(std::span<double> deg, SourcedFrame& frame) override {
+    ++polls;
+    if (!follow) return false;
+    for (std::size_t j = 0; j < deg.size(); ++j) deg[j] = want(j);
+    frame.sequence = sequence;
+    frame.arrival_ns = 42;
+    return true;
+  }
+  std::function<double(std::size_t)> want;
+  bool follow = true;
+  int sequence = 7;
+  int polls = 0;
+};
+
+TEST(ControlLoop, AJointSourceDrivesTheJointsWithinTheirLimitsAndLettingGoSendsThemHome) {
+  FakeJointSource source;
+  auto rig = std::make_unique<Rig>(default_settings(true), &source);
+  const std::vector<JointSpec>& joints = rig->s.joints;
+  const std::size_t n = joints.size();
+  double t = 0.0;
+  // A slow sway about each joint's centre, a quarter of its travel: well within its limits.
+  source.want = [&](std::size_t j) {
+    const JointSpec& js = joints[j];
+    return 0.5 * (js.min_deg + js.max_deg) + 0.25 * (js.max_deg - js.min_deg) * std::sin(2 * M_PI * 0.3 * t);
+  };
+  ASSERT_TRUE(rig->start());
+  ASSERT_TRUE(rig->run_until([](const TickSample& x) { return x.state == SafetyState::running; }, 3000));
+  EXPECT_EQ(source.polls, 1) << "asked only while running, once a tick";
+  // Every tick within each joint's position, velocity and acceleration limits.
+  std::vector<double> prev(n), prev_v(n, 0.0);
+  for (std::size_t j = 0; j < n; ++j) prev[j] = rig->loop->sample().cmd_deg[j];
+  const double T = rig->s.period_s();
+  long bad = 0;
+  bool first = true;  // the velocity before it (homing's last) is not known here: no acceleration then
+  const auto tick = [&](int ticks) {
+    for (int k = 0; k < ticks; ++k) {
+      t += T;
+      ASSERT_TRUE(rig->run(1));
+      const TickSample& x = rig->loop->sample();
+      for (std::size_t j = 0; j < n; ++j) {
+        const JointSpec& js = joints[j];
+        const double v = (x.cmd_deg[j] - prev[j]) / T;
+        if (x.cmd_deg[j] < js.min_deg - 1e-9 || x.cmd_deg[j] > js.max_deg + 1e-9 ||
+            std::abs(v) > js.max_velocity_dps * (1 + 1e-9) + 1e-9 ||
+            (!first && std::abs(v - prev_v[j]) / T > js.max_accel_dps2 * (1 + 1e-6) + 1e-6)) {
+          ++bad;
+          ADD_FAILURE() << js.name << " at t " << t << ": " << x.cmd_deg[j] << " v " << v << " a " << (v - prev_v[j]) / T;
+        }
+        prev[j] = x.cmd_deg[j];
+        prev_v[j] = v;
+      }
+      first = false;
+    }
+  };
+  tick(300);
+  const TickSample& x = rig->loop->sample();
+  EXPECT_EQ(x.state, SafetyState::running);
+  EXPECT_EQ(x.sourced.sequence, 7);
+  EXPECT_EQ(x.sourced.arrival_ns, 42);
+  // After the first guarded catch-up from home, the joints are where the source says (the guard
+  // lets a slow sway through untouched).
+  for (std::size_t j = 0; j < n; ++j) EXPECT_NEAR(x.cmd_deg[j], source.want(j), 1e-9) << joints[j].name;
+  // A source asking past a joint's travel gets its end, at the joint's velocity limit.
+  source.want = [&](std::size_t j) { return joints[j].max_deg + 50.0; };
+  tick(300);
+  for (std::size_t j = 0; j < n; ++j) EXPECT_NEAR(rig->loop->sample().cmd_deg[j], joints[j].max_deg, 1e-9);
+  EXPECT_GT(rig->loop->guard_clips(), 0);
+  // Nothing drives them any more: home, along the rest ramp within the homing limits.
+  source.follow = false;
+  tick(400);
+  for (std::size_t j = 0; j < n; ++j) EXPECT_NEAR(rig->loop->sample().cmd_deg[j], rig->home(j), 1e-9) << joints[j].name;
+  EXPECT_EQ(rig->loop->sample().sourced.sequence, -1);
+  EXPECT_EQ(bad, 0) << "ticks past a position, velocity or acceleration limit";
+  // The e-stop wins over the source, as over the flight.
+  source.follow = true;
+  rig->loop->request_estop();
+  ASSERT_TRUE(rig->run(1));
+  EXPECT_EQ(rig->loop->sample().state, SafetyState::estop);
+  EXPECT_FALSE(rig->relay().asserted());
+  const int polls = source.polls;
+  rig->run(50);
+  EXPECT_EQ(source.polls, polls) << "not asked outside running";
 }
 
 TEST(ControlLoop, EstopRequestedFromSoftwareLatchesToo) {
