@@ -84,7 +84,8 @@ gtest_discover_tests(show_tests DISCOVERY_TIMEOUT 60)
 # The show-control inputs against OLA (olad with its E1.31 or Art-Net plugin, ola_streaming_client
 # as the console), each test in a network namespace of its own; against liblo's oscsend; and
 # ShowReceiver's sockets and thread over loopback.
-add_executable(show_interop_tests integration/show/show_ola_test.cpp integration/show/show_receiver_test.cpp)
+add_executable(show_interop_tests integration/show/show_ola_test.cpp integration/show/show_receiver_test.cpp
+  integration/show/sacn_sender_test.cpp)
 target_link_libraries(show_interop_tests PRIVATE papilio_app GTest::gtest_main)
 target_compile_definitions(show_interop_tests PRIVATE
   PAPILIO_BINARY="$<TARGET_FILE:papilio>"
