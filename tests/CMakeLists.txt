@@ -93,6 +93,17 @@ target_compile_definitions(show_interop_tests PRIVATE
 add_dependencies(show_interop_tests papilio)
 gtest_discover_tests(show_interop_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
+# Two hosts: a conductor and a node `papilio run`, each in a network namespace of its own, joined by
+# a veth pair; their traces give the skew. Real time: label native-timing, run by the release
+# preset only (CMakePresets.json says why).
+add_executable(show_two_hosts_tests integration/show/show_two_hosts_test.cpp)
+target_link_libraries(show_two_hosts_tests PRIVATE papilio_app GTest::gtest_main)
+target_compile_definitions(show_two_hosts_tests PRIVATE
+  PAPILIO_BINARY="$<TARGET_FILE:papilio>"
+  PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(show_two_hosts_tests papilio)
+gtest_discover_tests(show_two_hosts_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 LABELS native-timing)
+
 # Counts heap allocations in the steady-state tick (its own binary: it replaces operator new).
 add_executable(alloc_tests alloc/alloc_test.cpp)
 target_link_libraries(alloc_tests PRIVATE papilio_app papilio_control papilio_sim GTest::gtest_main)

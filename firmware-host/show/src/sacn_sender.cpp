@@ -135,6 +135,13 @@ void SacnSender::run() {
     sent_any_ = true;
     frames_.fetch_add(1, std::memory_order_relaxed);
   }
+  // The last tick's frame, if it came after the last wake the thread saw: the run's last word.
+  if (mailbox_.take(f)) {
+    send_frame(f, false);
+    last_ = f;
+    sent_any_ = true;
+    frames_.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 }  // namespace papilio::show

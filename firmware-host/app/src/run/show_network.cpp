@@ -19,26 +19,34 @@ DirectJoints::DirectJoints(show::ShowReceiver& receiver, const std::vector<contr
 }
 
 bool DirectJoints::poll(std::span<double> deg, control::SourcedFrame& frame) {
+  bool fresh = false;
   if (receiver_.take_direct(state_)) {
     if (state_.serial != serial_) {
       superseded_ += state_.serial - serial_ - 1;  // frames the mailbox replaced before this tick
       serial_ = state_.serial;
-      ++frames_;
+      fresh = true;
       have_frame_ = true;
       for (std::size_t j = 0; j < deg_.size(); ++j)
         deg_[j] = j < static_cast<std::size_t>(state_.levels.joints)
                       ? show::direct_degrees(state_.levels.value[j], min_deg_[j], max_deg_[j])
                       : 0.5 * (min_deg_[j] + max_deg_[j]);
-      frame.sequence = state_.sequence;
-      frame.arrival_ns = std::llround(state_.arrival_s * 1e9);
     }
     if (state_.loss_serial != loss_serial_) {
       losses_ += state_.loss_serial - loss_serial_;
       loss_serial_ = state_.loss_serial;
     }
   }
-  // Lost with on_loss = "rest", or never driven: nothing to follow, the loop ramps them home.
-  if (!have_frame_ || (!state_.held && state_.on_loss == show::OnLoss::rest)) return false;
+  // Lost with on_loss = "rest", or never driven: nothing to follow, the loop ramps them home (a
+  // frame that came with the loss is not followed either).
+  if (!have_frame_ || (!state_.held && state_.on_loss == show::OnLoss::rest)) {
+    if (fresh) ++superseded_;
+    return false;
+  }
+  if (fresh) {
+    ++frames_;
+    frame.sequence = state_.sequence;
+    frame.arrival_ns = std::llround(state_.arrival_s * 1e9);
+  }
   std::copy(deg_.begin(), deg_.end(), deg.begin());
   return true;
 }

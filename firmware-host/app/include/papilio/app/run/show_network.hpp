@@ -25,7 +25,8 @@ class DirectJoints final : public control::JointSource, public control::TickObse
   /// After each tick: the frame's time from its arrival to the buses' write.
   void on_tick(const control::TickSample& sample) override;
 
-  /// Frames the joints took, and frames a newer one replaced before a tick took them.
+  /// Frames the joints followed, and frames they did not: replaced by a newer one before a tick
+  /// took them (or while the joints were not flying: homing, the stop), or lost with their source.
   std::uint64_t frames() const { return frames_; }
   std::uint64_t superseded() const { return superseded_; }
   std::uint64_t losses() const { return losses_; }
