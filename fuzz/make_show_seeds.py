@@ -15,11 +15,11 @@ def e131_root(body_after_cid: bytes, vector: int, cid: bytes) -> bytes:
     return struct.pack(">HH", 0x0010, 0) + b"ASC-E1.17\0\0\0" + struct.pack(">H", 0x7000 | (len(tail) + 2)) + tail
 
 
-def e131_data(universe=1, slots=b"\0" * 512, priority=100, sequence=0, options=0, start_code=0):
+def e131_data(universe=1, slots=b"\0" * 512, priority=100, sequence=0, options=0, start_code=0, sync_address=0):
     dmp_tail = bytes([0x02, 0xA1]) + struct.pack(">HHH", 0, 1, len(slots) + 1) + bytes([start_code]) + slots
     dmp = struct.pack(">H", 0x7000 | (len(dmp_tail) + 2)) + dmp_tail
     name = b"papilio seed".ljust(64, b"\0")
-    framing_tail = struct.pack(">I", 2) + name + struct.pack(">BHBBH", priority, 0, sequence, options, universe) + dmp
+    framing_tail = struct.pack(">I", 2) + name + struct.pack(">BHBBH", priority, sync_address, sequence, options, universe) + dmp
     framing = struct.pack(">H", 0x7000 | (len(framing_tail) + 2)) + framing_tail
     return e131_root(framing, 4, bytes([0xC1] * 16))
 
@@ -88,6 +88,11 @@ def main(out: Path):
         e / "data-start-code-dd.bin": e131_data(start_code=0xDD),
         e / "data-universe-63999.bin": e131_data(universe=63999, priority=200),
         e / "sync.bin": e131_sync(),
+        # The direct personality's joints (two slots each, coarse then fine), synchronised on
+        # universe 1 (section 6.2.4), and forcing it (options bit 5).
+        e / "data-direct-synced.bin": e131_data(slots=bytes([0x80, 0x00, 0x70, 0x10] * 5), sync_address=1),
+        e / "data-direct-force-sync.bin": e131_data(slots=bytes([0xFF, 0xFF, 0x00, 0x01] * 5), sync_address=1,
+                                                   options=0x20, sequence=4),
         e / "discovery.bin": e131_discovery(),
         a / "dmx-full-universe.bin": artnet_dmx(),
         a / "dmx-flee-sequenced.bin": artnet_dmx(slots=control(35, 200), sequence=1),

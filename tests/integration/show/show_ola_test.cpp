@@ -16,6 +16,9 @@
 
 #include <cstdio>
 
+#include "../../support/trace.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/show/direct_personality.hpp"
 #include "../../support/udp.hpp"
 #include "../modbus/modbus_support.hpp"
 
@@ -66,8 +69,10 @@ void write_ola_config(const std::filesystem::path& dir, const std::string& plugi
   sh(fmt::format("chown -R {}:{} '{}'", kNobody, kNobody, dir.string()));
 }
 
-// olad as nobody, up once its device for `plugin_name` is listed; patched to `universe`.
-std::unique_ptr<Child> start_olad(const std::filesystem::path& dir, const std::string& plugin_name, int universe) {
+// olad as nobody, up once its device for `plugin_name` is listed; its port 0 patched to
+// `universe`, its output port (a console's) or with `input` its input port (a monitor's).
+std::unique_ptr<Child> start_olad(const std::filesystem::path& dir, const std::string& plugin_name, int universe,
+                                  bool input = false) {
   auto olad =
       std::make_unique<Child>(std::vector<std::string>{"/usr/bin/setpriv", fmt::format("--reuid={}", kNobody),
                                                        fmt::format("--regid={}", kNobody), "--clear-groups",
@@ -85,8 +90,8 @@ std::unique_ptr<Child> start_olad(const std::filesystem::path& dir, const std::s
     std::this_thread::sleep_for(100ms);
   }
   EXPECT_NE(info.find(plugin_name), std::string::npos) << "olad did not list its device: " << info << olad->err();
-  // Device 1 is the only plugin's; its output port 0 goes to the universe.
-  EXPECT_EQ(sh(fmt::format("ola_patch -d 1 -p 0 -u {} >/dev/null", universe)), 0);
+  // Device 1 is the only plugin's; its port 0 goes to the universe.
+  EXPECT_EQ(sh(fmt::format("ola_patch -d 1 -p 0{} -u {} >/dev/null", input ? " -i" : "", universe)), 0);
   return olad;
 }
 
@@ -240,6 +245,82 @@ TEST(ShowOla, ASourceOffTheAllowListIsCountedAndNeverHeard) {
   EXPECT_EQ(counter(out, "accepted"), 0);
   EXPECT_EQ(counter(out, "software e-stops"), 0);
   EXPECT_EQ(out.find("ended e-stop"), std::string::npos);
+}
+
+// papilio as the conductor, read back through a third party: olad's E1.31 plugin takes the
+// conductor's multicast universe on an input port, and ola_recorder records what olad made of it.
+// Every frame OLA recorded is one the conductor's trace shows it sent (its joints' commands in the
+// direct personality, two slots a joint, coarse then fine), in the conductor's order.
+TEST(ShowOla, OlaReadsTheConductorsSacnOut) {
+  std::string why;
+  if (!own_network(why)) GTEST_SKIP() << why;
+  TempDir dir;
+  const auto ola = dir / "ola";
+  std::filesystem::create_directory(ola);
+  write_ola_config(ola, "e131",
+                   fmt::format("enabled = true\nip = {}\ninput_ports = 1\noutput_ports = 0\nuse_rev2 = false\n"
+                               "prepend_hostname = false\nignore_preview = true\ndraft_discovery = false\n",
+                               kIface));
+  auto olad = start_olad(ola, "E1.31", 5, true);
+  const auto cfg = show_config(dir.path(), fmt::format("[sacn_out]\ninterface = \"{}\"\nuniverse = 5\n"
+                                                       "source_name = \"papilio under test\"\n",
+                                                       kIface));
+  const auto rec = dir / "show.rec", trace = dir / "conductor.csv";
+    Child recorder({"/usr/bin/ola_recorder", "-r", rec.string(), "-u", "5"}, dir.path(), "recorder");
+  ASSERT_FALSE(recorder.wait_for_output("Recording", 10s).empty()) << recorder.out() << recorder.err();
+  Child run({kBin, "run", "--config", cfg.string(), "--duration", "3", "--trace", trace.string(), "-q"}, dir.path(),
+            "run");
+  ASSERT_TRUE(run.wait_exit(30s));
+  std::this_thread::sleep_for(200ms);  // the last packets through olad
+  recorder.signal(SIGINT);             // as its "hit Control-C to end" asks: it saves the show then
+  ASSERT_TRUE(recorder.wait_exit(10s));
+  const std::string out = run.out();
+  SCOPED_TRACE(out + run.err() + recorder.out() + recorder.err());
+  ASSERT_EQ(run.exit_code(), 0);
+  EXPECT_NE(out.find("sACN out from 10.77.0.1 to 239.255.0.5:5568"), std::string::npos);
+  // The conductor's frames, as the slots it sent: each tick's commands through the personality.
+  const app::Settings settings = app::load_settings(cfg.string());
+  const Trace t = load_trace(trace);
+  std::vector<std::vector<int>> sent;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    std::vector<int> v;
+    for (const auto& j : settings.joints)
+      v.push_back(show::direct_value(t.num(r, j.name + "_cmd_deg"), j.min_deg, j.max_deg));
+    sent.push_back(v);
+  }
+  // The trace's four decimals of a degree can round a value by one step of the 16 bits.
+  const auto same = [](const std::vector<int>& a, const std::vector<int>& b) {
+    if (a.size() != b.size()) return false;
+    for (std::size_t i = 0; i < a.size(); ++i)
+      if (std::abs(a[i] - b[i]) > 1) return false;
+    return true;
+  };
+  // ola_recorder's show file: "OLA Show", then a line "<universe> <slot levels>" a frame, each
+  // followed by the milliseconds to the next.
+  std::istringstream in(read_file(rec));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "OLA Show");
+  std::size_t at = 0, frames = 0, unmatched = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("5 ", 0) != 0) continue;  // a delay
+    ++frames;
+    std::vector<int> slots, got;
+    std::stringstream ss(line.substr(2));
+    for (std::string cell; std::getline(ss, cell, ',');) slots.push_back(std::stoi(cell));
+    for (std::size_t i = 0; i + 1 < slots.size(); i += 2) got.push_back(slots[i] * 256 + slots[i + 1]);
+    const auto it = std::find_if(sent.begin() + static_cast<long>(at), sent.end(),
+                                 [&](const std::vector<int>& v) { return same(v, got); });
+    if (it == sent.end()) {
+      ++unmatched;
+      continue;
+    }
+    at = static_cast<std::size_t>(it - sent.begin());
+  }
+  EXPECT_EQ(unmatched, 0u) << "frames OLA recorded that the conductor did not send, or out of order";
+  // OLA records each update it takes: hundreds in 3 s at 100 Hz (fewer where the machine, or
+  // qemu-user, keeps the sender from a tick's frame).
+  EXPECT_GT(frames, 50u);
 }
 
 }  // namespace
