@@ -128,7 +128,10 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   EXPECT_NE(cout.find("sACN out from 10.78.0.1 to 239.255.0.1:5568"), std::string::npos);
   EXPECT_EQ(counter(cout, "send errors"), 0);
   EXPECT_EQ(counter(nout, "malformed"), 0);
-  EXPECT_GT(counter(nout, "sync"), 100);  // the conductor synchronises its universes (section 11)
+  // The conductor synchronises its universe (section 11): after its first sync packet, each frame
+  // waits at the node for its sync packet.
+  EXPECT_GT(counter(nout, "sync"), 100);
+  EXPECT_GT(counter(nout, "synced"), 100);
   EXPECT_EQ(counter(nout, "losses"), 1);  // its Stream_Terminated at the end (section 6.2.6)
 
   const Trace c = load_trace(conductor_trace), n = load_trace(node_trace);
