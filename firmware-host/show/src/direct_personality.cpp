@@ -6,7 +6,9 @@
 namespace papilio::show {
 
 DirectLevels decode_direct(std::span<const std::uint8_t> slots, int start_address, int joints) {
-  const auto at = [&](long i) -> unsigned { return i >= 0 && static_cast<std::size_t>(i) < slots.size() ? slots[static_cast<std::size_t>(i)] : 0u; };
+  const auto at = [&](long i) -> unsigned {
+    return i >= 0 && static_cast<std::size_t>(i) < slots.size() ? slots[static_cast<std::size_t>(i)] : 0u;
+  };
   DirectLevels d;
   d.joints = std::clamp(joints, 0, kMaxDirectJoints);
   for (int j = 0; j < d.joints; ++j) {
@@ -32,7 +34,8 @@ std::uint16_t direct_value(double deg, double min_deg, double max_deg) {
 
 void encode_direct(std::span<std::uint8_t> slots, int start_address, std::span<const std::uint16_t> values) {
   const auto put = [&](long i, unsigned v) {
-    if (i >= 0 && static_cast<std::size_t>(i) < slots.size()) slots[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v);
+    if (i >= 0 && static_cast<std::size_t>(i) < slots.size())
+      slots[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v);
   };
   for (std::size_t j = 0; j < values.size(); ++j) {
     const long coarse = static_cast<long>(start_address) - 1 + DirectSlots::per_joint * static_cast<long>(j);

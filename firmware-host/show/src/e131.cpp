@@ -134,7 +134,9 @@ void put32(std::span<std::uint8_t> d, std::size_t at, std::uint32_t v) {
   put16(d, at + 2, v & 0xffff);
 }
 // Flags 0x7 and the PDU's length from `at` to the packet's end (section 5.4).
-void put_flags_length(std::span<std::uint8_t> d, std::size_t at, std::size_t end) { put16(d, at, 0x7000u | (end - at)); }
+void put_flags_length(std::span<std::uint8_t> d, std::size_t at, std::size_t end) {
+  put16(d, at, 0x7000u | (end - at));
+}
 
 // The root layer (section 5) through the CID, for a packet of `size` bytes.
 void put_root(std::span<std::uint8_t> d, std::size_t size, std::uint32_t vector, const Cid& cid) {

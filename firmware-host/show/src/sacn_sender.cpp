@@ -113,9 +113,12 @@ void SacnSender::send_frame(const ConductorFrame& f, bool terminated) {
   const std::size_t used = static_cast<std::size_t>(s_.address - 1 + DirectSlots::footprint(joints));
   for (int b = 0; b < std::clamp(f.butterflies, 0, ConductorFrame::kMaxButterflies); ++b) {
     slots_.fill(0);
-    encode_direct(slots_, s_.address, std::span(f.value[static_cast<std::size_t>(b)].data(), static_cast<std::size_t>(joints)));
+    encode_direct(slots_, s_.address,
+                  std::span(f.value[static_cast<std::size_t>(b)].data(), static_cast<std::size_t>(joints)));
     h.universe = conductor_universe(s_, b);
-    send(std::span(packet_.data(), e131::encode_data(packet_, h, std::span(slots_.data(), std::min<std::size_t>(used, 512)))), h.universe);
+    send(std::span(packet_.data(),
+                   e131::encode_data(packet_, h, std::span(slots_.data(), std::min<std::size_t>(used, 512)))),
+         h.universe);
   }
   if (terminated || s_.sync_universe == 0) return;
   // Section 11: after every universe of the tick, the sync packet that releases them together, on

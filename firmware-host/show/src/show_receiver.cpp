@@ -178,8 +178,8 @@ void ShowReceiver::join_sync_group(std::uint16_t address) {
 
 void ShowReceiver::log_refusal(std::uint32_t ip, std::int64_t now_ns) {
   if (auto line = warnings_.admit(Refusal::any, now_ns,
-                                  std::string("papilio run: show input: dropped a packet from ") + format_ipv4(ip) + ": " +
-                                      inputs_.last_refusal_protocol() + ", " + inputs_.last_refusal_rule() +
+                                  std::string("papilio run: show input: dropped a packet from ") + format_ipv4(ip) +
+                                      ": " + inputs_.last_refusal_protocol() + ", " + inputs_.last_refusal_rule() +
                                       " (docs/show-control.md, \"What papilio drops, and counts\")"))
     spdlog::warn("{}", *line);
 }

@@ -58,8 +58,8 @@ void read_common(configfile::ConfigSection& c, InputSettings& in, std::uint16_t 
   in.patch.personality = personality == "direct" ? Personality::direct : Personality::control;
   // The control personality's five slots must fit in the universe's 512; the direct one's two a
   // joint are checked once the joints are known (fit_direct).
-  in.patch.address = static_cast<int>(
-      c.get_int("address", 1, 1, in.patch.personality == Personality::control ? 512 - 4 : 512 - 1));
+  in.patch.address =
+      static_cast<int>(c.get_int("address", 1, 1, in.patch.personality == Personality::control ? 512 - 4 : 512 - 1));
   in.patch.loss_timeout_s = c.get_double("loss_timeout_s", e131::kNetworkDataLossTimeoutS, 0.1, 60.0, "s");
   in.patch.on_loss = c.get_choice("on_loss", "hold", {"hold", "rest"}) == "rest" ? OnLoss::rest : OnLoss::hold;
 }
@@ -80,8 +80,8 @@ std::vector<std::string> describe(const ShowSettings& s) {
     const int footprint = direct ? DirectSlots::footprint(p.joints) : ControlSlots::footprint;
     out.push_back(std::string(what) + " universe " + std::to_string(p.universe) + ", slots " +
                   std::to_string(p.address) + ".." + std::to_string(p.address + footprint - 1) +
-                  (direct ? " (direct: " + std::to_string(p.joints) + " joints)" : std::string(" (control)")) + ", on " + in.interface + ":" + std::to_string(in.port) + extra + ", " + sources(p) + "; " +
-                  loss);
+                  (direct ? " (direct: " + std::to_string(p.joints) + " joints)" : std::string(" (control)")) +
+                  ", on " + in.interface + ":" + std::to_string(in.port) + extra + ", " + sources(p) + "; " + loss);
   };
   if (s.sacn.patch.enabled) {
     const std::uint32_t g = e131::multicast_group(s.sacn.patch.universe);
@@ -115,7 +115,10 @@ bool parse_uuid(const std::string& text, e131::Cid& out) {
       continue;
     }
     const char ch = text[i];
-    const int v = ch >= '0' && ch <= '9' ? ch - '0' : ch >= 'a' && ch <= 'f' ? ch - 'a' + 10 : ch >= 'A' && ch <= 'F' ? ch - 'A' + 10 : -1;
+    const int v = ch >= '0' && ch <= '9'   ? ch - '0'
+                  : ch >= 'a' && ch <= 'f' ? ch - 'a' + 10
+                  : ch >= 'A' && ch <= 'F' ? ch - 'A' + 10
+                                           : -1;
     if (v < 0) return false;
     out[k / 2] = static_cast<std::uint8_t>(k % 2 == 0 ? v << 4 : out[k / 2] | v);
     ++k;
@@ -140,20 +143,24 @@ void fit_direct(ShowSettings& s, int joints, const std::string& file) {
     in->patch.joints = joints;
     const int last = in->patch.address + DirectSlots::footprint(joints) - 1;
     if (joints > kMaxDirectJoints || last > 512)
-      throw configfile::ConfigError(
-          file, in->line, "address",
-          "[" + std::string(section) + "] the direct personality's " + std::to_string(DirectSlots::footprint(joints)) +
-              " slots (two for each of " + std::to_string(joints) + " joints) from address " +
-              std::to_string(in->patch.address) + " end at " + std::to_string(last) +
-              ", past the universe's 512. Fix: address = " +
-              std::to_string(std::max(1, 512 - DirectSlots::footprint(joints) + 1)) + " or lower");
+      throw configfile::ConfigError(file, in->line, "address",
+                                    "[" + std::string(section) + "] the direct personality's " +
+                                        std::to_string(DirectSlots::footprint(joints)) + " slots (two for each of " +
+                                        std::to_string(joints) + " joints) from address " +
+                                        std::to_string(in->patch.address) + " end at " + std::to_string(last) +
+                                        ", past the universe's 512. Fix: address = " +
+                                        std::to_string(std::max(1, 512 - DirectSlots::footprint(joints) + 1)) +
+                                        " or lower");
   }
-  if (s.sacn_out.enabled && (joints > kMaxDirectJoints || s.sacn_out.address + DirectSlots::footprint(joints) - 1 > 512))
-    throw configfile::ConfigError(
-        file, s.sacn_out.line, "address",
-        "[sacn_out] the direct personality's " + std::to_string(DirectSlots::footprint(joints)) + " slots from address " +
-            std::to_string(s.sacn_out.address) + " run past the universe's 512. Fix: address = " +
-            std::to_string(std::max(1, 512 - DirectSlots::footprint(joints) + 1)) + " or lower");
+  if (s.sacn_out.enabled &&
+      (joints > kMaxDirectJoints || s.sacn_out.address + DirectSlots::footprint(joints) - 1 > 512))
+    throw configfile::ConfigError(file, s.sacn_out.line, "address",
+                                  "[sacn_out] the direct personality's " +
+                                      std::to_string(DirectSlots::footprint(joints)) + " slots from address " +
+                                      std::to_string(s.sacn_out.address) +
+                                      " run past the universe's 512. Fix: address = " +
+                                      std::to_string(std::max(1, 512 - DirectSlots::footprint(joints) + 1)) +
+                                      " or lower");
 }
 
 void read_sacn_out(configfile::ConfigSection& c, ShowSettings& s) {
@@ -168,9 +175,11 @@ void read_sacn_out(configfile::ConfigSection& c, ShowSettings& s) {
     c.fail("interface", "is no IPv4 address. Fix: the address of the interface, e.g. interface = \"10.0.0.10\"");
   const std::string dest = c.get_string("destination", "multicast");
   if (dest != "multicast" && (!parse_ipv4(dest, o.destination) || o.destination == 0))
-    c.fail("destination", "\"" + dest + "\" is neither \"multicast\" nor an IPv4 address. Fix: destination = "
-                          "\"multicast\" (each universe to its group 239.255.{hi}.{lo}), or the node's address, e.g. "
-                          "destination = \"10.0.0.21\"");
+    c.fail("destination",
+           "\"" + dest +
+               "\" is neither \"multicast\" nor an IPv4 address. Fix: destination = "
+               "\"multicast\" (each universe to its group 239.255.{hi}.{lo}), or the node's address, e.g. "
+               "destination = \"10.0.0.21\"");
   o.port = static_cast<std::uint16_t>(c.get_int("port", e131::kPort, 1, 65535));
   o.universe = static_cast<std::uint16_t>(c.get_int("universe", 1, e131::kUniverseMin, e131::kUniverseMax));
   o.address = static_cast<int>(c.get_int("address", 1, 1, 511));
@@ -183,8 +192,9 @@ void read_sacn_out(configfile::ConfigSection& c, ShowSettings& s) {
   if (c.has("cid")) {
     const std::string text = c.get_string("cid", "");
     if (!parse_uuid(text, o.cid))
-      c.fail("cid", "\"" + text + "\" is no UUID. Fix: 32 hex digits as 8-4-4-4-12, e.g. the output of uuidgen, "
-                    "or leave cid out to derive one from this machine's id");
+      c.fail("cid", "\"" + text +
+                        "\" is no UUID. Fix: 32 hex digits as 8-4-4-4-12, e.g. the output of uuidgen, "
+                        "or leave cid out to derive one from this machine's id");
     o.has_cid = true;
   }
   c.finish();

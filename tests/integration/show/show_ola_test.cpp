@@ -17,10 +17,10 @@
 #include <cstdio>
 
 #include "../../support/trace.hpp"
-#include "papilio/app/config/settings.hpp"
-#include "papilio/show/direct_personality.hpp"
 #include "../../support/udp.hpp"
 #include "../modbus/modbus_support.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/show/direct_personality.hpp"
 
 namespace papilio::testing::show_ola {
 namespace {
@@ -266,7 +266,7 @@ TEST(ShowOla, OlaReadsTheConductorsSacnOut) {
                                                        "source_name = \"papilio under test\"\n",
                                                        kIface));
   const auto rec = dir / "show.rec", trace = dir / "conductor.csv";
-    Child recorder({"/usr/bin/ola_recorder", "-r", rec.string(), "-u", "5"}, dir.path(), "recorder");
+  Child recorder({"/usr/bin/ola_recorder", "-r", rec.string(), "-u", "5"}, dir.path(), "recorder");
   ASSERT_FALSE(recorder.wait_for_output("Recording", 10s).empty()) << recorder.out() << recorder.err();
   Child run({kBin, "run", "--config", cfg.string(), "--duration", "3", "--trace", trace.string(), "-q"}, dir.path(),
             "run");

@@ -42,9 +42,7 @@ class TwoHosts {
       : conductor_(fmt::format("papilio-c{}", getpid())),
         node_(fmt::format("papilio-n{}", getpid())),
         link_(fmt::format("pc{}", getpid() % 100000)) {}
-  ~TwoHosts() {
-    sh(fmt::format("ip netns del {} 2>/dev/null; ip netns del {} 2>/dev/null", conductor_, node_));
-  }
+  ~TwoHosts() { sh(fmt::format("ip netns del {} 2>/dev/null; ip netns del {} 2>/dev/null", conductor_, node_)); }
   // False (with the reason) where this machine cannot give them.
   bool make(std::string& why) {
     if (geteuid() != 0) {
@@ -114,8 +112,8 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   Child node(hosts.in_node({kBin, "run", "--config", node_cfg.string(), "--duration", "6.5", "--trace",
                             node_trace.string(), "-q"}),
              dir.path(), "node");
-  ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty()) << node.out()
-                                                                                               << node.err();
+  ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty())
+      << node.out() << node.err();
   Child conductor(hosts.in_conductor({kBin, "run", "--config", conductor_cfg.string(), "--duration", "5", "--trace",
                                       conductor_trace.string(), "-q"}),
                   dir.path(), "conductor");
@@ -184,8 +182,10 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
       if (same) ++steady_same;
       else {
         std::string d;
-        for (const std::string& j : kJoints) d += fmt::format(" {:.4f}", n.num(r, j + "_cmd_deg") - c.num(cr, j + "_cmd_deg"));
-        ADD_FAILURE() << "tick " << tick << " node row " << r << ":" << d << " state " << n.str(r, "state") << "/" << c.str(cr, "state");
+        for (const std::string& j : kJoints)
+          d += fmt::format(" {:.4f}", n.num(r, j + "_cmd_deg") - c.num(cr, j + "_cmd_deg"));
+        ADD_FAILURE() << "tick " << tick << " node row " << r << ":" << d << " state " << n.str(r, "state") << "/"
+                      << c.str(cr, "state");
       }
     }
   }

@@ -670,7 +670,8 @@ TEST(ControlLoop, AJointSourceDrivesTheJointsWithinTheirLimitsAndLettingGoSendsT
             std::abs(v) > js.max_velocity_dps * (1 + 1e-9) + 1e-9 ||
             (!first && std::abs(v - prev_v[j]) / T > js.max_accel_dps2 * (1 + 1e-6) + 1e-6)) {
           ++bad;
-          ADD_FAILURE() << js.name << " at t " << t << ": " << x.cmd_deg[j] << " v " << v << " a " << (v - prev_v[j]) / T;
+          ADD_FAILURE() << js.name << " at t " << t << ": " << x.cmd_deg[j] << " v " << v << " a "
+                        << (v - prev_v[j]) / T;
         }
         prev[j] = x.cmd_deg[j];
         prev_v[j] = v;

@@ -18,8 +18,8 @@ namespace {
 using namespace papilio::show;
 using papilio::testing::Bytes;
 using papilio::testing::e131_data;
-using papilio::testing::E131Data;
 using papilio::testing::e131_sync;
+using papilio::testing::E131Data;
 
 constexpr std::uint32_t kConductor = 0x0a00000a;  // 10.0.0.10
 
@@ -279,11 +279,11 @@ TEST(E131Encode, AFullDataPacketIsTable41ByteForByte) {
   // ACN packet identifier (5.3): "ASC-E1.17" and three NULs.
   const std::uint8_t id[12] = {0x41, 0x53, 0x43, 0x2d, 0x45, 0x31, 0x2e, 0x31, 0x37, 0x00, 0x00, 0x00};
   EXPECT_EQ(std::memcmp(b + 4, id, 12), 0);
-  EXPECT_EQ(u16(b + 16), 0x726e);  // root flags 0x7, length 638 - 16 = 622 (5.4)
-  EXPECT_EQ(u32(b + 18), 0x00000004u);  // VECTOR_ROOT_E131_DATA (5.5)
+  EXPECT_EQ(u16(b + 16), 0x726e);                                       // root flags 0x7, length 638 - 16 = 622 (5.4)
+  EXPECT_EQ(u32(b + 18), 0x00000004u);                                  // VECTOR_ROOT_E131_DATA (5.5)
   for (std::size_t i = 0; i < 16; ++i) EXPECT_EQ(b[22 + i], h.cid[i]);  // CID (5.6)
-  EXPECT_EQ(u16(b + 38), 0x7258);       // framing flags, length 638 - 38 = 600 (6.2.1)
-  EXPECT_EQ(u32(b + 40), 0x00000002u);  // VECTOR_E131_DATA_PACKET
+  EXPECT_EQ(u16(b + 38), 0x7258);                                       // framing flags, length 638 - 38 = 600 (6.2.1)
+  EXPECT_EQ(u32(b + 40), 0x00000002u);                                  // VECTOR_E131_DATA_PACKET
   EXPECT_EQ(std::string(reinterpret_cast<const char*>(b + 44)), "papilio conductor");  // 6.2.2, NUL-terminated
   for (std::size_t i = 44 + 17; i < 108; ++i) EXPECT_EQ(b[i], 0) << i;
   EXPECT_EQ(b[108], 150);           // priority (6.2.3)

@@ -129,9 +129,9 @@ TEST(ShowSettings, ASacnOutSectionIsReadWithItsDefaults) {
   EXPECT_EQ(d.sacn_out.sync_universe, 1);  // the universe's own
   EXPECT_EQ(d.sacn_out.priority, 100);
   EXPECT_FALSE(d.sacn_out.has_cid);
-  const ShowSettings s = read(
-      "[sacn_out]\ninterface = \"10.0.0.10\"\ndestination = \"10.0.0.21\"\nuniverse = 9\nsync_universe = 0\n"
-      "priority = 200\nsource_name = \"stage left\"\ncid = \"6E2A419C-0d57-4b3e-9f11-8c52e470a31d\"\n");
+  const ShowSettings s =
+      read("[sacn_out]\ninterface = \"10.0.0.10\"\ndestination = \"10.0.0.21\"\nuniverse = 9\nsync_universe = 0\n"
+           "priority = 200\nsource_name = \"stage left\"\ncid = \"6E2A419C-0d57-4b3e-9f11-8c52e470a31d\"\n");
   EXPECT_EQ(s.sacn_out.destination, 0x0a000015u);
   EXPECT_EQ(s.sacn_out.universe, 9);
   EXPECT_EQ(s.sacn_out.sync_universe, 0);
@@ -143,7 +143,8 @@ TEST(ShowSettings, ASacnOutSectionIsReadWithItsDefaults) {
 
 TEST(ShowSettings, SacnOutErrorsNameTheKeyAndAFix) {
   const std::string head = "[sacn_out]\ninterface = \"10.0.0.10\"\n";
-  EXPECT_NE(error_of("[sacn_out]\nuniverse = 1\n").find("[sacn_out] interface: is missing: papilio sends only where told. Fix:"),
+  EXPECT_NE(error_of("[sacn_out]\nuniverse = 1\n")
+                .find("[sacn_out] interface: is missing: papilio sends only where told. Fix:"),
             std::string::npos)
       << error_of("[sacn_out]\nuniverse = 1\n");
   EXPECT_NE(error_of(head + "destination = \"broadcast\"\n").find("Fix: destination = \"multicast\""),
@@ -157,7 +158,7 @@ TEST(ShowSettings, SacnOutErrorsNameTheKeyAndAFix) {
 
 TEST(ShowSettings, UuidsReadAndWriteTheirTextForm) {
   papilio::show::e131::Cid c{};
-  EXPECT_FALSE(parse_uuid("6e2a419c0d574b3e9f118c52e470a31d", c));     // no dashes
+  EXPECT_FALSE(parse_uuid("6e2a419c0d574b3e9f118c52e470a31d", c));      // no dashes
   EXPECT_FALSE(parse_uuid("6e2a419c-0d57-4b3e-9f11-8c52e470a31g", c));  // not hex
   ASSERT_TRUE(parse_uuid("00112233-4455-6677-8899-aabbccddeeff", c));
   EXPECT_EQ(c[0], 0x00);

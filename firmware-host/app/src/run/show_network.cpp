@@ -80,8 +80,9 @@ show::e131::Cid conductor_cid(const show::SacnOutSettings& s) {
   constexpr sd_id128_t kApp = SD_ID128_MAKE(6e, 2a, 41, 9c, 0d, 57, 4b, 3e, 9f, 11, 8c, 52, e4, 70, a3, 1d);
   sd_id128_t id{};
   if (const int r = sd_id128_get_machine_app_specific(kApp, &id); r < 0)
-    throw std::runtime_error(std::string("[sacn_out] this machine has no id to derive the CID from (/etc/machine-id: ") +
-                             std::strerror(-r) + "). Fix: set cid = \"...\" in [sacn_out], e.g. the output of uuidgen");
+    throw std::runtime_error(
+        std::string("[sacn_out] this machine has no id to derive the CID from (/etc/machine-id: ") + std::strerror(-r) +
+        "). Fix: set cid = \"...\" in [sacn_out], e.g. the output of uuidgen");
   show::e131::Cid cid{};
   std::memcpy(cid.data(), id.bytes, cid.size());
   return cid;

@@ -122,8 +122,7 @@ struct DataHeader {
 /// least 126 + slots.size() bytes; returns its size. Every field as table 4-1 lays it out.
 std::size_t encode_data(std::span<std::uint8_t> out, const DataHeader& h, std::span<const std::uint8_t> slots);
 /// Writes a universe synchronisation packet (table 4-2) into `out` (at least 49 bytes); returns 49.
-std::size_t encode_sync(std::span<std::uint8_t> out, const Cid& cid, std::uint8_t sequence,
-                        std::uint16_t sync_address);
+std::size_t encode_sync(std::span<std::uint8_t> out, const Cid& cid, std::uint8_t sequence, std::uint16_t sync_address);
 
 /// The error's name, for the counters in `papilio status` ("preamble", "universe", ...).
 const char* to_string(Error e);
