@@ -110,17 +110,78 @@ TEST(OscDecode, MalformedPacketsAndBundlesAreCountedNotCrashes) {
   o.send(bad_tag);
   EXPECT_EQ(o.errors(OscError::malformed), 4u);
   EXPECT_EQ(o.in.counters().malformed, 4u);
-  // A bundle holding a message (OSC 1.0): refused whole, counted.
-  lo_bundle b = lo_bundle_new(LO_TT_IMMEDIATE);
-  lo_message inner = lo_message_new();
-  lo_bundle_add_message(b, "/papilio/wake", inner);
+}
+
+// A bundle's bytes, as liblo serialises it (OSC 1.0: "#bundle", the time tag, sized elements).
+std::vector<std::uint8_t> bundle_of(lo_bundle b) {
   std::size_t size = 0;
   void* data = lo_bundle_serialise(b, nullptr, &size);
-  o.send(std::vector<std::uint8_t>(static_cast<std::uint8_t*>(data), static_cast<std::uint8_t*>(data) + size));
+  std::vector<std::uint8_t> out(static_cast<std::uint8_t*>(data), static_cast<std::uint8_t*>(data) + size);
   std::free(data);
   lo_bundle_free_recursive(b);
-  EXPECT_EQ(o.errors(OscError::bundle), 1u);
+  return out;
+}
+
+TEST(OscBundles, EachMessageActsInOrderCheckedAsOneAlone) {
+  Osc o;
+  lo_bundle b = lo_bundle_new(LO_TT_IMMEDIATE);
+  lo_bundle_add_message(b, "/papilio/wake", lo_message_new());
+  lo_message speed = lo_message_new();
+  lo_message_add_float(speed, 0.25f);
+  lo_bundle_add_message(b, "/papilio/speed", speed);
+  lo_message wrong = lo_message_new();
+  lo_message_add_string(wrong, "fast");
+  lo_bundle_add_message(b, "/papilio/tempo", wrong);  // its own refusal; the others still act
+  lo_bundle inner = lo_bundle_new(LO_TT_IMMEDIATE);
+  lo_bundle_add_message(inner, "/papilio/rest", lo_message_new());
+  lo_bundle_add_bundle(b, inner);
+  o.send(bundle_of(b));
+  EXPECT_EQ(o.in.counters().osc_messages, 3u);
+  EXPECT_EQ(o.errors(OscError::wrong_types), 1u);
+  EXPECT_EQ(o.in.state().cue_serial, 2u);
+  EXPECT_EQ(o.in.state().cue, Cue::rest);  // the nested bundle's message, after the wake
+  ASSERT_TRUE(o.in.state().levels.speed.has_value());
+  EXPECT_DOUBLE_EQ(*o.in.state().levels.speed, 0.25);
+  EXPECT_EQ(o.in.counters().received, 4u);  // each message counted as one
+}
+
+TEST(OscBundles, ABrokenBundleIsRefusedWholeBeforeAnyOfItActs) {
+  Osc o;
+  lo_bundle b = lo_bundle_new(LO_TT_IMMEDIATE);
+  lo_bundle_add_message(b, "/papilio/wake", lo_message_new());
+  lo_bundle_add_message(b, "/papilio/estop", lo_message_new());
+  std::vector<std::uint8_t> bytes = bundle_of(b);
+  // The second element's size past the datagram's end.
+  std::vector<std::uint8_t> cut(bytes.begin(), bytes.end() - 4);
+  o.send(cut);
+  // A size that is not a multiple of 4.
+  std::vector<std::uint8_t> odd = bytes;
+  odd[19] = static_cast<std::uint8_t>(odd[19] + 1);
+  o.send(odd);
+  o.send(std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + 12));  // no whole time tag
+  o.send(std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + 16));  // no element at all
+  EXPECT_EQ(o.errors(OscError::malformed), 4u);
   EXPECT_EQ(o.in.state().cue_serial, 0u);
+  EXPECT_EQ(o.in.state().estop_serial, 0u) << "nothing of a refused bundle acts";
+  // Past the bounds: 65 messages, or bundles nested five deep.
+  lo_bundle many = lo_bundle_new(LO_TT_IMMEDIATE);
+  for (int i = 0; i < 65; ++i) lo_bundle_add_message(many, "/papilio/wake", lo_message_new());
+  o.send(bundle_of(many));
+  lo_bundle deep = lo_bundle_new(LO_TT_IMMEDIATE);
+  lo_bundle at = deep;
+  for (int i = 0; i < 4; ++i) {
+    lo_bundle next = lo_bundle_new(LO_TT_IMMEDIATE);
+    lo_bundle_add_bundle(at, next);
+    at = next;
+  }
+  lo_bundle_add_message(at, "/papilio/wake", lo_message_new());
+  o.send(bundle_of(deep));
+  EXPECT_EQ(o.errors(OscError::bundle), 2u);
+  EXPECT_EQ(o.in.state().cue_serial, 0u);
+  // The whole bundle, as sent: both act.
+  o.send(bytes);
+  EXPECT_EQ(o.in.state().cue_serial, 1u);
+  EXPECT_EQ(o.in.state().estop_serial, 1u);
 }
 
 TEST(OscAddressMap, TheAllowListIsHeld) {

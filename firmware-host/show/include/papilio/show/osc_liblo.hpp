@@ -13,7 +13,9 @@
 namespace papilio::show::osc {
 
 /// One datagram from `from_ip` (host order) through liblo and the address map. `datagram` is the
-/// receiver's own buffer (liblo's deserialiser takes it as mutable). Bundles are refused, counted.
+/// receiver's own buffer (liblo's deserialiser takes it as mutable). A bundle's messages act in
+/// order, each checked as one alone; a bundle that breaks OSC's layout, or nests deeper than 4 or
+/// holds more than 64 messages, is refused whole and counted.
 void dispatch(ShowInputs& inputs, std::span<std::uint8_t> datagram, std::uint32_t from_ip,
               const std::vector<std::uint32_t>& allow);
 

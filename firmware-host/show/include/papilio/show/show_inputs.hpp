@@ -54,7 +54,7 @@ struct OscArg {
 /// Why an OSC packet did nothing (docs/show-control.md, "OSC address map").
 enum class OscError : std::uint8_t {
   malformed,        ///< liblo's deserialiser refused it
-  bundle,           ///< a #bundle: papilio takes messages only
+  bundle,           ///< a #bundle nested deeper than 4, or of more than 64 messages
   unknown_address,  ///< no such address in the map
   wrong_types,      ///< the address's type tags are other
   out_of_range,     ///< a number not finite, or outside the address's range
