@@ -113,6 +113,12 @@ def main(out: Path):
         o / "intensity-int64.bin": osc(b"/papilio/intensity", (b"h", 1)),
         o / "keypoint-int.bin": osc(b"/papilio/keypoint", (b"i", 4)),
         o / "bundle.bin": b"#bundle\0" + struct.pack(">Q", 1) + struct.pack(">i", 20) + osc(b"/papilio/wake"),
+        # A bundle of two messages and a nested bundle (OSC 1.0: each element a sized message or bundle).
+        o / "bundle-nested.bin": (lambda inner: b"#bundle\0" + struct.pack(">Q", 1)
+                                  + struct.pack(">i", len(osc(b"/papilio/speed", (b"f", 0.5))))
+                                  + osc(b"/papilio/speed", (b"f", 0.5))
+                                  + struct.pack(">i", len(inner)) + inner)(
+            b"#bundle\0" + struct.pack(">Q", 1) + struct.pack(">i", len(osc(b"/papilio/rest"))) + osc(b"/papilio/rest")),
     }
     for path, data in seeds.items():
         path.write_bytes(data)
