@@ -136,6 +136,8 @@ class Console {
     }
   }
   explicit operator bool() const { return p_ != nullptr; }
+  /// The client's stdin: each line one update of the universe, its levels from slot 1.
+  std::FILE* file() const { return p_; }
 
  private:
   std::FILE* p_;
@@ -321,6 +323,71 @@ TEST(ShowOla, OlaReadsTheConductorsSacnOut) {
   // OLA records each update it takes: hundreds in 3 s at 100 Hz (fewer where the machine, or
   // qemu-user, keeps the sender from a tick's frame).
   EXPECT_GT(frames, 50u);
+}
+
+// Two sources on one universe (E1.31 section 6.2.3, "Two sources: the merge rule"): a conductor
+// papilio at priority 100 drives a node in the direct personality; olad's E1.31 output, its port
+// at priority 150, comes in with the joints' centres (every value 32768) and takes the node at
+// once; the conductor's packets are then refused for their priority. When the console lets go,
+// the universe is the conductor's again.
+TEST(ShowOla, AConsoleAtAHigherPriorityTakesTheNodeFromTheConductor) {
+  std::string why;
+  if (!own_network(why)) GTEST_SKIP() << why;
+  TempDir dir;
+  const auto ola = dir / "ola";
+  std::filesystem::create_directory(ola);
+  write_e131_console(ola);
+  auto olad = start_olad(ola, "E1.31", 1);
+  ASSERT_EQ(sh("ola_set_priority -d 1 -p 0 -o 150 >/dev/null"), 0);
+  const auto conductor_cfg = show_config(dir.path(), fmt::format("[sacn_out]\ninterface = \"{}\"\n", kIface));
+  std::filesystem::rename(conductor_cfg, dir / "conductor.toml");
+  std::filesystem::rename(dir / "show.calibration.toml", dir / "conductor.calibration.toml");
+  const auto node_cfg = show_config(
+      dir.path(), fmt::format("[sacn]\ninterface = \"{}\"\nuniverse = 1\npersonality = \"direct\"\n"
+                              "loss_timeout_s = 0.5\n",
+                              kIface));
+  const auto trace = dir / "node.csv";
+  Child node({kBin, "run", "--config", node_cfg.string(), "--duration", "7", "--trace", trace.string(), "-q"},
+             dir.path(), "node");
+  ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty()) << node.err();
+  Child conductor({kBin, "run", "--config", (dir / "conductor.toml").string(), "--duration", "6.5", "-q"},
+                  dir.path(), "conductor");
+  std::this_thread::sleep_for(3500ms);  // both past homing, the node following the conductor
+  {
+    Console console(1);
+    ASSERT_TRUE(console);
+    const auto end = std::chrono::steady_clock::now() + 1500ms;
+    while (std::chrono::steady_clock::now() < end) {
+      std::string centres;
+      for (int j = 0; j < 10; ++j) centres += std::string(j ? "," : "") + "128,0";
+      std::fprintf(console.file(), "%s\n", centres.c_str());
+      std::fflush(console.file());
+      std::this_thread::sleep_for(40ms);
+    }
+  }
+  ASSERT_TRUE(conductor.wait_exit(30s));
+  ASSERT_TRUE(node.wait_exit(30s));
+  const std::string out = node.out();
+  SCOPED_TRACE(out + node.err() + conductor.out() + conductor.err());
+  EXPECT_EQ(node.exit_code(), 0);
+  EXPECT_GT(counter(out, "refused \\(priority"), 30) << "the conductor's packets while the console held the universe";
+  // The node's joints: at their centres while the console held it, and moving with the conductor
+  // before and after.
+  const app::Settings settings = app::load_settings(node_cfg.string());
+  const Trace t = load_trace(trace);
+  long at_centre = 0, flying = 0;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    if (t.str(r, "state") != "running") continue;
+    bool centred = true;
+    for (const auto& j : settings.joints)
+      centred = centred && std::abs(t.num(r, j.name + "_cmd_deg") - 0.5 * (j.min_deg + j.max_deg)) < 0.01;
+    if (centred) ++at_centre;
+    else ++flying;
+  }
+  std::printf("two sources: %ld running ticks at the console's pose, %ld flying; %ld conductor packets refused\n",
+              at_centre, flying, counter(out, "refused \\(priority"));
+  EXPECT_GT(at_centre, 50) << "the console's pose held (1.5 s at 100 Hz, less the guard's way there)";
+  EXPECT_GT(flying, 100) << "the conductor's flight before and after";
 }
 
 }  // namespace
