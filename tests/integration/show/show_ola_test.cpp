@@ -342,16 +342,16 @@ TEST(ShowOla, AConsoleAtAHigherPriorityTakesTheNodeFromTheConductor) {
   const auto conductor_cfg = show_config(dir.path(), fmt::format("[sacn_out]\ninterface = \"{}\"\n", kIface));
   std::filesystem::rename(conductor_cfg, dir / "conductor.toml");
   std::filesystem::rename(dir / "show.calibration.toml", dir / "conductor.calibration.toml");
-  const auto node_cfg = show_config(
-      dir.path(), fmt::format("[sacn]\ninterface = \"{}\"\nuniverse = 1\npersonality = \"direct\"\n"
-                              "loss_timeout_s = 0.5\n",
-                              kIface));
+  const auto node_cfg =
+      show_config(dir.path(), fmt::format("[sacn]\ninterface = \"{}\"\nuniverse = 1\npersonality = \"direct\"\n"
+                                          "loss_timeout_s = 0.5\n",
+                                          kIface));
   const auto trace = dir / "node.csv";
   Child node({kBin, "run", "--config", node_cfg.string(), "--duration", "7", "--trace", trace.string(), "-q"},
              dir.path(), "node");
   ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty()) << node.err();
-  Child conductor({kBin, "run", "--config", (dir / "conductor.toml").string(), "--duration", "6.5", "-q"},
-                  dir.path(), "conductor");
+  Child conductor({kBin, "run", "--config", (dir / "conductor.toml").string(), "--duration", "6.5", "-q"}, dir.path(),
+                  "conductor");
   std::this_thread::sleep_for(3500ms);  // both past homing, the node following the conductor
   {
     Console console(1);
