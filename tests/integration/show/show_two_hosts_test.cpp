@@ -103,7 +103,8 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   if (!hosts.make(why)) GTEST_SKIP() << why;
   TempDir dir;
   const auto conductor_cfg =
-      write_config(dir.path(), "conductor", fmt::format("[sacn_out]\ninterface = \"{}\"\n", kConductorIp));
+      write_config(dir.path(), "conductor",
+                   fmt::format("[sacn_out]\ninterface = \"{}\"\nsync_universe = 9\n", kConductorIp));
   const auto node_cfg = write_config(dir.path(), "node",
                                      fmt::format("[sacn]\ninterface = \"{}\"\nuniverse = 1\npersonality = \"direct\"\n"
                                                  "allow = [\"{}\"]\non_loss = \"rest\"\n",
@@ -126,10 +127,13 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   EXPECT_NE(cout.find("sACN out from 10.78.0.1 to 239.255.0.1:5568"), std::string::npos);
   EXPECT_EQ(counter(cout, "send errors"), 0);
   EXPECT_EQ(counter(nout, "malformed"), 0);
-  // The conductor synchronises its universe (section 11): after its first sync packet, each frame
-  // waits at the node for its sync packet.
+  // The conductor synchronises its universe on universe 9 (section 11): after its first sync
+  // packet, each frame waits at the node for its sync packet.
   EXPECT_GT(counter(nout, "sync"), 100);
   EXPECT_GT(counter(nout, "synced"), 100);
+  // Its sync packets go to universe 9's group (section 6.3.3.1), which the node joins when the
+  // data names it.
+  EXPECT_NE(node.err().find("joined 239.255.0.9 for the sync address 9"), std::string::npos);
   EXPECT_EQ(counter(nout, "losses"), 1);  // its Stream_Terminated at the end (section 6.2.6)
 
   const Trace c = load_trace(conductor_trace), n = load_trace(node_trace);
@@ -140,7 +144,7 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   for (std::size_t r = 0; r < c.rows.size(); ++r) by_tick[std::stol(c.str(r, "tick"))] = r;
   std::vector<double> skew_ns, wait_ns, net_ns;
   long matched = 0, out_of_order = 0, same_values = 0, first = -1, last = -1, prev = -1, prev_write = 0;
-  long late = 0, steady = 0, steady_same = 0, run = 0;
+  long late = 0, steady = 0, steady_same = 0, run = 0, same_in_a_row = 0;
   for (std::size_t r = 0; r < n.rows.size(); ++r) {
     const std::string seq = n.str(r, "direct_seq");
     const long node_write = std::stol(n.str(r, "write_ns"));
@@ -161,7 +165,7 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
     const std::size_t cr = by_tick[tick];
     ++matched;
     if (tick <= prev) ++out_of_order;
-    run = tick == prev + 1 ? run + 1 : 0;  // frames applied in a row, none skipped
+    run = tick == prev + 1 ? run + 1 : 0;  // frames applied in a row, none skipped between
     prev = tick;
     if (first < 0) first = tick;
     last = tick;
@@ -176,18 +180,19 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
     for (const std::string& j : kJoints)
       same = same && std::abs(n.num(r, j + "_cmd_deg") - c.num(cr, j + "_cmd_deg")) < 0.01;
     if (same) ++same_values;
-    // Ten frames in a row: the node's guard has the conductor's motion exactly, and passes it.
-    if (run >= 10) {
+    // After two frames in a row at the conductor's commands, the node's guard holds the conductor's
+    // position and velocity: the next frame in a row must pass it untouched.
+    if (run >= 1 && same_in_a_row >= 2) {
       ++steady;
       if (same) ++steady_same;
       else {
         std::string d;
         for (const std::string& j : kJoints)
           d += fmt::format(" {:.4f}", n.num(r, j + "_cmd_deg") - c.num(cr, j + "_cmd_deg"));
-        ADD_FAILURE() << "tick " << tick << " node row " << r << ":" << d << " state " << n.str(r, "state") << "/"
-                      << c.str(cr, "state");
+        ADD_FAILURE() << "tick " << tick << " node row " << r << ":" << d;
       }
     }
+    same_in_a_row = same && run >= 1 ? same_in_a_row + 1 : (same ? 1 : 0);
   }
   const double ticks = static_cast<double>(last - first + 1);
   std::printf("two hosts: %ld frames applied of %.0f conductor ticks (%ld superseded, %ld replaced before sending)\n"

@@ -343,11 +343,11 @@ void print_network_summary(const DirectJoints* d, const show::SacnSender* out, d
   if (d) {
     const control::LatencyHistogram& l = d->to_write();
     const auto ticks = [&](std::int64_t ns) { return static_cast<double>(ns) * 1e-9 / period_s; };
-    std::printf("  show       direct: %llu frames followed, %llu superseded, %llu losses; arrival to servo write: "
+    std::printf("  show       direct: %llu frames followed, %llu superseded; arrival to servo write: "
                 "p50 %s µs (%.2f ticks), p99 %s µs (%.2f ticks)\n",
                 static_cast<unsigned long long>(d->frames()), static_cast<unsigned long long>(d->superseded()),
-                static_cast<unsigned long long>(d->losses()), us(l.percentile(0.5)).c_str(), ticks(l.percentile(0.5)),
-                us(l.percentile(0.99)).c_str(), ticks(l.percentile(0.99)));
+                us(l.percentile(0.5)).c_str(), ticks(l.percentile(0.5)), us(l.percentile(0.99)).c_str(),
+                ticks(l.percentile(0.99)));
   }
   if (out) {
     const show::SenderCounters c = out->counters();
@@ -545,6 +545,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   loop.run(-1, &observers);
   signals.reset();
   if (show_receiver) show_receiver->stop();
+  if (direct_joints) direct_joints->finish();
   if (sacn_sender) sacn_sender->stop();
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   telemetry.finish();

@@ -31,10 +31,6 @@ bool DirectJoints::poll(std::span<double> deg, control::SourcedFrame& frame) {
                       ? show::direct_degrees(state_.levels.value[j], min_deg_[j], max_deg_[j])
                       : 0.5 * (min_deg_[j] + max_deg_[j]);
     }
-    if (state_.loss_serial != loss_serial_) {
-      losses_ += state_.loss_serial - loss_serial_;
-      loss_serial_ = state_.loss_serial;
-    }
   }
   // Lost with on_loss = "rest", or never driven: nothing to follow, the loop ramps them home (a
   // frame that came with the loss is not followed either).
@@ -49,6 +45,13 @@ bool DirectJoints::poll(std::span<double> deg, control::SourcedFrame& frame) {
   }
   std::copy(deg_.begin(), deg_.end(), deg.begin());
   return true;
+}
+
+void DirectJoints::finish() {
+  if (receiver_.take_direct(state_) && state_.serial != serial_) {
+    superseded_ += state_.serial - serial_;
+    serial_ = state_.serial;
+  }
 }
 
 void DirectJoints::on_tick(const control::TickSample& sample) {

@@ -24,12 +24,14 @@ class DirectJoints final : public control::JointSource, public control::TickObse
   bool poll(std::span<double> deg, control::SourcedFrame& frame) override;
   /// After each tick: the frame's time from its arrival to the buses' write.
   void on_tick(const control::TickSample& sample) override;
+  /// After the loop and the receiver stopped: the frames that came after the joints' last poll
+  /// (the stop, the park) count as not followed.
+  void finish();
 
   /// Frames the joints followed, and frames they did not: replaced by a newer one before a tick
   /// took them (or while the joints were not flying: homing, the stop), or lost with their source.
   std::uint64_t frames() const { return frames_; }
   std::uint64_t superseded() const { return superseded_; }
-  std::uint64_t losses() const { return losses_; }
   /// From a frame's arrival on the receiver's thread to the buses' write of the tick that took it.
   const control::LatencyHistogram& to_write() const { return to_write_; }
 
@@ -39,8 +41,8 @@ class DirectJoints final : public control::JointSource, public control::TickObse
   std::vector<double> deg_;  // the newest frame's angles
   show::DirectState state_{};
   bool have_frame_ = false;
-  std::uint32_t serial_ = 0, loss_serial_ = 0;
-  std::uint64_t frames_ = 0, superseded_ = 0, losses_ = 0;
+  std::uint32_t serial_ = 0;
+  std::uint64_t frames_ = 0, superseded_ = 0;
   control::LatencyHistogram to_write_;
 };
 
