@@ -128,7 +128,7 @@ void ShowReceiver::open_input(const InputSettings& in, Proto proto, const char* 
 }
 
 ShowReceiver::~ShowReceiver() {
-  stop();
+  stop();  // the sync group's socket, if any, is among sockets_
   for (const Socket& k : sockets_) close(k.fd);
   close(wake_fd_);
 }
@@ -152,8 +152,21 @@ void ShowReceiver::stop() {
   thread_.join();
 }
 
-void ShowReceiver::join_sync_group(std::uint16_t address) {
+void ShowReceiver::join_sync_group(std::uint16_t address, std::int64_t now_ns) {
   sync_group_ = address;
+  sync_joined_ns_ = now_ns;
+  // One sync group at a time: the one joined before is left (its socket closed), so a source that
+  // names address after address costs one socket, not one each.
+  if (sync_fd_ >= 0) {
+    for (std::size_t i = 0; i < sockets_.size(); ++i)
+      if (sockets_[i].fd == sync_fd_) {
+        sockets_.erase(sockets_.begin() + static_cast<long>(i));
+        fds_.erase(fds_.begin() + static_cast<long>(i));
+        break;
+      }
+    close(sync_fd_);
+    sync_fd_ = -1;
+  }
   const std::uint32_t group = e131::multicast_group(address);
   try {
     const int fd = bound_socket(group, sacn_port_, "sacn");
@@ -168,6 +181,7 @@ void ShowReceiver::join_sync_group(std::uint16_t address) {
                    format_ipv4(group), address, std::strerror(err));
       return;
     }
+    sync_fd_ = fd;
     sockets_.push_back({fd, Proto::sacn});
     fds_.insert(fds_.end() - 1, pollfd{fd, POLLIN, 0});  // before wake_fd_, which stays last
     spdlog::info("papilio run: show input: joined {} for the sync address {}", format_ipv4(group), address);
@@ -231,7 +245,11 @@ void ShowReceiver::run() {
       direct_mailbox_.publish(direct);
     }
     const std::uint16_t sync = inputs_.sync_address();
-    if (sacn_multicast_ && sync != 0 && sync != sacn_universe_ && sync != sync_group_) join_sync_group(sync);
+    // A new sync address is joined at once the first time, then at most once a second.
+    if (sacn_multicast_ && sync != 0 && sync != sacn_universe_ && sync != sync_group_) {
+      const std::int64_t now_ns = hal::monotonic_ns();
+      if (sync_group_ == 0 || now_ns - sync_joined_ns_ >= 1'000'000'000) join_sync_group(sync, now_ns);
+    }
   }
 }
 

@@ -55,8 +55,8 @@ class ShowReceiver {
   };
   void open_input(const InputSettings& in, Proto proto, const char* section);
   /// Joins the multicast group of the sync address the sACN source names (section 6.3.3.1: its
-  /// sync packets go there), once; on the receiver's thread.
-  void join_sync_group(std::uint16_t address);
+  /// sync packets go there), leaving the one joined before; on the receiver's thread.
+  void join_sync_group(std::uint16_t address, std::int64_t now_ns);
   void run();
   /// Logs (rate-limited) the rule the datagram from `ip` just broke.
   void log_refusal(std::uint32_t ip, std::int64_t now_ns);
@@ -75,6 +75,8 @@ class ShowReceiver {
   std::uint16_t sacn_port_ = 0, sacn_universe_ = 0;
   bool sacn_multicast_ = false;
   std::uint16_t sync_group_ = 0;  // the sync address whose group is joined (0: none beyond the universe's)
+  int sync_fd_ = -1;              // its socket, one of sockets_
+  std::int64_t sync_joined_ns_ = 0;
   std::int64_t accepted_ns_ = 0;  // the thread's own
   // The log of refused datagrams: one line every two seconds at most, so a console sending garbage
   // 40 times a second does not fill the journal (the counters have every one).
