@@ -27,6 +27,7 @@
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/app/run/show_driver.hpp"
+#include "papilio/app/run/show_network.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
@@ -168,7 +169,7 @@ struct World {
   std::unique_ptr<flight::FlightModel> model;
   std::unique_ptr<control::ControlLoop> loop;
 
-  explicit World(const std::string& config = "sim.toml")
+  explicit World(const std::string& config = "sim.toml", control::JointSource* joint_source = nullptr)
       // fmt, not operator+: GCC 12 at -O3 warns a false -Warray-bounds on the concatenation.
       : s(app::load_settings(fmt::format("{}/config/{}", PAPILIO_SOURCE_DIR, config))) {
     model = std::make_unique<flight::FlightModel>(s.flight);
@@ -184,6 +185,7 @@ struct World {
     sc.clock = &clock;
     sc.estop = &estop;
     sc.power_relay = &relay;
+    sc.joint_source = joint_source;
     loop = std::make_unique<control::ControlLoop>(sc, s.safety, s.limiter);
   }
 
@@ -322,6 +324,55 @@ TEST_F(SteadyState, ShowCuesAndFadersAllocateNothing) {
   EXPECT_GT(driver.cues_applied(), 10) << "the cues did not reach the loop";
   EXPECT_EQ(driver.last().counters.malformed, 0u);
   EXPECT_EQ(n, 0) << "heap allocations while the show cued " << driver.cues_applied() << " times";
+}
+
+// The joints over the show network (docs/show-control.md, "Conductor and nodes"), both ends in one
+// loop: a Conductor observer hands each tick's commands to a real SacnSender, which sends them over
+// loopback, with a sync packet, to a real ShowReceiver in the direct personality, whose frames
+// DirectJoints gives the loop as its joint source. Neither the tick nor either thread allocates.
+TEST(ShowNetworkSteadyState, AConductorAndANodeAllocateNothing) {
+  const app::Settings settings = app::load_settings(fmt::format("{}/config/sim.toml", PAPILIO_SOURCE_DIR));
+  show::ShowSettings ss;
+  ss.sacn.patch.enabled = true;
+  ss.sacn.patch.universe = 1;
+  ss.sacn.patch.personality = show::Personality::direct;
+  ss.sacn.patch.joints = static_cast<int>(settings.joints.size());
+  ss.sacn.interface = "127.0.0.1";
+  ss.sacn.port = testing::free_udp_port();
+  ss.sacn.multicast = false;
+  show::ShowReceiver rx(ss);
+  app::DirectJoints direct(rx, settings.joints);
+  World w("sim.toml", &direct);
+  show::SacnOutSettings out;
+  out.enabled = true;
+  out.interface = "127.0.0.1";
+  out.interface_ip = INADDR_LOOPBACK;
+  out.destination = INADDR_LOOPBACK;
+  out.port = ss.sacn.port;
+  out.sync_universe = 1;
+  show::SacnSender tx(out, show::e131::Cid{});
+  app::Conductor conductor(tx, settings.joints);
+  control::TickObservers observers{&direct, &conductor};
+  std::string error;
+  ASSERT_TRUE(w.loop->start(error)) << error;
+  rx.start();
+  tx.start();
+  const auto tick = [&] {
+    w.loop->run(1, &observers);
+    w.clock.sleep_until(w.loop->loop_time_ns() + std::llround(w.s.period_s() * 1e9));
+    std::this_thread::sleep_for(std::chrono::microseconds(300));  // the threads' turn
+  };
+  for (int k = 0; k < 5000 && w.loop->sample().state != control::SafetyState::running; ++k) tick();
+  ASSERT_EQ(w.loop->sample().state, control::SafetyState::running);
+  for (int k = 0; k < 50; ++k) tick();
+  const std::uint64_t before = direct.frames();
+  Counting c;
+  for (int k = 0; k < 300; ++k) tick();
+  const long n = c.stop();
+  tx.stop();
+  rx.stop();
+  EXPECT_GT(direct.frames(), before + 100) << "the frames did not come back to the joints";
+  EXPECT_EQ(n, 0) << "heap allocations while the loop sent and followed " << direct.frames() - before << " frames";
 }
 
 TEST_F(SteadyState, AnAllocationInTheTickWouldBeCaught) {
