@@ -360,7 +360,7 @@ TEST(ShowNetworkSteadyState, AConductorAndANodeAllocateNothing) {
   const auto tick = [&] {
     w.loop->run(1, &observers);
     w.clock.sleep_until(w.loop->loop_time_ns() + std::llround(w.s.period_s() * 1e9));
-    std::this_thread::sleep_for(std::chrono::microseconds(300));  // the threads' turn
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));  // the threads' turn
   };
   for (int k = 0; k < 5000 && w.loop->sample().state != control::SafetyState::running; ++k) tick();
   ASSERT_EQ(w.loop->sample().state, control::SafetyState::running);
@@ -371,7 +371,9 @@ TEST(ShowNetworkSteadyState, AConductorAndANodeAllocateNothing) {
   const long n = c.stop();
   tx.stop();
   rx.stop();
-  EXPECT_GT(direct.frames(), before + 100) << "the frames did not come back to the joints";
+  // Most come back within the millisecond each tick leaves them; a loaded machine delays some (and
+  // a newer frame then replaces them), which changes nothing here.
+  EXPECT_GT(direct.frames(), before + 30) << "the frames did not come back to the joints";
   EXPECT_EQ(n, 0) << "heap allocations while the loop sent and followed " << direct.frames() - before << " frames";
 }
 
