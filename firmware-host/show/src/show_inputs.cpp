@@ -97,6 +97,10 @@ void ShowInputs::synchronise(const e131::Data& d, const SourceId& source, double
   if (!active && sync_.synchronised && d.force_sync) sync_.synchronised = false;
   if (active || sync_.synchronised) {
     // Held until the sync packet; a newer packet replaces an older one still waiting (11.2.1).
+    if (sync_.pending) {
+      ++counters_.sync_replaced;
+      if (sacn_.patch.personality == Personality::direct) ++direct_.replaced;
+    }
     sync_.pending = true;
     sync_.pending_address = d.sync_address;
     sync_.pending_force = d.force_sync;

@@ -20,6 +20,8 @@
 
 #include "../../support/trace.hpp"
 #include "../modbus/modbus_support.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/control/joint.hpp"
 
 namespace papilio::testing::show_two_hosts {
 namespace {
@@ -110,7 +112,7 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
                                                  "allow = [\"{}\"]\non_loss = \"rest\"\n",
                                                  kNodeIp, kConductorIp));
   const auto node_trace = dir / "node.csv", conductor_trace = dir / "conductor.csv";
-  Child node(hosts.in_node({kBin, "run", "--config", node_cfg.string(), "--duration", "6.5", "--trace",
+  Child node(hosts.in_node({kBin, "run", "--config", node_cfg.string(), "--duration", "7.5", "--trace",
                             node_trace.string(), "-q"}),
              dir.path(), "node");
   ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty())
@@ -222,6 +224,15 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   EXPECT_LE(late, matched / 100) << "frames not applied in the tick after their arrival";
   EXPECT_GT(steady, matched / 2);
   EXPECT_EQ(steady_same, steady) << "a steady stream the node's guard passes untouched";
+  // The conductor gone (its Stream_Terminated), on_loss = "rest" takes the node's joints home,
+  // within the homing limits, before its own stop.
+  const app::Settings settings = app::load_settings(node_cfg.string());
+  std::size_t last_running = 0;
+  for (std::size_t r = 0; r < n.rows.size(); ++r)
+    if (n.str(r, "state") == "running") last_running = r;
+  for (const auto& j : settings.joints)
+    EXPECT_NEAR(n.num(last_running, j.name + "_cmd_deg"), control::home_degrees(j, settings.flight.maneuver), 1e-3)
+        << j.name << ": at rest once the conductor was lost";
   // Within one tick plus the network, for all but the frames the machine's other load delayed.
   EXPECT_LE(percentile(wait_ns, 0.95), 1.5 * period_ns);
 }

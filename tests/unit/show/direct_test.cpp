@@ -157,6 +157,8 @@ TEST(ShowInputsSync, OnceSynchronisedDataWaitsForItsSyncPacketAndTheNewestWins) 
   EXPECT_EQ(in.direct().serial, 1u);
   EXPECT_EQ(in.direct().levels.value[0], 100);
   EXPECT_EQ(in.counters().held_for_sync, 2u);
+  EXPECT_EQ(in.counters().sync_replaced, 1u);  // frame 2, which frame 3 replaced
+  EXPECT_EQ(in.direct().replaced, 1u);
   // A sync packet for another address, or for address 0 (section 6.3.3.1: ignored), or from
   // another source, releases nothing.
   in.on_e131(e131_sync(10, 2), kConductor, 0.026);

@@ -311,15 +311,16 @@ void print_show_summary(const ShowDriver& d, double period_s) {
   };
   std::printf("  show       %llu packets, %llu accepted, %llu malformed, %llu not allowed, %llu for other universes, "
               "%llu out of order, %llu refused (priority or second source), %llu preview, %llu sync (%llu held for "
-              "sync, %llu synced), %llu losses; "
+              "sync, %llu synced, %llu replaced while held), %llu losses; "
               "%llu cues, %ld acted on, %ld dropped; %ld software e-stops\n",
               static_cast<unsigned long long>(k.received), static_cast<unsigned long long>(k.accepted),
               static_cast<unsigned long long>(k.malformed), static_cast<unsigned long long>(k.not_allowed),
               static_cast<unsigned long long>(k.other_universe), v(show::Verdict::out_of_order),
               v(show::Verdict::lower_priority) + v(show::Verdict::refused_source), v(show::Verdict::preview),
               static_cast<unsigned long long>(k.sync), static_cast<unsigned long long>(k.held_for_sync),
-              static_cast<unsigned long long>(k.synced), static_cast<unsigned long long>(k.losses),
-              static_cast<unsigned long long>(k.cues), d.cues_applied(), d.cues_dropped(), d.estops());
+              static_cast<unsigned long long>(k.synced), static_cast<unsigned long long>(k.sync_replaced),
+              static_cast<unsigned long long>(k.losses), static_cast<unsigned long long>(k.cues), d.cues_applied(),
+              d.cues_dropped(), d.estops());
   if (k.osc_messages > 0 || std::any_of(k.osc_errors.begin(), k.osc_errors.end(), [](auto n) { return n > 0; })) {
     std::string refused;
     for (std::size_t e = 0; e < show::kOscErrorCount; ++e)

@@ -21,6 +21,8 @@ DirectJoints::DirectJoints(show::ShowReceiver& receiver, const std::vector<contr
 bool DirectJoints::poll(std::span<double> deg, control::SourcedFrame& frame) {
   bool fresh = false;
   if (receiver_.take_direct(state_)) {
+    superseded_ += state_.replaced - replaced_;  // frames replaced while they waited for a sync
+    replaced_ = state_.replaced;
     if (state_.serial != serial_) {
       superseded_ += state_.serial - serial_ - 1;  // frames the mailbox replaced before this tick
       serial_ = state_.serial;
@@ -48,10 +50,10 @@ bool DirectJoints::poll(std::span<double> deg, control::SourcedFrame& frame) {
 }
 
 void DirectJoints::finish() {
-  if (receiver_.take_direct(state_) && state_.serial != serial_) {
-    superseded_ += state_.serial - serial_;
-    serial_ = state_.serial;
-  }
+  if (!receiver_.take_direct(state_)) return;
+  superseded_ += (state_.serial - serial_) + (state_.replaced - replaced_);
+  serial_ = state_.serial;
+  replaced_ = state_.replaced;
 }
 
 void DirectJoints::on_tick(const control::TickSample& sample) {

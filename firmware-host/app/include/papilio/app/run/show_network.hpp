@@ -41,7 +41,7 @@ class DirectJoints final : public control::JointSource, public control::TickObse
   std::vector<double> deg_;  // the newest frame's angles
   show::DirectState state_{};
   bool have_frame_ = false;
-  std::uint32_t serial_ = 0;
+  std::uint32_t serial_ = 0, replaced_ = 0;
   std::uint64_t frames_ = 0, superseded_ = 0;
   control::LatencyHistogram to_write_;
 };
