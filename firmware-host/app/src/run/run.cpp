@@ -524,7 +524,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     service.set_show(&show_driver->last());
   }
   // In this order after each tick: the events and the duration, the triggers, the show, the
-  // service, telemetry.
+  // joints over the network (a node's frame times, a conductor's frame out), the service,
+  // telemetry.
   control::TickObservers observers{&driver,
                                    &triggers,
                                    show_driver ? &*show_driver : nullptr,
