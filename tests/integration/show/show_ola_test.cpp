@@ -347,10 +347,10 @@ TEST(ShowOla, AConsoleAtAHigherPriorityTakesTheNodeFromTheConductor) {
                                           "loss_timeout_s = 0.5\n",
                                           kIface));
   const auto trace = dir / "node.csv";
-  Child node({kBin, "run", "--config", node_cfg.string(), "--duration", "7", "--trace", trace.string(), "-q"},
+  Child node({kBin, "run", "--config", node_cfg.string(), "--duration", "6", "--trace", trace.string(), "-q"},
              dir.path(), "node");
   ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty()) << node.err();
-  Child conductor({kBin, "run", "--config", (dir / "conductor.toml").string(), "--duration", "6.5", "-q"}, dir.path(),
+  Child conductor({kBin, "run", "--config", (dir / "conductor.toml").string(), "--duration", "5.5", "-q"}, dir.path(),
                   "conductor");
   std::this_thread::sleep_for(3500ms);  // both past homing, the node following the conductor
   {
@@ -375,19 +375,25 @@ TEST(ShowOla, AConsoleAtAHigherPriorityTakesTheNodeFromTheConductor) {
   // before and after.
   const app::Settings settings = app::load_settings(node_cfg.string());
   const Trace t = load_trace(trace);
-  long at_centre = 0, flying = 0;
+  long at_centre = 0, flying = 0, flying_after = 0;
   for (std::size_t r = 0; r < t.rows.size(); ++r) {
     if (t.str(r, "state") != "running") continue;
     bool centred = true;
     for (const auto& j : settings.joints)
       centred = centred && std::abs(t.num(r, j.name + "_cmd_deg") - 0.5 * (j.min_deg + j.max_deg)) < 0.01;
-    if (centred) ++at_centre;
-    else ++flying;
+    if (centred) {
+      ++at_centre;
+      flying_after = 0;
+    } else {
+      ++flying;
+      ++flying_after;
+    }
   }
   std::printf("two sources: %ld running ticks at the console's pose, %ld flying; %ld conductor packets refused\n",
               at_centre, flying, counter(out, "refused \\(priority"));
   EXPECT_GT(at_centre, 50) << "the console's pose held (1.5 s at 100 Hz, less the guard's way there)";
-  EXPECT_GT(flying, 100) << "the conductor's flight before and after";
+  EXPECT_GT(flying, 100) << "the conductor's flight before the console";
+  EXPECT_GT(flying_after, 20) << "the conductor's again once the console was lost";
 }
 
 }  // namespace
