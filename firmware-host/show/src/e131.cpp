@@ -175,6 +175,24 @@ std::size_t encode_data(std::span<std::uint8_t> out, const DataHeader& h, std::s
   return size;
 }
 
+std::size_t encode_discovery(std::span<std::uint8_t> out, const Cid& cid, std::string_view source_name,
+                             std::uint8_t page, std::uint8_t last_page, std::span<const std::uint16_t> universes) {
+  const std::size_t n = std::min(universes.size(), kDiscoveryPageUniverses);
+  const std::size_t size = kDiscoveryList + 2 * n;
+  std::fill_n(out.begin(), size, std::uint8_t{0});
+  put_root(out, size, kVectorRootExtended, cid);
+  put_flags_length(out, kFramingFlagsLength, size);
+  put32(out, kFramingVector, kVectorExtendedDiscovery);
+  std::copy_n(source_name.begin(), std::min<std::size_t>(source_name.size(), kSourceNameLength - 1),
+              out.begin() + kSourceName);  // octets 108-111 reserved, 0
+  put_flags_length(out, kDiscoveryFlagsLength, size);
+  put32(out, kDiscoveryVector, kVectorDiscoveryUniverseList);
+  out[kDiscoveryPage] = page;
+  out[kDiscoveryLastPage] = last_page;
+  for (std::size_t i = 0; i < n; ++i) put16(out, kDiscoveryList + 2 * i, universes[i]);
+  return size;
+}
+
 std::size_t encode_sync(std::span<std::uint8_t> out, const Cid& cid, std::uint8_t sequence,
                         std::uint16_t sync_address) {
   std::fill_n(out.begin(), kSyncSize, std::uint8_t{0});

@@ -6,6 +6,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
@@ -126,6 +127,20 @@ void SacnSender::send_frame(const ConductorFrame& f, bool terminated) {
   send(std::span(packet_.data(), e131::encode_sync(packet_, cid_, f.sequence, s_.sync_universe)), s_.sync_universe);
 }
 
+void SacnSender::send_discovery(const ConductorFrame& f) {
+  // The universes it sends data or sync packets on, sorted and each once (section 8).
+  std::array<std::uint16_t, ConductorFrame::kMaxButterflies + 1> list{};
+  std::size_t n = 0;
+  for (int b = 0; b < std::clamp(f.butterflies, 0, ConductorFrame::kMaxButterflies); ++b)
+    list[n++] = conductor_universe(s_, b);
+  if (s_.sync_universe != 0) list[n++] = s_.sync_universe;
+  std::sort(list.begin(), list.begin() + static_cast<long>(n));
+  n = static_cast<std::size_t>(std::unique(list.begin(), list.begin() + static_cast<long>(n)) - list.begin());
+  send(std::span(packet_.data(),
+                 e131::encode_discovery(packet_, cid_, s_.source_name, 0, 0, std::span(list.data(), n))),
+       e131::kDiscoveryUniverse);
+}
+
 void SacnSender::run() {
   ConductorFrame f;
   while (auto ticket = signal_.ticket()) {
@@ -137,6 +152,11 @@ void SacnSender::run() {
     last_ = f;
     sent_any_ = true;
     frames_.fetch_add(1, std::memory_order_relaxed);
+    const std::int64_t now = hal::monotonic_ns();
+    if (discovered_ns_ == 0 || static_cast<double>(now - discovered_ns_) * 1e-9 >= e131::kUniverseDiscoveryIntervalS) {
+      discovered_ns_ = now;
+      send_discovery(f);
+    }
   }
   // The last tick's frame, if it came after the last wake the thread saw: the run's last word.
   if (mailbox_.take(f)) {

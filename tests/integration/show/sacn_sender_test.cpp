@@ -1,9 +1,9 @@
 // show::SacnSender, papilio as the conductor, over loopback (docs/show-control.md, "sACN out"):
 // each frame the tick publishes goes out as one data packet a butterfly's universe, then one sync
-// packet on the sync address (ANSI E1.31-2018 section 11), every packet as table 4-1 or 4-2 lays
-// it out (papilio's decoder and ShowInputs take them back), and stop() sends Stream_Terminated
-// three times (section 6.2.6). Under ThreadSanitizer (the tsan preset) these are the sender
-// thread's race checks.
+// packet on the sync address (ANSI E1.31-2018 section 11), with a universe discovery packet the
+// first time (section 12), every packet as table 4-1, 4-2 or 4-3 lays it out (papilio's decoder and ShowInputs take
+// them back), and stop() sends Stream_Terminated three times (section 6.2.6). Under ThreadSanitizer (the tsan preset)
+// these are the sender thread's race checks.
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
@@ -106,6 +106,13 @@ TEST(SacnSender, EachFrameIsADataPacketAButterflyThenASyncPacket) {
   EXPECT_EQ(k.sync.sync_address, 40);
   EXPECT_EQ(k.sync.sequence, 200);
   node.on_e131(s, INADDR_LOOPBACK, 0.001);
+  // With the first frame, the universe discovery packet (section 12): the universes it sends on,
+  // sorted, each once (40 carries data and sync).
+  const e131::Packet disc = e131::decode(rx.next());
+  ASSERT_TRUE(disc.ok()) << e131::to_string(disc.error);
+  ASSERT_EQ(disc.kind, e131::Kind::discovery);
+  EXPECT_EQ(disc.discovery.universe_count, 2u);
+  EXPECT_EQ(disc.discovery.source_name, "conductor under test");
   EXPECT_EQ(node.direct().levels.value[0], 0x1234);
   EXPECT_EQ(node.direct().levels.value[2], 0x9abc);
   // A second frame: the node, synchronised now, holds it until its sync packet.
@@ -132,7 +139,7 @@ TEST(SacnSender, EachFrameIsADataPacketAButterflyThenASyncPacket) {
   EXPECT_EQ(terminated, 6);
   const show::SenderCounters c = tx.counters();
   EXPECT_EQ(c.frames, 2u);
-  EXPECT_EQ(c.packets, 6u + 6u);
+  EXPECT_EQ(c.packets, 7u + 6u);  // the discovery packet once: the next is 10 s later
   EXPECT_EQ(c.errors, 0u);
 }
 

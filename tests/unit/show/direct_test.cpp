@@ -350,4 +350,31 @@ TEST(E131Encode, ASyncPacketIsTable42ByteForByte) {
   EXPECT_EQ(p.sync.sequence, 77);
 }
 
+TEST(E131Encode, ADiscoveryPacketIsTable43ByteForByte) {
+  e131::Cid cid{};
+  cid.fill(0x77);
+  const std::uint16_t universes[] = {1, 2, 9, 64000 - 1};
+  std::array<std::uint8_t, 128> out{};
+  ASSERT_EQ(e131::encode_discovery(out, cid, "papilio", 0, 0, universes), 128u);
+  const std::uint8_t* b = out.data();
+  EXPECT_EQ(u16(b + 16), 0x7000 | (128 - 16));
+  EXPECT_EQ(u32(b + 18), 0x00000008u);  // VECTOR_ROOT_E131_EXTENDED
+  EXPECT_EQ(u16(b + 38), 0x7000 | (128 - 38));
+  EXPECT_EQ(u32(b + 40), 0x00000002u);  // VECTOR_E131_EXTENDED_DISCOVERY
+  EXPECT_EQ(std::string(reinterpret_cast<const char*>(b + 44)), "papilio");
+  EXPECT_EQ(u32(b + 108), 0u);  // reserved
+  EXPECT_EQ(u16(b + 112), 0x7000 | (128 - 112));
+  EXPECT_EQ(u32(b + 114), 0x00000001u);  // VECTOR_UNIVERSE_DISCOVERY_UNIVERSE_LIST
+  EXPECT_EQ(b[118], 0);                  // page
+  EXPECT_EQ(b[119], 0);                  // last page
+  EXPECT_EQ(u16(b + 120), 1);
+  EXPECT_EQ(u16(b + 126), 63999);
+  const e131::Packet p = e131::decode(out);
+  ASSERT_TRUE(p.ok()) << e131::to_string(p.error);
+  EXPECT_EQ(p.kind, e131::Kind::discovery);
+  EXPECT_EQ(p.discovery.universe_count, 4u);
+  // E131_DISCOVERY_UNIVERSE's group (Appendix A, section 9.3.1).
+  EXPECT_EQ(e131::multicast_group(e131::kDiscoveryUniverse), (239u << 24) | (255u << 16) | (250u << 8) | 214u);
+}
+
 }  // namespace

@@ -106,6 +106,12 @@ constexpr std::uint32_t multicast_group(std::uint16_t universe) {
 
 /// A full data packet (512 slots) and a sync packet, in bytes (tables 4-1 and 4-2).
 inline constexpr std::size_t kDataPacketMax = 638, kSyncPacketSize = 49;
+/// E131_DISCOVERY_UNIVERSE and E131_UNIVERSE_DISCOVERY_INTERVAL (Appendix A): a source sends the
+/// list of its universes on universe 64214 (group 239.255.250.214) every 10 s (section 12).
+inline constexpr std::uint16_t kDiscoveryUniverse = 64214;
+inline constexpr double kUniverseDiscoveryIntervalS = 10.0;
+/// The universes one discovery page lists (section 8).
+inline constexpr std::size_t kDiscoveryPageUniverses = 512;
 
 /// The fields of a data packet a source chooses.
 struct DataHeader {
@@ -121,6 +127,11 @@ struct DataHeader {
 /// Writes a data packet carrying start code 0 and `slots` (at most 512) into `out`, which holds at
 /// least 126 + slots.size() bytes; returns its size. Every field as table 4-1 lays it out.
 std::size_t encode_data(std::span<std::uint8_t> out, const DataHeader& h, std::span<const std::uint8_t> slots);
+/// Writes a universe discovery packet (table 4-3), page `page` of `last_page`, listing `universes`
+/// (at most 512, sorted ascending, as section 8 asks) into `out`, which holds at least 120 + 2 ×
+/// universes.size() bytes; returns its size.
+std::size_t encode_discovery(std::span<std::uint8_t> out, const Cid& cid, std::string_view source_name,
+                             std::uint8_t page, std::uint8_t last_page, std::span<const std::uint16_t> universes);
 /// Writes a universe synchronisation packet (table 4-2) into `out` (at least 49 bytes); returns 49.
 std::size_t encode_sync(std::span<std::uint8_t> out, const Cid& cid, std::uint8_t sequence, std::uint16_t sync_address);
 

@@ -4,7 +4,8 @@
 // `universe + b`, followed by one universe synchronisation packet, so every node applies the same
 // tick's frame together (E1.31-2018 section 11). The tick hands the frame over through a
 // latest-value mailbox and a wake; a thread of the sender's own does the sockets, so the tick never
-// waits on the network. Nothing is sent without [sacn_out].
+// waits on the network. Every 10 s it lists its universes in a universe discovery packet (section
+// 12), as consoles and sACNView expect of a source. Nothing is sent without [sacn_out].
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -72,6 +73,9 @@ class SacnSender {
  private:
   void run();
   void send_frame(const ConductorFrame& f, bool terminated);
+  /// Every 10 s (and with the first frame): the universes it sends on, in one discovery packet on
+  /// universe 64214 (section 12).
+  void send_discovery(const ConductorFrame& f);
   bool send(std::span<const std::uint8_t> packet, std::uint16_t universe);
 
   SacnOutSettings s_;
@@ -82,6 +86,7 @@ class SacnSender {
   hal::LatestMailbox<ConductorFrame> mailbox_;
   ConductorFrame last_{};  // the thread's: the newest frame sent (its terminations repeat it)
   bool sent_any_ = false;
+  std::int64_t discovered_ns_ = 0;  // the thread's: when the last discovery packet went (0: none yet)
   std::array<std::uint8_t, e131::kDataPacketMax> packet_{};
   std::array<std::uint8_t, 512> slots_{};
   std::atomic<std::uint64_t> frames_{0}, packets_{0}, replaced_{0}, errors_{0};
