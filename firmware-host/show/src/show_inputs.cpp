@@ -31,9 +31,16 @@ void ShowInputs::lost(const Port& port) {
     direct_.on_loss = port.patch.on_loss;
     ++direct_.loss_serial;
   }
-  // A frame held for a sync from the lost source is dropped with it; the next source starts
-  // unsynchronised (section 11.1.1: synchronise only once its first sync packet came).
-  if (&port == &sacn_) sync_ = Sync{};
+  // A frame held for a sync from the lost source is dropped with it (and counted as the frames
+  // replaced while held are); the next source starts unsynchronised (section 11.1.1: synchronise
+  // only once its first sync packet came).
+  if (&port == &sacn_) {
+    if (sync_.pending) {
+      ++counters_.sync_replaced;
+      if (port.patch.personality == Personality::direct) ++direct_.replaced;
+    }
+    sync_ = Sync{};
+  }
 }
 
 void ShowInputs::refused(const char* protocol, const char* rule) {

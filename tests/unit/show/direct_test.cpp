@@ -175,6 +175,12 @@ TEST(ShowInputsSync, OnceSynchronisedDataWaitsForItsSyncPacketAndTheNewestWins) 
   // A second sync packet with nothing waiting changes nothing.
   in.on_e131(e131_sync(9, 5), kConductor, 0.04);
   EXPECT_EQ(in.direct().serial, 2u);
+  // A frame still waiting when its source terminates never acts, and is counted with the replaced.
+  in.on_e131(frame(4, 400, 9), kConductor, 0.05);
+  in.on_e131(frame(5, 400, 9, 0x40), kConductor, 0.06);
+  EXPECT_EQ(in.direct().serial, 2u);
+  EXPECT_EQ(in.direct().replaced, 2u);
+  EXPECT_EQ(in.counters().sync_replaced, 2u);
 }
 
 TEST(ShowInputsSync, ASyncPacketFromAnotherSourceReleasesNothing) {

@@ -84,7 +84,7 @@ struct DirectState {
   double arrival_s = 0.0;         ///< when it became the node's: its packet's arrival, or its sync packet's
   std::uint32_t loss_serial = 0;  ///< one more for each loss of the driving source
   OnLoss on_loss = OnLoss::hold;  ///< what a loss asks for
-  std::uint32_t replaced = 0;     ///< frames held for a sync that a newer one replaced (section 11.2.1)
+  std::uint32_t replaced = 0;     ///< frames held for a sync that never acted: replaced (11.2.1), or lost
 };
 
 /// Every packet's fate, for `papilio status` and the run summary.
@@ -94,19 +94,19 @@ struct ShowCounters {
   std::uint64_t malformed = 0;  ///< refused by a decoder (by rule in the arrays below)
   std::array<std::uint64_t, e131::kErrorCount> e131_errors{};
   std::array<std::uint64_t, artnet::kErrorCount> artnet_errors{};
-  std::array<std::uint64_t, kVerdictCount> verdicts{};  ///< what a patched universe made of them
-  std::uint64_t not_allowed = 0;                        ///< from a source off the allow-list
-  std::uint64_t other_universe = 0;                     ///< well-formed, for a universe papilio is not patched to
-  std::uint64_t sync = 0;                               ///< E1.31 universe sync and ArtSync packets
-  std::uint64_t held_for_sync = 0;                      ///< E1.31 data held until its sync packet (section 6.2.4.1)
-  std::uint64_t synced = 0;                             ///< held data a sync packet released
-  std::uint64_t sync_replaced = 0;                      ///< held data a newer packet replaced before its sync (11.2.1)
-  std::uint64_t discovery = 0;                          ///< E1.31 universe discovery
-  std::uint64_t poll = 0;                               ///< ArtPoll (papilio does not answer: it sends nothing)
-  std::uint64_t other_opcode = 0;                       ///< Art-Net packets of other kinds
-  std::uint64_t losses = 0;                             ///< the driving source lost (timeout or terminated)
-  std::uint64_t cues = 0;                               ///< cues the show gave
-  std::uint64_t osc_messages = 0;                       ///< OSC messages that did what their address says
+  std::array<std::uint64_t, kVerdictCount> verdicts{};     ///< what a patched universe made of them
+  std::uint64_t not_allowed = 0;                           ///< from a source off the allow-list
+  std::uint64_t other_universe = 0;                        ///< well-formed, for a universe papilio is not patched to
+  std::uint64_t sync = 0;                                  ///< E1.31 universe sync and ArtSync packets
+  std::uint64_t held_for_sync = 0;                         ///< E1.31 data held until its sync packet (section 6.2.4.1)
+  std::uint64_t synced = 0;                                ///< held data a sync packet released
+  std::uint64_t sync_replaced = 0;                         ///< held data that never acted: replaced (11.2.1), or lost
+  std::uint64_t discovery = 0;                             ///< E1.31 universe discovery
+  std::uint64_t poll = 0;                                  ///< ArtPoll (papilio does not answer: it sends nothing)
+  std::uint64_t other_opcode = 0;                          ///< Art-Net packets of other kinds
+  std::uint64_t losses = 0;                                ///< the driving source lost (timeout or terminated)
+  std::uint64_t cues = 0;                                  ///< cues the show gave
+  std::uint64_t osc_messages = 0;                          ///< OSC messages that did what their address says
   std::array<std::uint64_t, kOscErrorCount> osc_errors{};  ///< OSC refused, by OscError
 };
 
