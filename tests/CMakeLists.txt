@@ -77,6 +77,7 @@ set_tests_properties(ControlLoopProperty PROPERTIES TIMEOUT 900)
 add_executable(show_tests
   unit/show/artnet_test.cpp
   unit/show/control_personality_test.cpp
+  unit/show/direct_test.cpp
   unit/show/e131_test.cpp
   unit/show/osc_test.cpp
   unit/show/show_settings_test.cpp
@@ -88,13 +89,25 @@ gtest_discover_tests(show_tests DISCOVERY_TIMEOUT 60)
 # The show-control inputs against OLA (olad with its E1.31 or Art-Net plugin, ola_streaming_client
 # as the console), each test in a network namespace of its own; against liblo's oscsend; and
 # ShowReceiver's sockets and thread over loopback.
-add_executable(show_interop_tests integration/show/show_ola_test.cpp integration/show/show_receiver_test.cpp)
+add_executable(show_interop_tests integration/show/show_ola_test.cpp integration/show/show_receiver_test.cpp
+  integration/show/sacn_sender_test.cpp)
 target_link_libraries(show_interop_tests PRIVATE papilio_app GTest::gtest_main)
 target_compile_definitions(show_interop_tests PRIVATE
   PAPILIO_BINARY="$<TARGET_FILE:papilio>"
   PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(show_interop_tests papilio)
 gtest_discover_tests(show_interop_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# Two hosts: a conductor and a node `papilio run`, each in a network namespace of its own, joined by
+# a veth pair; their traces give the skew. Real time: label native-timing, run by the release
+# preset only (CMakePresets.json says why).
+add_executable(show_two_hosts_tests integration/show/show_two_hosts_test.cpp)
+target_link_libraries(show_two_hosts_tests PRIVATE papilio_app GTest::gtest_main)
+target_compile_definitions(show_two_hosts_tests PRIVATE
+  PAPILIO_BINARY="$<TARGET_FILE:papilio>"
+  PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(show_two_hosts_tests papilio)
+gtest_discover_tests(show_two_hosts_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 LABELS native-timing)
 
 # Counts heap allocations in the steady-state tick (its own binary: it replaces operator new).
 add_executable(alloc_tests alloc/alloc_test.cpp)

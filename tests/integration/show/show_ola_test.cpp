@@ -16,8 +16,11 @@
 
 #include <cstdio>
 
+#include "../../support/trace.hpp"
 #include "../../support/udp.hpp"
 #include "../modbus/modbus_support.hpp"
+#include "papilio/app/config/settings.hpp"
+#include "papilio/show/direct_personality.hpp"
 
 namespace papilio::testing::show_ola {
 namespace {
@@ -66,8 +69,10 @@ void write_ola_config(const std::filesystem::path& dir, const std::string& plugi
   sh(fmt::format("chown -R {}:{} '{}'", kNobody, kNobody, dir.string()));
 }
 
-// olad as nobody, up once its device for `plugin_name` is listed; patched to `universe`.
-std::unique_ptr<Child> start_olad(const std::filesystem::path& dir, const std::string& plugin_name, int universe) {
+// olad as nobody, up once its device for `plugin_name` is listed; its port 0 patched to
+// `universe`, its output port (a console's) or with `input` its input port (a monitor's).
+std::unique_ptr<Child> start_olad(const std::filesystem::path& dir, const std::string& plugin_name, int universe,
+                                  bool input = false) {
   auto olad =
       std::make_unique<Child>(std::vector<std::string>{"/usr/bin/setpriv", fmt::format("--reuid={}", kNobody),
                                                        fmt::format("--regid={}", kNobody), "--clear-groups",
@@ -85,8 +90,8 @@ std::unique_ptr<Child> start_olad(const std::filesystem::path& dir, const std::s
     std::this_thread::sleep_for(100ms);
   }
   EXPECT_NE(info.find(plugin_name), std::string::npos) << "olad did not list its device: " << info << olad->err();
-  // Device 1 is the only plugin's; its output port 0 goes to the universe.
-  EXPECT_EQ(sh(fmt::format("ola_patch -d 1 -p 0 -u {} >/dev/null", universe)), 0);
+  // Device 1 is the only plugin's; its port 0 goes to the universe.
+  EXPECT_EQ(sh(fmt::format("ola_patch -d 1 -p 0{} -u {} >/dev/null", input ? " -i" : "", universe)), 0);
   return olad;
 }
 
@@ -131,6 +136,8 @@ class Console {
     }
   }
   explicit operator bool() const { return p_ != nullptr; }
+  /// The client's stdin: each line one update of the universe, its levels from slot 1.
+  std::FILE* file() const { return p_; }
 
  private:
   std::FILE* p_;
@@ -240,6 +247,153 @@ TEST(ShowOla, ASourceOffTheAllowListIsCountedAndNeverHeard) {
   EXPECT_EQ(counter(out, "accepted"), 0);
   EXPECT_EQ(counter(out, "software e-stops"), 0);
   EXPECT_EQ(out.find("ended e-stop"), std::string::npos);
+}
+
+// papilio as the conductor, read back through a third party: olad's E1.31 plugin takes the
+// conductor's multicast universe on an input port, and ola_recorder records what olad made of it.
+// Every frame OLA recorded is one the conductor's trace shows it sent (its joints' commands in the
+// direct personality, two slots a joint, coarse then fine), in the conductor's order.
+TEST(ShowOla, OlaReadsTheConductorsSacnOut) {
+  std::string why;
+  if (!own_network(why)) GTEST_SKIP() << why;
+  TempDir dir;
+  const auto ola = dir / "ola";
+  std::filesystem::create_directory(ola);
+  write_ola_config(ola, "e131",
+                   fmt::format("enabled = true\nip = {}\ninput_ports = 1\noutput_ports = 0\nuse_rev2 = false\n"
+                               "prepend_hostname = false\nignore_preview = true\ndraft_discovery = false\n",
+                               kIface));
+  auto olad = start_olad(ola, "E1.31", 5, true);
+  const auto cfg = show_config(dir.path(), fmt::format("[sacn_out]\ninterface = \"{}\"\nuniverse = 5\n"
+                                                       "source_name = \"papilio under test\"\n",
+                                                       kIface));
+  const auto rec = dir / "show.rec", trace = dir / "conductor.csv";
+  Child recorder({"/usr/bin/ola_recorder", "-r", rec.string(), "-u", "5"}, dir.path(), "recorder");
+  ASSERT_FALSE(recorder.wait_for_output("Recording", 10s).empty()) << recorder.out() << recorder.err();
+  Child run({kBin, "run", "--config", cfg.string(), "--duration", "3", "--trace", trace.string(), "-q"}, dir.path(),
+            "run");
+  ASSERT_TRUE(run.wait_exit(30s));
+  std::this_thread::sleep_for(200ms);  // the last packets through olad
+  recorder.signal(SIGINT);             // as its "hit Control-C to end" asks: it saves the show then
+  ASSERT_TRUE(recorder.wait_exit(10s));
+  const std::string out = run.out();
+  SCOPED_TRACE(out + run.err() + recorder.out() + recorder.err());
+  ASSERT_EQ(run.exit_code(), 0);
+  EXPECT_NE(out.find("sACN out from 10.77.0.1 to 239.255.0.5:5568"), std::string::npos);
+  // The conductor's frames, as the slots it sent: each tick's commands through the personality.
+  const app::Settings settings = app::load_settings(cfg.string());
+  const Trace t = load_trace(trace);
+  std::vector<std::vector<int>> sent;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    std::vector<int> v;
+    for (const auto& j : settings.joints)
+      v.push_back(show::direct_value(t.num(r, j.name + "_cmd_deg"), j.min_deg, j.max_deg));
+    sent.push_back(v);
+  }
+  // The trace's four decimals of a degree can round a value by one step of the 16 bits.
+  const auto same = [](const std::vector<int>& a, const std::vector<int>& b) {
+    if (a.size() != b.size()) return false;
+    for (std::size_t i = 0; i < a.size(); ++i)
+      if (std::abs(a[i] - b[i]) > 1) return false;
+    return true;
+  };
+  // ola_recorder's show file: "OLA Show", then a line "<universe> <slot levels>" a frame, each
+  // followed by the milliseconds to the next.
+  std::istringstream in(read_file(rec));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "OLA Show");
+  std::size_t at = 0, frames = 0, unmatched = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("5 ", 0) != 0) continue;  // a delay
+    ++frames;
+    std::vector<int> slots, got;
+    std::stringstream ss(line.substr(2));
+    for (std::string cell; std::getline(ss, cell, ',');) slots.push_back(std::stoi(cell));
+    for (std::size_t i = 0; i + 1 < slots.size(); i += 2) got.push_back(slots[i] * 256 + slots[i + 1]);
+    const auto it = std::find_if(sent.begin() + static_cast<long>(at), sent.end(),
+                                 [&](const std::vector<int>& v) { return same(v, got); });
+    if (it == sent.end()) {
+      ++unmatched;
+      continue;
+    }
+    at = static_cast<std::size_t>(it - sent.begin());
+  }
+  EXPECT_EQ(unmatched, 0u) << "frames OLA recorded that the conductor did not send, or out of order";
+  // OLA records each update it takes: hundreds in 3 s at 100 Hz (fewer where the machine, or
+  // qemu-user, keeps the sender from a tick's frame).
+  EXPECT_GT(frames, 50u);
+}
+
+// Two sources on one universe (E1.31 section 6.2.3, "Two sources: the merge rule"): a conductor
+// papilio at priority 100 drives a node in the direct personality; olad's E1.31 output, its port
+// at priority 150, comes in with the joints' centres (every value 32768) and takes the node at
+// once; the conductor's packets are then refused for their priority. When the console lets go,
+// the universe is the conductor's again.
+TEST(ShowOla, AConsoleAtAHigherPriorityTakesTheNodeFromTheConductor) {
+  std::string why;
+  if (!own_network(why)) GTEST_SKIP() << why;
+  TempDir dir;
+  const auto ola = dir / "ola";
+  std::filesystem::create_directory(ola);
+  write_e131_console(ola);
+  auto olad = start_olad(ola, "E1.31", 1);
+  ASSERT_EQ(sh("ola_set_priority -d 1 -p 0 -o 150 >/dev/null"), 0);
+  const auto conductor_cfg = show_config(dir.path(), fmt::format("[sacn_out]\ninterface = \"{}\"\n", kIface));
+  std::filesystem::rename(conductor_cfg, dir / "conductor.toml");
+  std::filesystem::rename(dir / "show.calibration.toml", dir / "conductor.calibration.toml");
+  const auto node_cfg =
+      show_config(dir.path(), fmt::format("[sacn]\ninterface = \"{}\"\nuniverse = 1\npersonality = \"direct\"\n"
+                                          "loss_timeout_s = 0.5\n",
+                                          kIface));
+  const auto trace = dir / "node.csv";
+  Child node({kBin, "run", "--config", node_cfg.string(), "--duration", "6", "--trace", trace.string(), "-q"},
+             dir.path(), "node");
+  ASSERT_FALSE(node.wait_for_output("the joints follow the direct personality", 20s).empty()) << node.err();
+  Child conductor({kBin, "run", "--config", (dir / "conductor.toml").string(), "--duration", "5.5", "-q"}, dir.path(),
+                  "conductor");
+  std::this_thread::sleep_for(3500ms);  // both past homing, the node following the conductor
+  {
+    Console console(1);
+    ASSERT_TRUE(console);
+    const auto end = std::chrono::steady_clock::now() + 1500ms;
+    while (std::chrono::steady_clock::now() < end) {
+      std::string centres;
+      for (int j = 0; j < 10; ++j) centres += std::string(j ? "," : "") + "128,0";
+      std::fprintf(console.file(), "%s\n", centres.c_str());
+      std::fflush(console.file());
+      std::this_thread::sleep_for(40ms);
+    }
+  }
+  ASSERT_TRUE(conductor.wait_exit(30s));
+  ASSERT_TRUE(node.wait_exit(30s));
+  const std::string out = node.out();
+  SCOPED_TRACE(out + node.err() + conductor.out() + conductor.err());
+  EXPECT_EQ(node.exit_code(), 0);
+  EXPECT_GT(counter(out, "refused \\(priority"), 30) << "the conductor's packets while the console held the universe";
+  // The node's joints: at their centres while the console held it, and moving with the conductor
+  // before and after.
+  const app::Settings settings = app::load_settings(node_cfg.string());
+  const Trace t = load_trace(trace);
+  long at_centre = 0, flying = 0, flying_after = 0;
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    if (t.str(r, "state") != "running") continue;
+    bool centred = true;
+    for (const auto& j : settings.joints)
+      centred = centred && std::abs(t.num(r, j.name + "_cmd_deg") - 0.5 * (j.min_deg + j.max_deg)) < 0.01;
+    if (centred) {
+      ++at_centre;
+      flying_after = 0;
+    } else {
+      ++flying;
+      ++flying_after;
+    }
+  }
+  std::printf("two sources: %ld running ticks at the console's pose, %ld flying; %ld conductor packets refused\n",
+              at_centre, flying, counter(out, "refused \\(priority"));
+  EXPECT_GT(at_centre, 50) << "the console's pose held (1.5 s at 100 Hz, less the guard's way there)";
+  EXPECT_GT(flying, 100) << "the conductor's flight before the console";
+  EXPECT_GT(flying_after, 20) << "the conductor's again once the console was lost";
 }
 
 }  // namespace
