@@ -84,6 +84,7 @@ endforeach()
 add_subdirectory(sim)
 add_subdirectory(firmware-host/control)
 add_subdirectory(firmware-host/show)
+add_subdirectory(firmware-host/panel)
 add_subdirectory(firmware-host/app)
 # The .deb (install rules, CPack): `cmake --build <dir> --target package`.
 include(packaging/deb.cmake)

@@ -24,6 +24,7 @@ add_library(papilio_app STATIC
   src/hardware/hardware.cpp
   src/run/run.cpp
   src/run/service.cpp
+  src/run/panel_model.cpp
   src/run/show_driver.cpp
   src/run/status.cpp
   src/run/stop_signals.cpp
@@ -56,13 +57,13 @@ set_source_files_properties("${papilio_examples_cpp}" PROPERTIES SKIP_UNITY_BUIL
 # Every servo-bus backend is linked in (papilio_bus_backend() in hal/<backend>/CMakeLists.txt), and
 # config/backends.cpp registers each; the sim bus is papilio_sim's. GPIO is papilio_gpiod's.
 get_property(papilio_bus_backends GLOBAL PROPERTY PAPILIO_BUS_BACKENDS)
-target_link_libraries(papilio_app PUBLIC papilio_control papilio_show papilio_sim papilio_flight papilio_configfile
+target_link_libraries(papilio_app PUBLIC papilio_control papilio_show papilio_panel papilio_sim papilio_flight papilio_configfile
                       ${papilio_bus_backends} papilio_gpiod tomlplusplus::tomlplusplus fmt::fmt Threads::Threads)
 # The calibration file's checksum (config/calibration_file.cpp): zlib's crc32().
 target_link_libraries(papilio_app PRIVATE ZLIB::ZLIB)
 # Running as a systemd service: sd_notify and the watchdog (libsystemd), log levels for the journal.
 target_link_libraries(papilio_app PRIVATE PkgConfig::SYSTEMD spdlog::spdlog)
-set_source_files_properties(src/run/service.cpp PROPERTIES COMPILE_DEFINITIONS PAPILIO_VERSION="${PROJECT_VERSION}")
+set_source_files_properties(src/run/service.cpp src/run/panel_model.cpp PROPERTIES COMPILE_DEFINITIONS PAPILIO_VERSION="${PROJECT_VERSION}")
 
 add_executable(papilio
   src/main.cpp

@@ -29,6 +29,8 @@ ControlLoop::ControlLoop(Sculpture sculpture, LoopParams params, LimiterParams l
   scratch_from_.assign(n, 0.0);
   scratch_v_.assign(n, 0.0);
   scratch_to_.assign(n, 0.0);
+  for (const JointSpec& j : s_.joints) gain_max_.push_back(j.gain);
+  gain_wanted_ = gain_max_;
   frames_.assign(s_.buses.size(), hal::ServoFrame{});
   feedback_.assign(s_.buses.size(), hal::ServoFeedback{});
   feedback_ok_.assign(s_.buses.size(), false);
@@ -46,6 +48,21 @@ long ControlLoop::guard_clips() const {
   long c = pulse_clips_;
   for (const JointGuard& g : guards_) c += g.clips();
   return c;
+}
+
+bool ControlLoop::set_joint_gain(std::size_t j, double gain) {
+  if (j >= gain_max_.size()) return false;
+  const double held = std::isfinite(gain) ? std::clamp(gain, 0.0, gain_max_[j]) : gain_wanted_[j];
+  gain_wanted_[j] = held;
+  return held == gain;
+}
+
+void ControlLoop::ease_gains() {
+  const double step = kGainPerSecond * p_.period_s;
+  for (std::size_t j = 0; j < s_.joints.size(); ++j) {
+    double& g = s_.joints[j].gain;
+    if (g != gain_wanted_[j]) g = g + std::clamp(gain_wanted_[j] - g, -step, step);
+  }
 }
 
 bool ControlLoop::start(std::string& error) {
@@ -345,6 +362,7 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
       speed_inputs_[static_cast<std::size_t>(k)] =
           speed_window_.mean(static_cast<int>(std::lround(std::min(beat, double{SpeedWindow::kMaxSamples}))));
     }
+    ease_gains();  // before the time warp reads them, so both see this tick's gains
     advance_joint_maneuver(dt);
   }
   command_joints();

@@ -94,6 +94,8 @@ bool print_check(const Settings& s) {
     std::printf("           %s\n", std::string(b.backend->summary).c_str());
     for (const std::string& line : b.config->describe()) std::printf("           %s\n", line.c_str());
   }
+  // The live panel (docs/panel.md): where it listens, or that it is off.
+  std::printf("panel      %s\n", panel::describe(s.panel).c_str());
   // The show-control inputs (docs/show-control.md): where each listens, or that none does.
   const std::vector<std::string> show_lines = show::describe(s.show);
   for (std::size_t i = 0; i < show_lines.size(); ++i)

@@ -404,6 +404,8 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
   if (auto n = top.section("sacn")) show::read_sacn(*n, s.show);
   if (auto n = top.section("artnet")) show::read_artnet(*n, s.show);
   if (auto n = top.section("osc")) show::read_osc(*n, s.show);
+  // The live panel (docs/panel.md): off unless [panel] names where it listens.
+  if (auto n = top.section("panel")) panel::read_panel(*n, s.panel);
   read_buses(top, s, backends);
   read_joints(top, s);
   top.finish();

@@ -18,6 +18,7 @@
 
 #include "papilio/app/hardware/gpio_world.hpp"
 #include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/panel_model.hpp"
 #include "papilio/app/run/service.hpp"
 #include "papilio/app/run/show_driver.hpp"
 #include "papilio/app/run/stop_signals.hpp"
@@ -25,6 +26,7 @@
 #include "papilio/app/run/trace.hpp"
 #include "papilio/app/tools/plot.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/panel/panel_link.hpp"
 
 namespace papilio::app {
 
@@ -454,6 +456,21 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
               speed ? fmt::format(", manual speed {:g}", *speed).c_str() : "");
   if (!world.gpio().banner().empty()) std::printf("  gpio       %s\n", world.gpio().banner().c_str());
   if (show_receiver) std::printf("  show       listening: %s\n", show_receiver->banner().c_str());
+  // The live panel (docs/panel.md): bound here, before the loop, so a port that cannot be had stops
+  // the run with the reason; nothing listens without [panel].
+  std::unique_ptr<panel::PanelServer> panel_server;
+  if (settings.panel.enabled) {
+    try {
+      panel_server = std::make_unique<panel::PanelServer>(
+          settings.panel, panel_model(settings, model, opt.fast),
+          panel_controls(settings, speed, opt.tempo.value_or(settings.tempo)));
+    } catch (const std::exception& e) {
+      spdlog::error("papilio run: {}: {}", settings.file, e.what());
+      return 1;
+    }
+    std::printf("  panel      %s%s\n", panel_server->url().c_str(),
+                settings.panel.token.empty() ? "" : fmt::format(" (token from {})", settings.panel.token_file).c_str());
+  }
   std::fflush(stdout);
 
   std::string error;
@@ -479,9 +496,25 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
                         opt.tempo.value_or(settings.tempo));
     service.set_show(&show_driver->last());
   }
+  // The panel's speed, tempo, cues and e-stop go through a ShowDriver of their own, as a console's
+  // do; "auto" drive is the model's own speed. The panel's status and gains go by PanelLink.
+  std::optional<panel::PanelLink> panel_link;
+  std::optional<ShowDriver> panel_driver;
+  if (panel_server) {
+    panel_link.emplace(*panel_server, loop);
+    panel_driver.emplace([&panel_link](show::ShowSnapshot& out) { return panel_link->take(out); }, loop, model,
+                         triggers.behaviour(), settings, std::nullopt, opt.tempo.value_or(settings.tempo));
+    telemetry.set_on_sample([&panel_server](const control::TickSample& s) { panel_server->on_sample(s); });
+  }
   // In this order after each tick: the events and the duration, the triggers, the show, the
-  // service, telemetry.
-  control::TickObservers observers{&driver, &triggers, show_driver ? &*show_driver : nullptr, &service, &telemetry};
+  // panel, the service, telemetry.
+  control::TickObservers observers{&driver,
+                                   &triggers,
+                                   show_driver ? &*show_driver : nullptr,
+                                   panel_link ? &*panel_link : nullptr,
+                                   panel_driver ? &*panel_driver : nullptr,
+                                   &service,
+                                   &telemetry};
   telemetry.start();
   if (show_receiver) show_receiver->start();
   // SIGINT, SIGTERM and SIGHUP (the terminal went away) park the sculpture, SIGUSR1 latches the
@@ -497,6 +530,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (show_receiver) show_receiver->stop();
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   telemetry.finish();
+  if (panel_server) panel_server->stop();
   service.finish();
   if (telemetry.output_lost())
     spdlog::warn("papilio run: standard output was closed (its reader went away): the sculpture was parked and the "
@@ -526,6 +560,14 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (!opt.fast) settle_buses(world);
   print_summary(settings, loop, telemetry, wall_s, trace.get(), world, opt.fast);
   if (show_driver) print_show_summary(*show_driver, settings.period_s());
+  if (panel_server) {
+    const panel::PanelCounters k = panel_server->counters();
+    std::printf("  panel      %llu connections, %llu refused, %llu dropped for not reading; %ld changes taken, %ld "
+                "software e-stops, %ld gains held to their bounds\n",
+                static_cast<unsigned long long>(k.connections), static_cast<unsigned long long>(k.refused_connections),
+                static_cast<unsigned long long>(k.dropped_clients), panel_link->taken(), panel_driver->estops(),
+                panel_link->gains_held());
+  }
 
   const control::StopReason why = loop.supervisor().reason();
   if (why == control::StopReason::bus_lost) {

@@ -13,7 +13,13 @@ constexpr double kFleeDistanceM = 1.5;
 ShowDriver::ShowDriver(show::ShowReceiver& receiver, control::ControlLoop& loop, flight::FlightModel& model,
                        control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
                        double base_tempo)
-    : receiver_(receiver),
+    : ShowDriver([&receiver](show::ShowSnapshot& out) { return receiver.take(out); }, loop, model, behaviour, settings,
+                 base_speed, base_tempo) {}
+
+ShowDriver::ShowDriver(TakeSnapshot take, control::ControlLoop& loop, flight::FlightModel& model,
+                       control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
+                       double base_tempo)
+    : take_(std::move(take)),
       loop_(loop),
       model_(model),
       behaviour_(behaviour),
@@ -62,7 +68,7 @@ void ShowDriver::apply_faders(const show::ShowState& s) {
 }
 
 void ShowDriver::on_tick(const control::TickSample& sample) {
-  if (receiver_.take(next_)) {
+  if (take_(next_)) {
     last_ = next_;
     faders_dirty_ = true;
     if (last_.accepted_ns != accepted_seen_ns_ && last_.accepted_ns != 0) {

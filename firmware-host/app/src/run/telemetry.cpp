@@ -89,6 +89,7 @@ std::vector<SafetyNotice> safety_notices(const control::TickSample& before, cons
 }
 
 void Telemetry::consume(const control::TickSample& s) {
+  if (on_sample_) on_sample_(s);
   for (const SafetyNotice& n : safety_notices(last_seen_, s, bus_names_)) {
     if (n.warning) spdlog::warn("{}", n.text);
     else spdlog::info("{}", n.text);

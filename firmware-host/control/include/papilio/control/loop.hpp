@@ -145,6 +145,16 @@ class ControlLoop {
   void request_estop() { io_.request_estop(); }
   /// From any thread or a signal handler: reset a latched e-stop (ignored while it is held).
   void request_reset() { io_.request_reset(); }
+  /// On the loop's thread, between ticks (a tick observer): joint `j`'s gain from the next tick on,
+  /// held to [0, its configured gain] (false when it had to be held, or `j` is no joint). The
+  /// limiter's envelope was sized for the configured gain, so a lower one only performs less and
+  /// every limit still holds; the joint eases to it at kGainPerSecond, so the change is no jump.
+  bool set_joint_gain(std::size_t j, double gain);
+  /// The gain joint `j` eases to, and the most it may be given (its configured gain).
+  double joint_gain(std::size_t j) const { return j < gain_wanted_.size() ? gain_wanted_[j] : 0.0; }
+  double joint_gain_max(std::size_t j) const { return j < gain_max_.size() ? gain_max_[j] : 0.0; }
+  /// How fast a joint's gain moves to a new one: the whole of a gain of 1 in half a second.
+  static constexpr double kGainPerSecond = 2.0;
 
   const TickSample& sample() const { return sample_; }
   const SafetySupervisor& supervisor() const { return supervisor_; }
@@ -236,6 +246,8 @@ class ControlLoop {
   };
   std::vector<Rejoin> rejoin_;
   std::vector<double> scratch_from_, scratch_v_, scratch_to_;
+  std::vector<double> gain_max_, gain_wanted_;  // per joint: the configured gain, the one asked for
+  void ease_gains();
   std::vector<hal::ServoFrame> frames_;
   std::vector<hal::ServoFeedback> feedback_;
   std::vector<bool> feedback_ok_;

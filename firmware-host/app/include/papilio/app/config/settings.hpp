@@ -20,6 +20,7 @@
 #include "papilio/control/loop.hpp"
 #include "papilio/flight/model.hpp"
 #include "papilio/hal/bus_backend.hpp"
+#include "papilio/panel/panel_settings.hpp"
 #include "papilio/show/show_settings.hpp"
 
 namespace papilio::app {
@@ -86,6 +87,7 @@ struct Settings {
   control::LimiterParams limiter;
   GpioSettings gpio;        ///< [gpio]: the lines and trigger behaviours (gpio_settings.cpp)
   show::ShowSettings show;  ///< [sacn] and [artnet]: the show-control inputs, off unless there
+  panel::PanelSettings panel;  ///< [panel]: the live panel's web server (docs/panel.md), off unless there
 };
 
 /// The loop-rate check, the one that check, run and the bench all apply: throws a ConfigError naming

@@ -5,6 +5,7 @@
 // tempo faders, and the software e-stop, which latches as the hardware one does and is reset only
 // locally (the reset button, SIGUSR2, the bench). Wait-free: one take() a tick, no allocation.
 #include <cstdint>
+#include <functional>
 #include <optional>
 
 #include "papilio/app/config/settings.hpp"
@@ -20,6 +21,13 @@ class ShowDriver final : public control::TickObserver {
   /// `base_speed`: the run's manual speed (--speed or [maneuver] speed), which a speed fader at 0
   /// gives back; `behaviour`: the visitor behaviour the cues steer (TriggerDriver's).
   ShowDriver(show::ShowReceiver& receiver, control::ControlLoop& loop, flight::FlightModel& model,
+             control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
+             double base_tempo);
+  /// The newest snapshot comes from `take` instead (true when one came since the last call; on the
+  /// loop's thread, wait-free): the live panel's speed, tempo, cues and e-stop (docs/panel.md) are
+  /// applied by this same code. Set before the loop runs.
+  using TakeSnapshot = std::function<bool(show::ShowSnapshot&)>;
+  ShowDriver(TakeSnapshot take, control::ControlLoop& loop, flight::FlightModel& model,
              control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
              double base_tempo);
 
@@ -40,7 +48,7 @@ class ShowDriver final : public control::TickObserver {
   void apply_cue(const show::ShowState& s, double t_s);
   void apply_faders(const show::ShowState& s);
 
-  show::ShowReceiver& receiver_;
+  TakeSnapshot take_;
   control::ControlLoop& loop_;
   flight::FlightModel& model_;
   control::VisitorBehaviour& behaviour_;

@@ -55,6 +55,9 @@ class Telemetry final : public control::TickObserver {
   /// Called once, on the telemetry thread, when the status line can no longer be written (standard
   /// output is a closed pipe, say): the run stops then, cleanly, instead of dying of SIGPIPE.
   void set_on_output_lost(std::function<void()> on_lost) { on_output_lost_ = std::move(on_lost); }
+  /// Called on the telemetry thread with every sample the queue delivers, before the trace takes
+  /// it (the live panel, docs/panel.md); must be quick and never wait on a client. Before start().
+  void set_on_sample(std::function<void(const control::TickSample&)> on_sample) { on_sample_ = std::move(on_sample); }
   /// True once the status line could not be written.
   bool output_lost() const { return output_lost_.load(); }
   /// Starts the thread.
@@ -73,6 +76,7 @@ class Telemetry final : public control::TickObserver {
   TraceWriter* trace_;
   TelemetryHook* hook_ = nullptr;
   std::function<void()> on_output_lost_;
+  std::function<void(const control::TickSample&)> on_sample_;
   std::atomic<bool> output_lost_{false};
   /// Prints one status line; false (once, calling on_output_lost_) when stdout is gone.
   bool print_status(const char* format, const std::string& line);

@@ -1,0 +1,418 @@
+#include "papilio/panel/panel_server.hpp"
+
+#include <civetweb.h>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+#include "papilio/hal/clock.hpp"
+
+namespace papilio::panel {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Samples the ring keeps: a second and more at 100 Hz, enough for a push at 1 Hz to carry its
+// spread of kMaxSamplesPerPush.
+constexpr std::size_t kRingSamples = 256;
+
+PanelServer* self(const mg_connection* conn) {
+  return static_cast<PanelServer*>(mg_get_user_data(mg_get_context(conn)));
+}
+
+int connect_cb(const mg_connection* conn, void*) { return self(conn)->on_connect(conn); }
+void ready_cb(mg_connection* conn, void*) { self(conn)->on_ready(conn); }
+int data_cb(mg_connection* conn, int bits, char* data, std::size_t len, void*) {
+  return self(conn)->on_data(conn, bits, data, len);
+}
+void close_cb(const mg_connection* conn, void*) { self(conn)->on_close(conn); }
+int http_cb(mg_connection* conn, void*) { return self(conn)->on_http(conn); }
+int log_cb(const mg_connection*, const char* message) {
+  spdlog::debug("panel: civetweb: {}", message);
+  return 1;  // handled: civetweb writes nothing of its own to stderr
+}
+
+// A URL path of the page's files: letters, digits and . _ - / only, no "..", nothing hidden.
+bool safe_path(std::string_view p) {
+  if (p.empty() || p.size() > 200 || p.find("..") != std::string_view::npos || p.find("//") != std::string_view::npos ||
+      p.find("/.") != std::string_view::npos || p.front() == '.')
+    return false;
+  return std::all_of(p.begin(), p.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' ||
+           c == '-' || c == '/';
+  });
+}
+
+// Compares in time that does not depend on where the first difference is.
+bool same_token(std::string_view a, std::string_view b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  for (std::size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i % std::max<std::size_t>(1, b.size())]);
+  return diff == 0;
+}
+
+// The page's files: [panel] static_root, else beside the program in a checkout, else installed.
+std::string find_static_root(const std::string& configured) {
+  if (!configured.empty()) {
+    if (!fs::exists(fs::path(configured) / "index.html"))
+      throw std::runtime_error("[panel] static_root \"" + configured +
+                               "\" has no index.html. Fix: name the folder of the panel's page "
+                               "(firmware-host/panel/www in a checkout, /usr/share/papilio/panel installed), or leave "
+                               "static_root out");
+    return configured;
+  }
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  std::vector<fs::path> candidates;
+  if (!ec) {
+    candidates.push_back(exe.parent_path() / "../../firmware-host/panel/www");
+    candidates.push_back(exe.parent_path() / "../share/papilio/panel");
+  }
+  candidates.emplace_back("/usr/share/papilio/panel");
+  for (const fs::path& c : candidates)
+    if (fs::exists(c / "index.html", ec)) return fs::weakly_canonical(c, ec).string();
+  throw std::runtime_error("[panel]: the panel's page is not found (looked beside the program and in "
+                           "/usr/share/papilio/panel). Fix: set [panel] static_root to the folder holding its "
+                           "index.html (firmware-host/panel/www in a checkout)");
+}
+
+void write_refusal(const mg_connection* conn, int code, const char* reason, const std::string& body) {
+  auto* c = const_cast<mg_connection*>(conn);  // civetweb hands the connect handler a const one
+  mg_printf(c, "HTTP/1.1 %d %s\r\nContent-Type: text/plain\r\nContent-Length: %zu\r\nConnection: close\r\n\r\n%s",
+            code, reason, body.size(), body.c_str());
+}
+
+}  // namespace
+
+PanelServer::PanelServer(const PanelSettings& settings, PanelModel model, const PanelControls& initial)
+    : settings_(settings), model_(std::move(model)), controls_(initial), ring_(kRingSamples) {
+  static_root_ = find_static_root(settings_.static_root);
+  if (!fs::exists(fs::path(settings_.three_root) / "build/three.min.js"))
+    throw std::runtime_error("[panel] three_root \"" + settings_.three_root +
+                             "\" has no build/three.min.js. Fix: `apt-get install libjs-three` (Debian's three.js), "
+                             "or set three_root to where it is");
+  started_ns_ = hal::monotonic_ns();
+  mg_init_library(0);
+  const std::string listen = settings_.host + ":" + std::to_string(settings_.port);
+  // A worker per client and four for the page's files; each write waits at most send_timeout_s.
+  const std::string threads = std::to_string(settings_.max_clients + 4);
+  const std::string timeout = std::to_string(static_cast<long>(settings_.send_timeout_s * 1000.0));
+  const char* options[] = {"listening_ports",      listen.c_str(),
+                           "num_threads",          threads.c_str(),
+                           "request_timeout_ms",   timeout.c_str(),
+                           // An idle client is pinged every 10 s; one that cannot take the ping goes.
+                           "websocket_timeout_ms", "10000",
+                           "enable_websocket_ping_pong", "yes",
+                           "enable_keep_alive",    "yes",
+                           "keep_alive_timeout_ms", "500",
+                           "document_root",        static_root_.c_str(),
+                           "enable_directory_listing", "no",
+                           nullptr};
+  mg_callbacks callbacks{};
+  callbacks.log_message = log_cb;
+  unsigned code = 0;
+  char text[256] = "";
+  mg_error_data error{&code, text, sizeof text};
+  mg_init_data init{&callbacks, this, options};
+  ctx_ = mg_start2(&init, &error);
+  if (!ctx_) {
+    mg_exit_library();
+    throw std::runtime_error("[panel] listen = \"" + listen + "\": cannot serve there (" + text +
+                             "). Fix: another port, or stop what holds this one (`ss -ltnp | grep :" +
+                             std::to_string(settings_.port) + "`)");
+  }
+  mg_server_port ports[4]{};
+  const int n = mg_get_server_ports(ctx_, 4, ports);
+  const int port = n > 0 ? ports[0].port : settings_.port;
+  url_ = "http://" + settings_.host + ":" + std::to_string(port) + "/";
+  mg_set_request_handler(ctx_, "/", http_cb, nullptr);
+  mg_set_websocket_handler(ctx_, "/rpc", connect_cb, ready_cb, data_cb, close_cb, nullptr);
+}
+
+PanelServer::~PanelServer() { stop(); }
+
+void PanelServer::stop() {
+  if (!ctx_) return;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto& c : clients_) {
+      std::lock_guard cl(c->m);
+      c->closing = true;
+      c->wake.notify_all();
+    }
+  }
+  // mg_stop closes every connection; each close handler joins its writer.
+  mg_stop(ctx_);
+  ctx_ = nullptr;
+  mg_exit_library();
+}
+
+PanelCounters PanelServer::counters() const {
+  std::lock_guard lock(mutex_);
+  return counters_;
+}
+
+void PanelServer::on_sample(const control::TickSample& sample) {
+  const bool fresh = status_box_.take(taken_status_);
+  std::lock_guard lock(mutex_);
+  ring_[ring_next_] = sample;
+  ring_next_ = (ring_next_ + 1) % ring_.size();
+  ring_count_ = std::min(ring_count_ + 1, ring_.size());
+  ++counters_.samples;
+  if (fresh) status_ = taken_status_;
+}
+
+PanelServer::Client* PanelServer::find(const mg_connection* conn) {
+  for (auto& c : clients_)
+    if (c->conn == conn) return c.get();
+  return nullptr;
+}
+
+int PanelServer::on_connect(const mg_connection* conn) {
+  const mg_request_info* ri = mg_get_request_info(conn);
+  std::lock_guard lock(mutex_);
+  ++counters_.connections;
+  // A token, when the panel has one: ?token=... on the WebSocket's URL (a browser's WebSocket
+  // cannot send headers of its own).
+  if (!settings_.token.empty()) {
+    char given[300] = "";
+    const char* q = ri->query_string ? ri->query_string : "";
+    const int got = mg_get_var(q, std::strlen(q), "token", given, sizeof given);
+    if (got <= 0 || !same_token(given, settings_.token)) {
+      ++counters_.refused_connections;
+      write_refusal(conn, 401, "Unauthorized",
+                    "papilio panel: this panel needs its token: open the page as http://<host>:<port>/?token=...\n");
+      return 1;
+    }
+  } else {
+    // Without a token (loopback only), a page from another site in this board's browser must not
+    // steer the sculpture: a browser names the page's origin, and it must be this server's.
+    const char* origin = mg_get_header(conn, "Origin");
+    const char* host = mg_get_header(conn, "Host");
+    if (origin && (!host || std::string(origin) != std::string("http://") + host)) {
+      ++counters_.refused_connections;
+      write_refusal(conn, 403, "Forbidden", "papilio panel: another site's page may not use this panel\n");
+      return 1;
+    }
+  }
+  if (static_cast<int>(clients_.size()) + pending_ >= settings_.max_clients) {
+    ++counters_.refused_connections;
+    write_refusal(conn, 503, "Service Unavailable",
+                  "papilio panel: " + std::to_string(settings_.max_clients) +
+                      " clients already ([panel] max_clients)\n");
+    return 1;
+  }
+  ++pending_;
+  return 0;
+}
+
+void PanelServer::on_ready(mg_connection* conn) {
+  auto c = std::make_unique<Client>();
+  c->conn = conn;
+  Client& ref = *c;
+  {
+    std::lock_guard lock(mutex_);
+    --pending_;
+    clients_.push_back(std::move(c));
+    counters_.clients = static_cast<int>(clients_.size());
+  }
+  ref.writer = std::thread([this, &ref] { writer_main(ref); });
+}
+
+bool PanelServer::enqueue(Client& c, std::string text) {
+  std::lock_guard lock(c.m);
+  if (c.dropped || c.closing) return false;
+  if (c.queued + text.size() > static_cast<std::size_t>(settings_.send_queue_bytes)) {
+    c.dropped = true;
+    c.outbox.clear();
+    c.wake.notify_all();
+    return false;
+  }
+  c.queued += text.size();
+  c.outbox.push_back(std::move(text));
+  c.wake.notify_all();
+  return true;
+}
+
+int PanelServer::on_data(mg_connection* conn, int bits, char* data, std::size_t len) {
+  const int opcode = bits & 0x0f;
+  if (opcode == MG_WEBSOCKET_OPCODE_CONNECTION_CLOSE) return 0;
+  if (opcode == MG_WEBSOCKET_OPCODE_PING || opcode == MG_WEBSOCKET_OPCODE_PONG) return 1;
+  Client* c = nullptr;
+  Reply reply;
+  bool publish = false;
+  PanelControls published;
+  {
+    std::lock_guard lock(mutex_);
+    c = find(conn);
+    if (!c) return 0;
+    {
+      std::lock_guard cl(c->m);
+      if (c->dropped) return 0;  // it did not read what it was sent: closed at its next frame
+    }
+    if (opcode != MG_WEBSOCKET_OPCODE_TEXT || (bits & 0x80) == 0) {
+      // Binary frames and fragments are no JSON-RPC the panel speaks.
+      reply = {R"({"jsonrpc":"2.0","error":{"code":-32600,"message":"invalid request","data":"one text frame a request"},"id":null})",
+               false};
+    } else {
+      RpcContext ctx{model_, status_, counters_, controls_};
+      ctx.max_rate_hz = settings_.max_rate_hz;
+      ctx.max_frame_bytes = settings_.max_frame_bytes;
+      ctx.now_ns = hal::monotonic_ns();
+      ctx.started_ns = started_ns_;
+      if (ring_count_ > 0) ctx.newest_tick = ring_[(ring_next_ + ring_.size() - 1) % ring_.size()].tick;
+      reply = handle_frame(std::string_view(data, len), c->session, ctx);
+      if (len > static_cast<std::size_t>(settings_.max_frame_bytes)) ++counters_.frames_too_large;
+      if (ctx.controls_changed) {
+        publish = true;
+        published = controls_;
+      }
+    }
+    // Published under the lock: the mailbox has one producer at a time.
+    if (publish) controls_box_.publish(published);
+  }
+  if (!reply.text.empty() && !enqueue(*c, std::move(reply.text))) return 0;
+  return reply.close ? 0 : 1;
+}
+
+void PanelServer::on_close(const mg_connection* conn) {
+  std::unique_ptr<Client> gone;
+  {
+    std::lock_guard lock(mutex_);
+    auto it = std::find_if(clients_.begin(), clients_.end(), [&](const auto& c) { return c->conn == conn; });
+    if (it == clients_.end()) {
+      // Refused before it was ready, or its handshake failed.
+      return;
+    }
+    gone = std::move(*it);
+    clients_.erase(it);
+    counters_.clients = static_cast<int>(clients_.size());
+  }
+  {
+    std::lock_guard cl(gone->m);
+    gone->closing = true;
+    gone->wake.notify_all();
+  }
+  if (gone->writer.joinable()) gone->writer.join();
+}
+
+void PanelServer::writer_main(Client& c) {
+  std::vector<control::TickSample> batch;
+  batch.reserve(kRingSamples);
+  std::int64_t wait_ns = 50'000'000;
+  for (;;) {
+    std::string text;
+    {
+      std::unique_lock lock(c.m);
+      c.wake.wait_for(lock, std::chrono::nanoseconds(wait_ns),
+                      [&] { return c.closing || c.dropped || !c.outbox.empty(); });
+      if (c.closing || c.dropped) break;
+      if (!c.outbox.empty()) {
+        text = std::move(c.outbox.front());
+        c.outbox.pop_front();
+      }
+    }
+    if (!text.empty()) {
+      const std::size_t n = text.size();
+      // Waits at most send_timeout_s (civetweb's request_timeout_ms) on a client that does not read.
+      const int sent = mg_websocket_write(c.conn, MG_WEBSOCKET_OPCODE_TEXT, text.data(), n);
+      std::lock_guard lock(c.m);
+      c.queued -= std::min(c.queued, n);
+      if (sent <= 0) {
+        c.dropped = true;
+        break;
+      }
+      if (!c.outbox.empty()) {
+        wait_ns = 0;
+        continue;
+      }
+    }
+    // A push, when the subscription's time has come.
+    const std::int64_t now = hal::monotonic_ns();
+    Subscription sub;
+    PanelStatus status;
+    PanelCounters counters;
+    batch.clear();
+    {
+      std::lock_guard lock(mutex_);
+      Subscription& s = c.session.sub;
+      if (!s.active) {
+        wait_ns = 50'000'000;
+        continue;
+      }
+      if (now < s.next_ns) {
+        wait_ns = std::clamp<std::int64_t>(s.next_ns - now, 1'000'000, 50'000'000);
+        continue;
+      }
+      for (std::size_t k = 0; k < ring_count_; ++k) {
+        const auto& x = ring_[(ring_next_ + ring_.size() - ring_count_ + k) % ring_.size()];
+        if (x.tick > s.last_tick) batch.push_back(x);
+      }
+      const auto period = static_cast<std::int64_t>(1e9 / s.rate_hz);
+      s.next_ns = std::max(s.next_ns + period, now + period / 2);
+      if (!batch.empty()) s.last_tick = batch.back().tick;
+      sub = s;
+      status = status_;
+      counters = counters_;
+      wait_ns = std::clamp<std::int64_t>(s.next_ns - now, 1'000'000, 50'000'000);
+    }
+    std::string update = format_update(sub, batch, status, model_, counters, now, started_ns_);
+    if (update.empty()) continue;
+    {
+      std::lock_guard lock(c.m);
+      if (c.queued + update.size() > static_cast<std::size_t>(settings_.send_queue_bytes)) {
+        c.dropped = true;
+        break;
+      }
+    }
+    if (mg_websocket_write(c.conn, MG_WEBSOCKET_OPCODE_TEXT, update.data(), update.size()) <= 0) {
+      std::lock_guard lock(c.m);
+      c.dropped = true;
+      break;
+    }
+  }
+  bool dropped = false;
+  {
+    std::lock_guard lock(c.m);
+    dropped = c.dropped && !c.closing;
+  }
+  if (dropped) {
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.dropped_clients;
+    }
+    spdlog::warn("panel: a client was dropped: it did not read what it was sent within [panel] send_timeout_s = "
+                 "{:g} s",
+                 settings_.send_timeout_s);
+  }
+}
+
+int PanelServer::on_http(mg_connection* conn) {
+  const mg_request_info* ri = mg_get_request_info(conn);
+  const std::string method = ri->request_method ? ri->request_method : "";
+  if (method != "GET" && method != "HEAD") {
+    mg_send_http_error(conn, 405, "%s", "papilio panel: GET only");
+    return 405;
+  }
+  std::string uri = ri->local_uri ? ri->local_uri : "/";
+  if (uri == "/") uri = "/index.html";
+  std::string path;
+  if (uri.rfind("/three/", 0) == 0 && safe_path(uri.substr(7))) path = settings_.three_root + "/" + uri.substr(7);
+  else if (uri != "/rpc" && safe_path(uri.substr(1))) path = static_root_ + uri;
+  std::error_code ec;
+  if (path.empty() || !fs::is_regular_file(path, ec)) {
+    mg_send_http_error(conn, 404, "%s",
+                       uri == "/rpc" ? "papilio panel: /rpc is the JSON-RPC WebSocket" : "papilio panel: not found");
+    return 404;
+  }
+  mg_send_mime_file2(conn, path.c_str(), nullptr,
+                     "X-Content-Type-Options: nosniff\r\nCache-Control: no-cache\r\nX-Frame-Options: DENY\r\n");
+  return 200;
+}
+
+}  // namespace papilio::panel
