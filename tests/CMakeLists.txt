@@ -80,6 +80,14 @@ add_executable(show_tests
 target_link_libraries(show_tests PRIVATE papilio_show papilio_liblo GTest::gtest_main)
 gtest_discover_tests(show_tests DISCOVERY_TIMEOUT 60)
 
+# The live panel (issue 20, docs/panel.md): the JSON-RPC handling as a pure function and [panel];
+# the server over loopback with hand-written WebSocket clients (a never-reader, a frame over the
+# limit, no token, another site's page).
+add_executable(panel_tests unit/panel/panel_rpc_test.cpp unit/panel/panel_server_test.cpp)
+target_link_libraries(panel_tests PRIVATE papilio_panel GTest::gtest_main)
+target_compile_definitions(panel_tests PRIVATE PAPILIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(panel_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
 # The show-control inputs against OLA (olad with its E1.31 or Art-Net plugin, ola_streaming_client
 # as the console), each test in a network namespace of its own; against liblo's oscsend; and
 # ShowReceiver's sockets and thread over loopback.
@@ -154,7 +162,8 @@ add_subdirectory(soak)
 # preset (CMakePresets.json), which says why.
 if(PAPILIO_TSAN)
   set(papilio_tsan_programs hal_tests modbus_tests maestro_tests pca9685_tests gpiod_tests gpio_run_tests
-                            control_tests app_tests service_tests e2e_tests soak_tests show_interop_tests)
+                            control_tests app_tests service_tests e2e_tests soak_tests show_interop_tests
+                            panel_tests)
   function(papilio_tsan_select dir)
     get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
     foreach(t IN LISTS targets)

@@ -1,6 +1,9 @@
 #include "papilio/panel/panel_server.hpp"
 
+#include <arpa/inet.h>
 #include <civetweb.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -146,15 +149,37 @@ void PanelServer::stop() {
       c->wake.notify_all();
     }
   }
-  // mg_stop closes every connection; each close handler joins its writer.
-  mg_stop(ctx_);
+  // mg_stop closes every connection; each close handler joins its writer. civetweb's listening
+  // thread sees the stop only when its poll of the socket returns, up to 2 s later: a connection
+  // of our own wakes it, so a run ends when it should.
+  std::atomic<bool> stopped{false};
+  std::thread stopper([&] {
+    mg_stop(ctx_);
+    stopped = true;
+  });
+  const std::string u = url_.substr(7, url_.size() - 8);  // host:port
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(std::atoi(u.c_str() + u.rfind(':') + 1)));
+  inet_pton(AF_INET, settings_.host == "0.0.0.0" ? "127.0.0.1" : settings_.host.c_str(), &a.sin_addr);
+  for (int i = 0; i < 200 && !stopped; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd >= 0) {
+      (void)::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+      ::close(fd);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  stopper.join();
   ctx_ = nullptr;
   mg_exit_library();
 }
 
 PanelCounters PanelServer::counters() const {
   std::lock_guard lock(mutex_);
-  return counters_;
+  PanelCounters k = counters_;
+  k.dropped_clients = dropped_clients_.load();
+  return k;
 }
 
 void PanelServer::on_sample(const control::TickSample& sample) {
@@ -228,7 +253,7 @@ bool PanelServer::enqueue(Client& c, std::string text) {
   std::lock_guard lock(c.m);
   if (c.dropped || c.closing) return false;
   if (c.queued + text.size() > static_cast<std::size_t>(settings_.send_queue_bytes)) {
-    c.dropped = true;
+    drop(c);
     c.outbox.clear();
     c.wake.notify_all();
     return false;
@@ -260,6 +285,7 @@ int PanelServer::on_data(mg_connection* conn, int bits, char* data, std::size_t 
       reply = {R"({"jsonrpc":"2.0","error":{"code":-32600,"message":"invalid request","data":"one text frame a request"},"id":null})",
                false};
     } else {
+      counters_.dropped_clients = dropped_clients_.load();
       RpcContext ctx{model_, status_, counters_, controls_};
       ctx.max_rate_hz = settings_.max_rate_hz;
       ctx.max_frame_bytes = settings_.max_frame_bytes;
@@ -311,7 +337,9 @@ void PanelServer::writer_main(Client& c) {
       std::unique_lock lock(c.m);
       c.wake.wait_for(lock, std::chrono::nanoseconds(wait_ns),
                       [&] { return c.closing || c.dropped || !c.outbox.empty(); });
-      if (c.closing || c.dropped) break;
+      if (c.dropped) break;
+      // Closing: the replies already queued still go (the error that closed it, say), then it ends.
+      if (c.closing && c.outbox.empty()) break;
       if (!c.outbox.empty()) {
         text = std::move(c.outbox.front());
         c.outbox.pop_front();
@@ -324,10 +352,10 @@ void PanelServer::writer_main(Client& c) {
       std::lock_guard lock(c.m);
       c.queued -= std::min(c.queued, n);
       if (sent <= 0) {
-        c.dropped = true;
+        drop(c);
         break;
       }
-      if (!c.outbox.empty()) {
+      if (!c.outbox.empty() || c.closing) {
         wait_ns = 0;
         continue;
       }
@@ -359,6 +387,7 @@ void PanelServer::writer_main(Client& c) {
       sub = s;
       status = status_;
       counters = counters_;
+      counters.dropped_clients = dropped_clients_.load();
       wait_ns = std::clamp<std::int64_t>(s.next_ns - now, 1'000'000, 50'000'000);
     }
     std::string update = format_update(sub, batch, status, model_, counters, now, started_ns_);
@@ -366,30 +395,26 @@ void PanelServer::writer_main(Client& c) {
     {
       std::lock_guard lock(c.m);
       if (c.queued + update.size() > static_cast<std::size_t>(settings_.send_queue_bytes)) {
-        c.dropped = true;
+        drop(c);
         break;
       }
     }
     if (mg_websocket_write(c.conn, MG_WEBSOCKET_OPCODE_TEXT, update.data(), update.size()) <= 0) {
       std::lock_guard lock(c.m);
-      c.dropped = true;
+      drop(c);
       break;
     }
   }
-  bool dropped = false;
-  {
-    std::lock_guard lock(c.m);
-    dropped = c.dropped && !c.closing;
-  }
-  if (dropped) {
-    {
-      std::lock_guard lock(mutex_);
-      ++counters_.dropped_clients;
-    }
-    spdlog::warn("panel: a client was dropped: it did not read what it was sent within [panel] send_timeout_s = "
-                 "{:g} s",
-                 settings_.send_timeout_s);
-  }
+}
+
+void PanelServer::drop(Client& c) {
+  if (c.dropped) return;
+  c.dropped = true;
+  c.wake.notify_all();
+  dropped_clients_.fetch_add(1);
+  spdlog::warn("panel: a client was dropped: it did not read what it was sent ([panel] send_queue_bytes = {}, "
+               "send_timeout_s = {:g} s)",
+               settings_.send_queue_bytes, settings_.send_timeout_s);
 }
 
 int PanelServer::on_http(mg_connection* conn) {

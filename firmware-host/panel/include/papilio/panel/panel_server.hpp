@@ -73,6 +73,8 @@ class PanelServer {
   void writer_main(Client& c);
   /// Queues `text` for `c`; drops the client (false) when its queue is full.
   bool enqueue(Client& c, std::string text);
+  /// Marks `c` dropped (once; its mutex held): nothing more is sent to it.
+  void drop(Client& c);
   Client* find(const mg_connection* conn);
 
   PanelSettings settings_;
@@ -85,6 +87,7 @@ class PanelServer {
   std::vector<std::unique_ptr<Client>> clients_;
   int pending_ = 0;  // connections accepted but not yet ready (counted against max_clients)
   PanelCounters counters_;
+  std::atomic<std::uint64_t> dropped_clients_{0};  // counted where a client's own lock is held
   PanelStatus status_{};
   PanelControls controls_{};
   // The newest samples, a ring: writers copy out those newer than their last push.
