@@ -50,6 +50,10 @@ papilio_fuzz_target(artnet SOURCES artnet_fuzz.cpp LINK papilio_show)
 # OSC messages through liblo's deserialiser (liblo itself is not instrumented) and the address map.
 papilio_fuzz_target(osc SOURCES osc_fuzz.cpp LINK papilio_show)
 
+# What a live panel's client sends on its WebSocket (docs/panel.md): JSON-RPC 2.0 through the
+# panel's handling, nlohmann-json's parser included (header-only, so instrumented too).
+papilio_fuzz_target(panel_rpc SOURCES panel_rpc_fuzz.cpp LINK papilio_panel)
+
 # The seed generator of the reply targets (not a test: its output is committed in corpus/).
 if(PAPILIO_BUILD_TESTS AND NOT PAPILIO_FUZZ)
   add_executable(fuzz_make_seeds make_seeds.cpp)
