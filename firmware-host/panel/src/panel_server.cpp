@@ -111,7 +111,7 @@ PanelServer::PanelServer(const PanelSettings& settings, PanelModel model, const 
                            // An idle client is pinged every 10 s; one that cannot take the ping goes.
                            "websocket_timeout_ms", "10000",
                            "enable_websocket_ping_pong", "yes",
-                           "enable_keep_alive",    "yes",
+                           "enable_keep_alive",    "no",
                            "keep_alive_timeout_ms", "500",
                            "document_root",        static_root_.c_str(),
                            "enable_directory_listing", "no",

@@ -75,8 +75,9 @@ function connect() {
       // The server answers a WebSocket without its token with 401, which a browser only shows as a
       // failed connection: say what the likely reason is.
       panel.refused = true;
-      setConn(t ? 'refused: the token was not accepted, or the panel is full' :
-                  'refused: this panel needs its token (open the page as …/?token=…), or it is full', true);
+      setConn(t ? 'no connection: the token was refused, the panel is full, or papilio is not running' :
+                  'no connection: refused (this panel may need its token: open the page as …/?token=…), full, or ' +
+                  'papilio is not running', true);
     } else {
       setConn('connection lost; trying again', true);
     }
@@ -107,8 +108,9 @@ function throttled(fn) {
   };
 }
 
+// The newest `set` result (its after_tick says from which tick on it holds), for the browser test.
 function report(promise) {
-  promise.catch((e) => setConn(e.message, true));
+  promise.then((r) => { panel.lastResult = r; }).catch((e) => setConn(e.message, true));
 }
 
 const sendSpeed = throttled((v) => report(call('set', { speed: v })));
@@ -175,10 +177,12 @@ function buildInfo(info) {
 // ---- what the pushes carry ---------------------------------------------------------------------
 
 function showState(s) {
-  panel.state = s;
+  // The loop names it "e-stop"; the page's class is "estop".
+  const name = s === 'e-stop' ? 'estop' : s;
+  panel.state = name;
   const el = $('state');
-  el.className = 'state ' + s;
-  el.textContent = s === 'estop' ? 'E-STOP latched' : s;
+  el.className = 'state ' + name;
+  el.textContent = name === 'estop' ? 'E-STOP latched' : s;
 }
 
 function showStatus(st) {
@@ -187,7 +191,8 @@ function showStatus(st) {
     b.frames_ok + '</td><td>' + b.frames_written + '</td><td' + (b.timeouts ? ' class="bad"' : '') + '>' + b.timeouts +
     '</td><td' + (b.io_errors + b.protocol_errors ? ' class="bad"' : '') + '>' + (b.io_errors + b.protocol_errors) +
     '</td><td>' + b.reconnects + '</td><td>' + b.dropped_frames + '</td></tr>');
-  document.querySelector('#buses tbody').innerHTML = rows.join('');
+  const body = document.querySelector('#buses tbody'), html = rows.join('');
+  if (body.innerHTML !== html) body.innerHTML = html;
   $('loop').textContent = 'tick ' + st.tick + ', up ' + st.uptime_s.toFixed(0) + ' s, overruns ' + st.overruns +
     ', lateness p99 ' + st.lateness_p99_us.toFixed(0) + ' µs, guard clips ' + st.guard_clips + ', e-stops ' + st.estops +
     (st.reason !== 'none' ? ', stopped: ' + st.reason : '') + ', panel clients ' + st.panel.clients;
@@ -205,7 +210,10 @@ function esc(s) {
 }
 
 function onUpdate(p) {
-  if (p.status) showStatus(p.status);
+  if (p.status && ((p.status.state === 'e-stop' ? 'estop' : p.status.state) !== panel.state || performance.now() - (panel.statusAt || 0) > 500)) {
+    panel.statusAt = performance.now();
+    showStatus(p.status);
+  }
   for (const s of p.samples) {
     panel.samples++;
     panel.lastTick = s.tick;
@@ -224,7 +232,12 @@ function onUpdate(p) {
   $('amp-out').textContent = last.amp_scale.toFixed(2);
   $('tempo-scale').value = Math.min(1, last.tempo_scale);
   $('tempo-scale-out').textContent = last.tempo_scale.toFixed(2);
-  drawCharts();
+  // The charts five times a second: enough for the eye, and light on a phone.
+  const now = performance.now();
+  if (now - (panel.chartsAt || 0) > 200) {
+    panel.chartsAt = now;
+    drawCharts();
+  }
   poseScene(last);
 }
 
@@ -241,8 +254,10 @@ function plot(canvas, series) {
   const g = fit(canvas), w = canvas.width, h = canvas.height, hist = panel.history;
   g.clearRect(0, 0, w, h);
   if (hist.length < 2) return;
+  // At most a point per two pixels: the rest would not show.
+  const step = Math.max(1, Math.floor(hist.length / Math.max(1, w / 2)));
   let lo = Infinity, hi = -Infinity;
-  for (const s of series) for (const e of hist) { const v = s.get(e); if (v !== null && isFinite(v)) { lo = Math.min(lo, v); hi = Math.max(hi, v); } }
+  for (const s of series) for (let k = 0; k < hist.length; k += step) { const v = s.get(hist[k]); if (v !== null && isFinite(v)) { lo = Math.min(lo, v); hi = Math.max(hi, v); } }
   if (!isFinite(lo)) return;
   if (hi - lo < 1) { hi += 0.5; lo -= 0.5; }
   const t1 = hist[hist.length - 1].t, t0 = t1 - HISTORY_S;
@@ -254,7 +269,8 @@ function plot(canvas, series) {
     g.strokeStyle = s.colour;
     g.beginPath();
     let pen = false;
-    for (const e of hist) {
+    for (let k = 0; k < hist.length; k += step) {
+      const e = hist[k];
       const v = s.get(e);
       if (v === null || !isFinite(v)) { pen = false; continue; }
       if (pen) g.lineTo(x(e.t), y(v)); else g.moveTo(x(e.t), y(v));
@@ -279,9 +295,12 @@ function drawCharts() {
 // ---- the 3D view -------------------------------------------------------------------------------
 
 const view = { scene: null, camera: null, renderer: null, controls: null, body: null, wings: {}, trail: null,
-               target: null, scale: 6 };
+               target: null, scale: 6, dirty: true, drawnAt: 0, cost: 16, frames: 0 };
+panel.view = view;
 
 function buildScene(info) {
+  // ?view=off: no 3D (a device without WebGL, or too slow for it); everything else works.
+  if (new URLSearchParams(location.search).get('view') === 'off') return;
   if (typeof THREE === 'undefined') { $('angles-text').textContent = 'three.js did not load'; return; }
   if (view.renderer) return;
   const canvas = $('view');
@@ -325,15 +344,24 @@ function buildScene(info) {
     view.renderer.setSize(w, h, false);
     view.camera.aspect = w / Math.max(1, h);
     view.camera.updateProjectionMatrix();
+    view.dirty = true;
   };
   window.addEventListener('resize', resize);
   resize();
-  const loop = () => {
-    if (view.controls) view.controls.update();
+  // Draws only when something changed, and no more often than three times what a frame costs:
+  // a phone, or a browser without a GPU, keeps up with the data instead of drowning in frames.
+  const frame = (now) => {
+    requestAnimationFrame(frame);
+    if (view.controls && view.controls.update()) view.dirty = true;
+    if (!view.dirty || now - view.drawnAt < Math.max(30, 3 * view.cost)) return;
+    const t0 = performance.now();
     view.renderer.render(view.scene, view.camera);
-    requestAnimationFrame(loop);
+    view.cost = performance.now() - t0;
+    view.drawnAt = now;
+    view.dirty = false;
+    view.frames++;
   };
-  loop();
+  requestAnimationFrame(frame);
 }
 
 function line(points, colour) {
@@ -352,9 +380,7 @@ function wingMesh(w, mirror, colour) {
   g.setAttribute('position', new THREE.BufferAttribute(pos, 3));
   g.setIndex(idx);
   g.computeVertexNormals();
-  const m = new THREE.Mesh(g, new THREE.MeshLambertMaterial({ color: colour, side: THREE.DoubleSide }));
-  m.add(new THREE.LineSegments(new THREE.WireframeGeometry(g), new THREE.LineBasicMaterial({ color: 0x000000, transparent: true, opacity: 0.25 })));
-  return m;
+  return new THREE.Mesh(g, new THREE.MeshLambertMaterial({ color: colour, side: THREE.DoubleSide }));
 }
 
 function buildMesh(mesh) {
@@ -409,6 +435,7 @@ function poseScene(s) {
     view.controls.target.set(s.pos[0], s.pos[1], s.pos[2]);
     view.camera.position.copy(view.controls.target).add(off);
   }
+  view.dirty = true;
 }
 
 showState('offline');
