@@ -182,3 +182,6 @@ endif()
 
 # Every command README.md and docs/ show, run as written (tests/docs/doc_commands.py).
 add_subdirectory(docs)
+
+# The live panel in headless Chromium (tests/panel): native Release only.
+add_subdirectory(panel)
