@@ -104,7 +104,8 @@ void read_panel(configfile::ConfigSection& c, PanelSettings& s) {
 
 std::string describe(const PanelSettings& s) {
   if (!s.enabled) return "off (no [panel] listen): nothing listens";
-  return "http://" + s.host + ":" + std::to_string(s.port) + "/" +
+  return "http://" + s.host + ":" + (s.port == 0 ? std::string("<any free port, named when it starts>")
+                                                   : std::to_string(s.port)) + "/" +
          (s.token.empty() ? std::string(", no token (this board only)")
                           : ", token from " + s.token_file + (s.loopback ? "" : " (reachable from the network)"));
 }
