@@ -246,7 +246,28 @@ void PanelServer::on_ready(mg_connection* conn) {
     clients_.push_back(std::move(c));
     counters_.clients = static_cast<int>(clients_.size());
   }
-  ref.writer = std::thread([this, &ref] { writer_main(ref); });
+  // 256 KiB: a reply's JSON is formatted on it; nothing recurses deeply (rpc.cpp bounds nesting).
+  struct Start {
+    PanelServer* server;
+    Client* client;
+  };
+  pthread_attr_t attr;
+  pthread_attr_init(&attr);
+  pthread_attr_setstacksize(&attr, 256 * 1024);
+  auto* start = new Start{this, &ref};
+  const auto main = [](void* arg) -> void* {
+    std::unique_ptr<Start> s(static_cast<Start*>(arg));
+    s->server->writer_main(*s->client);
+    return nullptr;
+  };
+  if (pthread_create(&ref.writer, &attr, main, start) == 0) {
+    ref.writing = true;
+  } else {
+    delete start;
+    std::lock_guard lock(ref.m);
+    drop(ref);  // no thread to write for it: its next frame closes it
+  }
+  pthread_attr_destroy(&attr);
 }
 
 bool PanelServer::enqueue(Client& c, std::string text) {
@@ -324,7 +345,7 @@ void PanelServer::on_close(const mg_connection* conn) {
     gone->closing = true;
     gone->wake.notify_all();
   }
-  if (gone->writer.joinable()) gone->writer.join();
+  if (gone->writing) pthread_join(gone->writer, nullptr);
 }
 
 void PanelServer::writer_main(Client& c) {

@@ -16,6 +16,8 @@
 #include <thread>
 #include <vector>
 
+#include <pthread.h>
+
 #include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/panel/panel_settings.hpp"
 #include "papilio/panel/rpc.hpp"
@@ -68,7 +70,10 @@ class PanelServer {
     std::size_t queued = 0;
     bool closing = false;  // the connection is going: the writer ends
     bool dropped = false;  // it did not read: nothing more is sent, its next frame closes it
-    std::thread writer;
+    // The writer: a pthread with a small stack, since under mlockall (papilio run's real time) a
+    // thread's whole stack is resident, and std::thread's 8 MB would be that much RSS per client.
+    pthread_t writer{};
+    bool writing = false;
   };
   void writer_main(Client& c);
   /// Queues `text` for `c`; drops the client (false) when its queue is full.
