@@ -43,7 +43,10 @@ install(DIRECTORY DESTINATION /var/lib/papilio)
 # board too; copyright and changelog.gz as Debian policy wants them (a native package's changelog).
 install(FILES "${PROJECT_SOURCE_DIR}/README.md" "${_pkg}/debian/copyright" DESTINATION share/doc/papilio)
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/docs/" DESTINATION share/doc/papilio/docs
-        FILES_MATCHING PATTERN "*.md" PATTERN "*.svg")
+        FILES_MATCHING PATTERN "*.md" PATTERN "*.svg" PATTERN "*.png")
+# The live panel's page (docs/panel.md), where the server looks for it when installed; three.js
+# comes from Debian's libjs-three (recommended: the panel is off unless [panel] turns it on).
+install(DIRECTORY "${PROJECT_SOURCE_DIR}/firmware-host/panel/www/" DESTINATION share/papilio/panel)
 set(_changelog_gz "${CMAKE_BINARY_DIR}/packaging/changelog.gz")
 add_custom_command(OUTPUT "${_changelog_gz}"
                    COMMAND sh -c "gzip -9n -c \"$1\" > \"$2\"" sh "${_pkg}/debian/changelog" "${_changelog_gz}"
@@ -121,7 +124,7 @@ set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # The maintainer scripts use adduser/addgroup and deb-systemd-helper/-invoke.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "adduser, init-system-helpers (>= 1.52)")
-set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "systemd, udev")
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "systemd, udev, libjs-three")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_BINARY_DIR}/packaging/conffiles;${_pkg}/debian/postinst;${_pkg}/debian/prerm;${_pkg}/debian/postrm")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)

@@ -31,6 +31,11 @@ packages=(
   # Show control's OSC input: liblo deserialises OSC messages (liblo-dev); its oscsend drives the
   # OSC tests (liblo-tools).
   liblo-dev liblo-tools
+  # The live panel (docs/panel.md): civetweb serves HTTP and the WebSocket (libcivetweb-dev), JSON
+  # through nlohmann-json (nlohmann-json3-dev, header-only), the page's 3D view is Debian's three.js
+  # (libjs-three, served from its own files). Its browser tests drive headless Chromium through
+  # chromedriver with Debian's python3-selenium; python3-pil reads their screenshots.
+  libcivetweb-dev nlohmann-json3-dev libjs-three chromium chromium-driver python3-selenium python3-pil
   # papilio bench interactive, the full-screen calibration tool: ncursesw (libncurses-dev); its test
   # drives it through tmux (send-keys in, capture-pane out: the screen as rendered).
   libncurses-dev tmux
@@ -57,7 +62,8 @@ packages=(
 # and the arm64 half of every -dev package above. Each of those is Multi-Arch: same, so it
 # co-installs with its amd64 half at the same version. Eigen and CLI11 are header-only
 # (Architecture: all, Multi-Arch: foreign) and serve both; toml++ is a compiled library on Debian
-# (libtomlplusplus3), so it needs its arm64 half like the others. The arm64 preset builds no
+# (libtomlplusplus3), so it needs its arm64 half like the others; nlohmann-json3-dev is header-only
+# too (the panel). The arm64 preset builds no
 # benchmarks, so Google Benchmark stays amd64 only. liblo-dev is the exception among the -dev
 # packages: Debian 12's is not Multi-Arch: same, and its arm64 half would remove the amd64 one; the
 # cross build takes the shared headers from the amd64 liblo-dev and the arm64 library by its

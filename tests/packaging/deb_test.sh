@@ -51,7 +51,7 @@ has ' \./etc/papilio/papilio\.toml$' "/etc/papilio/papilio.toml, the service's c
 has '^-rw-r--r-- root/root .* \./usr/share/doc/papilio/README\.md$' "README.md"
 has '^-rw-r--r-- root/root .* \./usr/share/doc/papilio/copyright$' "/usr/share/doc/papilio/copyright"
 has '^-rw-r--r-- root/root .* \./usr/share/doc/papilio/changelog\.gz$' "/usr/share/doc/papilio/changelog.gz"
-(cd "$src" && find docs -name '*.md' -o -name '*.svg') >"$work/docs"
+(cd "$src" && find docs -name '*.md' -o -name '*.svg' -o -name '*.png') >"$work/docs"
 [ "$(grep -c . "$work/docs")" -ge 15 ] || fail "docs/ has only $(grep -c . "$work/docs") pages and pictures"
 while read -r f; do has "^-rw-r--r-- root/root .* \./usr/share/doc/papilio/${f//./\\.}\$" "$f"; done <"$work/docs"
 for f in docs/troubleshooting.md docs/wiring.md docs/wiring/estop-relay.svg; do
@@ -87,8 +87,12 @@ for f in "$src"/packaging/udev/*.rules; do
   has "^-rw-r--r-- root/root .* \./lib/udev/rules\.d/$(basename "$f")\$" "the udev rule $(basename "$f")"
 done
 [ -e "$src/packaging/udev/60-papilio-gpio.rules" ] || fail "packaging/udev/60-papilio-gpio.rules is gone"
+# The live panel's page, where the installed server looks for it.
+for f in index.html panel.js panel.css; do
+  has "^-rw-r--r-- root/root .* \./usr/share/papilio/panel/$f\$" "the panel's /usr/share/papilio/panel/$f"
+done
 grep -v '/$' "$work/contents" | awk '{print $NF}' |
-  grep -vE '^\./(usr/bin/papilio|usr/share/doc/papilio/(README\.md|copyright|changelog\.gz|docs/([^/]+/)?[^/]+\.(md|svg))|usr/share/man/man1/papilio(-[a-z0-9-]+)?\.1\.gz|etc/papilio/[^/]+\.toml|lib/systemd/system/papilio\.service|lib/udev/rules\.d/[^/]+\.rules)$' \
+  grep -vE '^\./(usr/bin/papilio|usr/share/doc/papilio/(README\.md|copyright|changelog\.gz|docs/([^/]+/)?[^/]+\.(md|svg|png))|usr/share/papilio/panel/[^/]+|usr/share/man/man1/papilio(-[a-z0-9-]+)?\.1\.gz|etc/papilio/[^/]+\.toml|lib/systemd/system/papilio\.service|lib/udev/rules\.d/[^/]+\.rules)$' \
     >"$work/unexpected"
 [ -s "$work/unexpected" ] && fail "unexpected files in the package: $(tr '\n' ' ' <"$work/unexpected")"
 

@@ -246,7 +246,10 @@ bool set(const json& p, RpcContext& ctx, json& result, Failure& f) {
         f = {RpcError::invalid_params, "gain: expected an object of joint names and gains, e.g. {\"left_fore_flap\": 0.8}"};
         return false;
       }
-      for (const auto& [name, g] : v.items()) {
+      for (const auto& item : v.items()) {
+        // Not a structured binding: clang 14 (the fuzz build) cannot capture one in a lambda.
+        const std::string& name = item.key();
+        const json& g = item.value();
         const auto it = std::find_if(ctx.model.joints.begin(), ctx.model.joints.end(),
                                      [&](const auto& j) { return j.name == name; });
         if (it == ctx.model.joints.end()) {
