@@ -74,7 +74,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::size_t start = 0;
   while (start <= input.size()) {
     const std::size_t nl = input.find('\n', start);
-    const std::string_view frame = input.substr(start, nl == std::string_view::npos ? std::string_view::npos : nl - start);
+    const std::string_view frame =
+        input.substr(start, nl == std::string_view::npos ? std::string_view::npos : nl - start);
     panel::RpcContext ctx{model, status, counters, controls};
     ctx.now_ns = now;
     ctx.max_frame_bytes = 2048;

@@ -3,8 +3,8 @@
 #include <arpa/inet.h>
 #include <civetweb.h>
 #include <netinet/in.h>
-#include <sys/socket.h>
 #include <spdlog/spdlog.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -55,7 +55,8 @@ bool safe_path(std::string_view p) {
 // Compares in time that does not depend on where the first difference is.
 bool same_token(std::string_view a, std::string_view b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;
-  for (std::size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i % std::max<std::size_t>(1, b.size())]);
+  for (std::size_t i = 0; i < a.size(); ++i)
+    diff |= static_cast<unsigned char>(a[i] ^ b[i % std::max<std::size_t>(1, b.size())]);
   return diff == 0;
 }
 
@@ -86,8 +87,8 @@ std::string find_static_root(const std::string& configured) {
 
 void write_refusal(const mg_connection* conn, int code, const char* reason, const std::string& body) {
   auto* c = const_cast<mg_connection*>(conn);  // civetweb hands the connect handler a const one
-  mg_printf(c, "HTTP/1.1 %d %s\r\nContent-Type: text/plain\r\nContent-Length: %zu\r\nConnection: close\r\n\r\n%s",
-            code, reason, body.size(), body.c_str());
+  mg_printf(c, "HTTP/1.1 %d %s\r\nContent-Type: text/plain\r\nContent-Length: %zu\r\nConnection: close\r\n\r\n%s", code,
+            reason, body.size(), body.c_str());
 }
 
 }  // namespace
@@ -105,17 +106,11 @@ PanelServer::PanelServer(const PanelSettings& settings, PanelModel model, const 
   // A worker per client and four for the page's files; each write waits at most send_timeout_s.
   const std::string threads = std::to_string(settings_.max_clients + 4);
   const std::string timeout = std::to_string(static_cast<long>(settings_.send_timeout_s * 1000.0));
-  const char* options[] = {"listening_ports",      listen.c_str(),
-                           "num_threads",          threads.c_str(),
-                           "request_timeout_ms",   timeout.c_str(),
-                           // An idle client is pinged every 10 s; one that cannot take the ping goes.
-                           "websocket_timeout_ms", "10000",
-                           "enable_websocket_ping_pong", "yes",
-                           "enable_keep_alive",    "no",
-                           "keep_alive_timeout_ms", "500",
-                           "document_root",        static_root_.c_str(),
-                           "enable_directory_listing", "no",
-                           nullptr};
+  const char* options[] = {
+      "listening_ports", listen.c_str(), "num_threads", threads.c_str(), "request_timeout_ms", timeout.c_str(),
+      // An idle client is pinged every 10 s; one that cannot take the ping goes.
+      "websocket_timeout_ms", "10000", "enable_websocket_ping_pong", "yes", "enable_keep_alive", "no",
+      "keep_alive_timeout_ms", "500", "document_root", static_root_.c_str(), "enable_directory_listing", "no", nullptr};
   mg_callbacks callbacks{};
   callbacks.log_message = log_cb;
   unsigned code = 0;
@@ -303,8 +298,9 @@ int PanelServer::on_data(mg_connection* conn, int bits, char* data, std::size_t 
     }
     if (opcode != MG_WEBSOCKET_OPCODE_TEXT || (bits & 0x80) == 0) {
       // Binary frames and fragments are no JSON-RPC the panel speaks.
-      reply = {R"({"jsonrpc":"2.0","error":{"code":-32600,"message":"invalid request","data":"one text frame a request"},"id":null})",
-               false};
+      reply = {
+          R"({"jsonrpc":"2.0","error":{"code":-32600,"message":"invalid request","data":"one text frame a request"},"id":null})",
+          false};
     } else {
       counters_.dropped_clients = dropped_clients_.load();
       RpcContext ctx{model_, status_, counters_, controls_};

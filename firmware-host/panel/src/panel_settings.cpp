@@ -25,7 +25,8 @@ std::string read_token_file(const std::string& path, unsigned uid) {
   if (fd < 0)
     throw std::runtime_error("cannot open \"" + path + "\" (" + errno_text() +
                              "). Fix: write a token of 16 or more characters into it, e.g. `head -c 24 /dev/urandom "
-                             "| base64 > " + path + " && chmod 600 " + path + "`, as the user papilio runs as");
+                             "| base64 > " +
+                             path + " && chmod 600 " + path + "`, as the user papilio runs as");
   struct stat st {};
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     ::close(fd);
@@ -47,8 +48,7 @@ std::string read_token_file(const std::string& path, unsigned uid) {
   while (!token.empty() && (token.back() == '\n' || token.back() == '\r')) token.pop_back();
   if (token.size() < kMinToken || token.size() > kMaxToken)
     throw std::runtime_error("the token in \"" + path + "\" has " + std::to_string(token.size()) +
-                             " characters; it needs 16 to 256. Fix: `head -c 24 /dev/urandom | base64 > " + path +
-                             "`");
+                             " characters; it needs 16 to 256. Fix: `head -c 24 /dev/urandom | base64 > " + path + "`");
   for (const char c : token)
     // Printable ASCII, no space: it travels in a URL's query (?token=...) as it is.
     if (c <= ' ' || c > '~' || c == '&' || c == '#' || c == '%' || c == '+')
@@ -104,8 +104,8 @@ void read_panel(configfile::ConfigSection& c, PanelSettings& s) {
 
 std::string describe(const PanelSettings& s) {
   if (!s.enabled) return "off (no [panel] listen): nothing listens";
-  return "http://" + s.host + ":" + (s.port == 0 ? std::string("<any free port, named when it starts>")
-                                                   : std::to_string(s.port)) + "/" +
+  return "http://" + s.host + ":" +
+         (s.port == 0 ? std::string("<any free port, named when it starts>") : std::to_string(s.port)) + "/" +
          (s.token.empty() ? std::string(", no token (this board only)")
                           : ", token from " + s.token_file + (s.loopback ? "" : " (reachable from the network)"));
 }

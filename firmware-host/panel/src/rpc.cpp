@@ -90,7 +90,8 @@ json controls_json(const PanelControls& c, const PanelModel& m) {
 json status_json(const PanelStatus& s, const PanelModel& m, const PanelCounters& k, const PanelControls* controls,
                  std::int64_t now_ns, std::int64_t started_ns) {
   json buses = json::array();
-  for (int b = 0; b < s.buses && b < kPanelBuses; ++b) buses.push_back(bus_json(m, b, s.bus[static_cast<std::size_t>(b)]));
+  for (int b = 0; b < s.buses && b < kPanelBuses; ++b)
+    buses.push_back(bus_json(m, b, s.bus[static_cast<std::size_t>(b)]));
   json gains = json::array();
   for (int j = 0; j < s.joints; ++j) gains.push_back(s.gain[static_cast<std::size_t>(j)]);
   json out = {{"state", std::string(control::to_string(s.state))},
@@ -176,11 +177,13 @@ bool subscribe(const json& p, Session& session, RpcContext& ctx, json& result, F
       }
       for (const json& o : v) {
         const std::string name = o.is_string() ? o.get<std::string>() : std::string();
-        static constexpr std::pair<const char*, std::uint32_t> kNames[] = {
-            {"angles", kAngles}, {"joints", kJoints}, {"position", kPosition}, {"limiter", kLimiter},
-            {"status", kStatus}};
-        const auto* hit = std::find_if(std::begin(kNames), std::end(kNames),
-                                       [&](const auto& n) { return name == n.first; });
+        static constexpr std::pair<const char*, std::uint32_t> kNames[] = {{"angles", kAngles},
+                                                                           {"joints", kJoints},
+                                                                           {"position", kPosition},
+                                                                           {"limiter", kLimiter},
+                                                                           {"status", kStatus}};
+        const auto* hit =
+            std::find_if(std::begin(kNames), std::end(kNames), [&](const auto& n) { return name == n.first; });
         if (hit == std::end(kNames)) {
           f = {RpcError::invalid_params,
                "objects: " + o.dump() + " is not one of angles, joints, position, limiter, status"};
@@ -243,7 +246,8 @@ bool set(const json& p, RpcContext& ctx, json& result, Failure& f) {
       levels.tempo = x;
     } else if (key == "gain") {
       if (!v.is_object() || v.empty()) {
-        f = {RpcError::invalid_params, "gain: expected an object of joint names and gains, e.g. {\"left_fore_flap\": 0.8}"};
+        f = {RpcError::invalid_params,
+             "gain: expected an object of joint names and gains, e.g. {\"left_fore_flap\": 0.8}"};
         return false;
       }
       for (const auto& item : v.items()) {
@@ -328,8 +332,7 @@ json handle_one(const json& req, Session& session, RpcContext& ctx) {
     return error_reply(nullptr, RpcError::invalid_request, "id: a string or a whole number");
   const auto v = req.find("jsonrpc");
   const auto m = req.find("method");
-  if (v == req.end() || *v != "2.0")
-    return error_reply(id, RpcError::invalid_request, "jsonrpc: must be \"2.0\"");
+  if (v == req.end() || *v != "2.0") return error_reply(id, RpcError::invalid_request, "jsonrpc: must be \"2.0\"");
   if (m == req.end() || !m->is_string()) return error_reply(id, RpcError::invalid_request, "method: a string");
   for (const auto& [key, ignored] : req.items()) {
     (void)ignored;
@@ -378,8 +381,8 @@ json handle_one(const json& req, Session& session, RpcContext& ctx) {
                 {"reset", "local only: the reset button, SIGUSR2 (systemctl kill -s USR2 papilio) or the sim's reset"}};
     }
   } else if (method == "reset") {
-    ok = false, f = {RpcError::remote_reset,
-                     "reset the e-stop at the sculpture: its reset button, or SIGUSR2 on this board"};
+    ok = false,
+    f = {RpcError::remote_reset, "reset the e-stop at the sculpture: its reset button, or SIGUSR2 on this board"};
   } else {
     ok = false, f = {RpcError::method_not_found,
                      "\"" + method + "\": the methods are status, info, mesh, subscribe, unsubscribe, set, estop"};

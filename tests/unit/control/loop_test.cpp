@@ -1329,5 +1329,50 @@ TEST(LatencyHistogram, OverflowNegativesAndClear) {
   EXPECT_EQ(h.percentile(0.99), 0);
 }
 
+// ---------------------------------------------------------------------------------------------
+// A joint's gain set while it flies (the live panel's `set`, docs/panel.md)
+
+TEST(ControlLoop, AJointsGainIsHeldToItsConfiguredOneAndEasedInWithEveryLimitKept) {
+  app::Settings s = default_settings(true);
+  auto rig = std::make_unique<Rig>(s);
+  ASSERT_TRUE(rig->start());
+  ASSERT_TRUE(rig->run_until([](const TickSample& x) { return x.state == SafetyState::running; }, 2000));
+  const std::size_t flap = 1;  // left_fore_flap, configured gain 1
+  EXPECT_EQ(rig->loop->joint_gain_max(flap), 1.0);
+  // Above the configured gain, negative, not a number, or no joint: held, and said so.
+  EXPECT_FALSE(rig->loop->set_joint_gain(flap, 1.5));
+  EXPECT_EQ(rig->loop->joint_gain(flap), 1.0);
+  EXPECT_FALSE(rig->loop->set_joint_gain(flap, -0.5));
+  EXPECT_EQ(rig->loop->joint_gain(flap), 0.0);
+  EXPECT_FALSE(rig->loop->set_joint_gain(flap, std::numeric_limits<double>::quiet_NaN()));
+  EXPECT_EQ(rig->loop->joint_gain(flap), 0.0);
+  EXPECT_FALSE(rig->loop->set_joint_gain(99, 0.5));
+  // Gain 0: the joint eases to its mean pose (no jump: the limits hold on every tick), at
+  // kGainPerSecond, and then stands still while the others fly on.
+  EXPECT_TRUE(rig->loop->set_joint_gain(flap, 0.0));
+  Checker check(s, 0.0);
+  const double ease_s = 1.0 / ControlLoop::kGainPerSecond;
+  const auto ease_ticks = static_cast<std::int64_t>(std::ceil(ease_s / s.period_s()));
+  ASSERT_TRUE(rig->run(ease_ticks + 1, &check));
+  EXPECT_EQ(rig->loop->sculpture().joints[flap].gain, 0.0);
+  ASSERT_TRUE(rig->run(50, &check));  // the guard's braking from the last stroke is over
+  double lo = 1e9, hi = -1e9, other_lo = 1e9, other_hi = -1e9;
+  struct Range final : TickObserver {
+    double *lo, *hi, *olo, *ohi;
+    void on_tick(const TickSample& x) override {
+      *lo = std::min(*lo, x.cmd_deg[1]);
+      *hi = std::max(*hi, x.cmd_deg[1]);
+      *olo = std::min(*olo, x.cmd_deg[2]);
+      *ohi = std::max(*ohi, x.cmd_deg[2]);
+    }
+  } range;
+  range.lo = &lo, range.hi = &hi, range.olo = &other_lo, range.ohi = &other_hi;
+  ASSERT_TRUE(rig->run(200, &range));
+  EXPECT_LT(hi - lo, 1.0) << "gain 0 still moves it";
+  EXPECT_NEAR(lo, rig->home(flap), 1.0);
+  EXPECT_GT(other_hi - other_lo, 20.0) << "the other fore-wing flew on";
+  EXPECT_EQ(check.pos_violations_ + check.vel_violations_ + check.acc_violations_, 0);
+}
+
 }  // namespace
 }  // namespace papilio::control

@@ -79,9 +79,9 @@ TEST(PanelRpc, MalformedJsonIsAParseErrorWithANullId) {
 TEST(PanelRpc, AnythingButARequestObjectIsAnInvalidRequest) {
   Fixture f;
   EXPECT_EQ(code_of(f.call("42")), -32600);
-  EXPECT_EQ(code_of(f.call(R"({"method":"status","id":1})")), -32600);                   // no jsonrpc
-  EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"1.0","method":"status","id":1})")), -32600);   // wrong version
-  EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"2.0","method":7,"id":1})")), -32600);          // method not a string
+  EXPECT_EQ(code_of(f.call(R"({"method":"status","id":1})")), -32600);                    // no jsonrpc
+  EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"1.0","method":"status","id":1})")), -32600);    // wrong version
+  EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"2.0","method":7,"id":1})")), -32600);           // method not a string
   EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"2.0","method":"status","id":[1]})")), -32600);  // id a list
   EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"2.0","method":"status","params":3,"id":1})")), -32600);
   EXPECT_EQ(code_of(f.call(R"({"jsonrpc":"2.0","method":"status","id":1,"extra":0})")), -32600);
@@ -158,7 +158,7 @@ TEST(PanelRpc, SetWithWrongTypesOrOutOfRangeChangesNothing) {
       {{"gain", {{"wing", 1.0}}}},  // no such joint
       {{"gain", 1.0}},
       {{"cue", "dance"}},
-      {{"cue", "keypoint"}},                  // without its keypoint
+      {{"cue", "keypoint"}},                   // without its keypoint
       {{"cue", "keypoint"}, {"keypoint", 3}},  // there are two
       {{"keypoint", 1}},
       {{"speed", 0.5}, {"drive", "auto"}},
@@ -370,13 +370,15 @@ TEST(PanelSettings, EveryErrorNamesTheKeyAndAFix) {
 
 TEST(PanelSettings, ANetworkAddressTakesATokenOnlyItsUserCanRead) {
   const auto good = token_file("good", "abcdefghijklmnopqrstuvwx\n", 0600);
-  const PanelSettings s = read(fmt::format("[panel]\nlisten = \"10.0.0.20:8080\"\ntoken_file = \"{}\"\n", good.string()));
+  const PanelSettings s =
+      read(fmt::format("[panel]\nlisten = \"10.0.0.20:8080\"\ntoken_file = \"{}\"\n", good.string()));
   EXPECT_FALSE(s.loopback);
   EXPECT_EQ(s.token, "abcdefghijklmnopqrstuvwx");  // the newline is not the token's
   EXPECT_NE(describe(s).find("reachable from the network"), std::string::npos);
 
   const auto wide = token_file("wide", "abcdefghijklmnopqrstuvwx\n", 0640);
-  const std::string e1 = error_of(fmt::format("[panel]\nlisten = \"10.0.0.20:8080\"\ntoken_file = \"{}\"\n", wide.string()));
+  const std::string e1 =
+      error_of(fmt::format("[panel]\nlisten = \"10.0.0.20:8080\"\ntoken_file = \"{}\"\n", wide.string()));
   EXPECT_NE(e1.find("mode 640"), std::string::npos) << e1;
   EXPECT_NE(e1.find("Fix: `chown` it to that user and `chmod 600"), std::string::npos) << e1;
 

@@ -461,9 +461,9 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   std::unique_ptr<panel::PanelServer> panel_server;
   if (settings.panel.enabled) {
     try {
-      panel_server = std::make_unique<panel::PanelServer>(
-          settings.panel, panel_model(settings, model, opt.fast),
-          panel_controls(settings, speed, opt.tempo.value_or(settings.tempo)));
+      panel_server =
+          std::make_unique<panel::PanelServer>(settings.panel, panel_model(settings, model, opt.fast),
+                                               panel_controls(settings, speed, opt.tempo.value_or(settings.tempo)));
     } catch (const std::exception& e) {
       spdlog::error("papilio run: {}: {}", settings.file, e.what());
       return 1;

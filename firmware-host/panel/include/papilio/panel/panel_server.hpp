@@ -5,6 +5,8 @@
 // loop feeds through its bounded queue), the loop's status and the panel's controls cross in
 // latest-value mailboxes, and every client has a writer thread of its own with a bounded queue,
 // so a client that does not read is dropped without holding up anyone else.
+#include <pthread.h>
+
 #include <array>
 #include <atomic>
 #include <condition_variable>
@@ -15,8 +17,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <pthread.h>
 
 #include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/panel/panel_settings.hpp"

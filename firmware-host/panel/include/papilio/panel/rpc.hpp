@@ -62,7 +62,7 @@ struct PanelControls {
   /// Speed, tempo, cues and the one-shot e-stop, in the form ShowDriver takes from a show console:
   /// levels.speed (empty: the model's own), levels.tempo, cue_serial/cue/cue_arg, estop_serial.
   show::ShowState show;
-  double manual_speed = 0.5;  ///< the speed `drive: "manual"` goes back to
+  double manual_speed = 0.5;      ///< the speed `drive: "manual"` goes back to
   std::uint32_t gain_serial = 0;  ///< one more each time a gain is set
   int joints = 0;
   std::array<double, control::kMaxJoints> gain{};
@@ -83,7 +83,7 @@ struct Subscription {
   bool active = false;
   std::uint32_t objects = 0;
   double rate_hz = 0.0;
-  std::int64_t next_ns = 0;    ///< when the next push is due (0: at once)
+  std::int64_t next_ns = 0;     ///< when the next push is due (0: at once)
   std::int64_t last_tick = -1;  ///< the newest sample pushed
   int id = 0;
 };
@@ -113,8 +113,8 @@ struct RpcContext {
   PanelControls& controls;  ///< edited by `set` and `estop`
   double max_rate_hz = 30.0;
   int max_frame_bytes = 65536;
-  std::int64_t now_ns = 0;      ///< the server's monotonic clock
-  std::int64_t started_ns = 0;  ///< when the panel started (uptime)
+  std::int64_t now_ns = 0;        ///< the server's monotonic clock
+  std::int64_t started_ns = 0;    ///< when the panel started (uptime)
   std::int64_t newest_tick = -1;  ///< the newest sample the server holds: a subscription starts there
   bool controls_changed = false;  ///< set when `controls` changed: the server publishes them
 };
@@ -133,7 +133,7 @@ enum class RpcError : int {
   invalid_params = -32602,
   internal_error = -32603,
   frame_too_large = -32000,
-  remote_reset = -32001,   ///< `reset`: a reset is never remote
+  remote_reset = -32001,  ///< `reset`: a reset is never remote
   too_many_requests = -32002,
 };
 

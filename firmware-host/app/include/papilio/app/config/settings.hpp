@@ -85,8 +85,8 @@ struct Settings {
   /// One tick, [loop] period_s; the model takes period / step substeps.
   double period_s() const { return safety.period_s; }
   control::LimiterParams limiter;
-  GpioSettings gpio;        ///< [gpio]: the lines and trigger behaviours (gpio_settings.cpp)
-  show::ShowSettings show;  ///< [sacn] and [artnet]: the show-control inputs, off unless there
+  GpioSettings gpio;           ///< [gpio]: the lines and trigger behaviours (gpio_settings.cpp)
+  show::ShowSettings show;     ///< [sacn] and [artnet]: the show-control inputs, off unless there
   panel::PanelSettings panel;  ///< [panel]: the live panel's web server (docs/panel.md), off unless there
 };
 
