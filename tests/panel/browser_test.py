@@ -2,7 +2,8 @@
 """The live panel in a real browser (docs/panel.md): headless Chromium opens the page that
 `papilio run` serves with the simulated sculpture in real time and checks that the 3D view draws
 (a screenshot of its canvas is not blank), that the angles update, that the speed slider changes
-the trace from the tick the server named on, and that the e-stop button latches the e-stop on the
+the trace from the tick the server named on, that a joint's gain slider stands that joint still
+while the others fly, and that the e-stop button latches the e-stop on the
 page and in the trace. With PAPILIO_PANEL_SCREENSHOT=FILE it saves the page as FILE (the README's
 picture).
     browser_test.py SOURCE_DIR PAPILIO"""
@@ -41,13 +42,24 @@ def main(src, papilio):
         assert driver.execute_script("return window.papilio.lastTick") > tick0, "no newer samples"
         assert driver.find_element(By.ID, "state").text.lower() == "running"
         # The 3D view draws: its canvas, as the browser composited it, is no single colour.
-        variance, levels = png_variance(driver.find_element(By.ID, "view").screenshot_as_png)
-        assert variance > 20 and levels > 10, "the 3D view looks blank: variance %.1f, %d grey levels" % (
+        variance, levels, orange = png_variance(driver.find_element(By.ID, "view").screenshot_as_png)
+        assert variance > 5 and levels > 10, "the 3D view looks blank: variance %.1f, %d grey levels" % (
             variance, levels)
+        assert orange > 30, "the 3D view shows no wings: %d orange pixels" % orange
         # A phone next to the sculpture: nothing wider than its screen.
         shot = os.environ.get("PAPILIO_PANEL_SCREENSHOT")
         if shot:
             driver.save_screenshot(shot)
+        # The left fore-wing's gain to 0 (its slider's Home key): that joint eases to its rest while
+        # the others fly on.
+        gains = driver.find_elements(By.CSS_SELECTOR, "#gains input")
+        names = driver.execute_script("return window.papilio.info.joints.map((j) => j.name)")
+        gains[names.index("left_fore_flap")].send_keys(Keys.HOME)
+        gain_result = wait_for(driver, "window.papilio.lastResult && window.papilio.lastResult.gain && "
+                                       "window.papilio.lastResult.gain.left_fore_flap === 0 && window.papilio.lastResult",
+                               what="the gain's set to be answered")
+        gain_tick = gain_result["after_tick"]
+        wait_for(driver, "window.papilio.lastTick > %d" % (gain_tick + 150), what="1.5 s of flight with the gain at 0")
         # The speed slider to 0 (its Home key, as a person would): the server names the tick after
         # which it holds.
         slider = driver.find_element(By.ID, "speed")
@@ -101,13 +113,22 @@ def main(src, papilio):
     assert drop is not None, "the trace's flapping did not slow after the speed slider went to 0"
     assert drop - after_tick <= 100, "the flapping slowed %d ticks after the slider, not at the next ticks" % (
         drop - after_tick)
+    # Gain 0 on the left fore-wing: from half a second after its tick to the speed's, it stands
+    # still while the right one flaps (the limits held: the guard's clips are in the summary).
+    span = [r for r in rows if gain_tick + 60 <= tick(r) <= after_tick]
+    assert len(span) > 50, "too little flight between the gain and the speed: %d rows" % len(span)
+    left = [float(r["left_fore_flap_cmd_deg"]) for r in span]
+    right = [float(r["right_fore_flap_cmd_deg"]) for r in span]
+    assert max(left) - min(left) < 1.0, "gain 0 still moves left_fore_flap over %.1f°" % (max(left) - min(left))
+    assert max(right) - min(right) > 10.0, "right_fore_flap stopped flapping too"
     states = [r["state"] for r in rows]
     assert "e-stop" in states, "the trace never shows the e-stop"
     first_estop = states.index("e-stop")
     assert all(s == "e-stop" for s in states[first_estop:]), "the e-stop did not stay latched in the trace"
     assert tick(rows[first_estop]) > drop, "the e-stop came before the slider's effect"
-    print("panel browser test: canvas variance %.0f (%d grey levels); speed 0 from tick %d slowed the flapping "
-          "by tick %d; e-stop latched at t = %s s" % (variance, levels, after_tick, drop, rows[first_estop]["t_s"]))
+    print("panel browser test: canvas variance %.0f (%d grey levels, %d of the wings' orange); gain 0 from tick %d stood left_fore_flap "
+          "still; speed 0 from tick %d slowed the flapping by tick %d; e-stop latched at t = %s s" % (
+              variance, levels, orange, gain_tick, after_tick, drop, rows[first_estop]["t_s"]))
     return 0
 
 

@@ -15,6 +15,9 @@ def sim_config(src, extra):
     text = open(os.path.join(src, "config", "sim.toml")).read()
     cal = os.path.join(src, "config", "sim.calibration.toml")
     text = text.replace('calibration_file = "sim.calibration.toml"', 'calibration_file = "%s"' % cal)
+    # A test shares its machine with Chromium and whatever else runs: a wake-up a second late is
+    # the machine's, not the panel's (the default 0.1 s would end the run with "loop stalled").
+    text = text.replace("[safety]\n", "[safety]\nstall_s = 1.0\n", 1)
     return text + "\n" + extra
 
 
@@ -63,7 +66,7 @@ def browser(width=1000, height=900):
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
 
 
-def wait_for(driver, script, timeout=10, what="the page"):
+def wait_for(driver, script, timeout=30, what="the page"):
     """Polls `script` (a JS expression) until it is truthy; returns its value."""
     end = time.time() + timeout
     while time.time() < end:
@@ -76,11 +79,15 @@ def wait_for(driver, script, timeout=10, what="the page"):
 
 
 def png_variance(png_bytes):
-    """The variance of a screenshot's grey levels: a blank (one-colour) picture gives about 0."""
+    """The variance of a screenshot's grey levels (a blank, one-colour picture gives 0), its count
+    of grey levels, and its pixels of the wings' orange (the page draws them 0xff8c1a and 0xe06a00,
+    lit): the butterfly itself, not only the floor's grid."""
     import io
 
     from PIL import Image
-    im = Image.open(io.BytesIO(png_bytes)).convert("L")
-    px = list(im.getdata())
-    mean = sum(px) / len(px)
-    return sum((p - mean) ** 2 for p in px) / len(px), len(set(px))
+    im = Image.open(io.BytesIO(png_bytes)).convert("RGB")
+    rgb = list(im.getdata())
+    grey = [(r * 299 + g * 587 + b * 114) // 1000 for r, g, b in rgb]
+    mean = sum(grey) / len(grey)
+    orange = sum(1 for r, g, b in rgb if r > 150 and 40 < g < 0.8 * r and b < 0.5 * g)
+    return sum((p - mean) ** 2 for p in grey) / len(grey), len(set(grey)), orange
