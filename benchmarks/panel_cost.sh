@@ -15,8 +15,10 @@ trap 'rm -rf "$tmp"' EXIT
 python=/usr/bin/python3
 hz=$(getconf CLK_TCK)
 
-sed "s#calibration_file = \"sim.calibration.toml\"#calibration_file = \"$src/config/sim.calibration.toml\"#" \
-  "$src/config/sim.toml" > "$tmp/plain.toml"
+# stall_s 5: on a machine shared with other work a late wake-up must not end a run early; the
+# lateness is measured either way.
+sed -e "s#calibration_file = \"sim.calibration.toml\"#calibration_file = \"$src/config/sim.calibration.toml\"#" \
+  -e 's#^\[safety\]$#[safety]\nstall_s = 5.0#' "$src/config/sim.toml" > "$tmp/plain.toml"
 { cat "$tmp/plain.toml"; printf '\n[panel]\nlisten = "127.0.0.1:0"\n'; } > "$tmp/panel.toml"
 
 # A client: subscribes to everything at 20 Hz and reads until the server goes.
