@@ -24,9 +24,9 @@ PanelStatus PanelLink::status(const control::TickSample& s) const {
   out.power = s.power;
   out.overruns = loop_.overruns();
   out.guard_clips = loop_.guard_clips();
-  out.lateness_p99_ns = loop_.lateness().percentile(0.99);
+  out.lateness_p99_ns = lateness_p99_ns_;
   out.lateness_max_ns = loop_.lateness().max();
-  out.work_p99_ns = loop_.work().percentile(0.99);
+  out.work_p99_ns = work_p99_ns_;
   const auto& buses = loop_.sculpture().buses;
   out.buses = static_cast<int>(buses.size());
   for (std::size_t b = 0; b < buses.size() && b < out.bus.size(); ++b) out.bus[b] = buses[b]->health();
@@ -37,6 +37,11 @@ PanelStatus PanelLink::status(const control::TickSample& s) const {
 }
 
 void PanelLink::on_tick(const control::TickSample& sample) {
+  // The percentiles walk their histograms' 50,000 bins: once a second, not with every status.
+  if (sample.tick % (10 * every_ticks_) == 0) {
+    lateness_p99_ns_ = loop_.lateness().percentile(0.99);
+    work_p99_ns_ = loop_.work().percentile(0.99);
+  }
   if (sample.tick % every_ticks_ == 0) server_.publish_status(status(sample));
   if (!server_.take_controls(controls_)) return;
   ++taken_;

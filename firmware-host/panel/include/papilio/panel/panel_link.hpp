@@ -32,6 +32,7 @@ class PanelLink final : public control::TickObserver {
   std::int64_t every_ticks_;
   PanelControls controls_{};
   std::uint32_t gain_seen_ = 0;
+  std::int64_t lateness_p99_ns_ = 0, work_p99_ns_ = 0;  // refreshed once a second
   bool fresh_ = false;
   long taken_ = 0, gains_held_ = 0;
 };
