@@ -9,6 +9,7 @@
 #include <arpa/inet.h>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <poll.h>
 
 #include <algorithm>
 #include <array>
@@ -28,6 +29,7 @@
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/app/run/show_driver.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/panel/panel_link.hpp"
 #include "papilio/sim/sim_gpio.hpp"
 #include "papilio/sim/sim_servo_bus.hpp"
 #include "papilio/sim/virtual_clock.hpp"
@@ -322,6 +324,81 @@ TEST_F(SteadyState, ShowCuesAndFadersAllocateNothing) {
   EXPECT_GT(driver.cues_applied(), 10) << "the cues did not reach the loop";
   EXPECT_EQ(driver.last().counters.malformed, 0u);
   EXPECT_EQ(n, 0) << "heap allocations while the show cued " << driver.cues_applied() << " times";
+}
+
+// One masked WebSocket text frame, after the handshake, as a panel client sends a request; then
+// the reply is read whole, so the server has done its part before the count starts.
+bool panel_request(int port, const std::string& json) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(static_cast<std::uint16_t>(port));
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<const sockaddr*>(&to), sizeof to) != 0) return false;
+  std::string req =
+      fmt::format("GET /rpc HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nUpgrade: websocket\r\nConnection: "
+                  "Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+                  port);
+  req += static_cast<char>(0x81);
+  req += static_cast<char>(0x80 | 126);
+  req += static_cast<char>(json.size() >> 8);
+  req += static_cast<char>(json.size() & 0xff);
+  req.append(4, '\0');  // a zero mask: the payload as it is
+  req += json;
+  if (send(fd, req.data(), req.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(req.size())) return false;
+  std::string got;
+  char buf[4096];
+  for (int k = 0; k < 100 && got.find("takes_effect") == std::string::npos; ++k) {
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, 100) <= 0) continue;
+    const ssize_t n = recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  close(fd);
+  return got.find("takes_effect") != std::string::npos;
+}
+
+TEST_F(SteadyState, ThePanelsSettingsAllocateNothingInTheTick) {
+  // The live panel's side of the loop: PanelLink publishing the status and taking the controls,
+  // the gains going to the loop, speed and tempo through the panel's ShowDriver.
+  panel::PanelSettings ps;
+  ps.enabled = true;
+  ps.host = "127.0.0.1";
+  ps.port = 0;
+  ps.static_root = PAPILIO_SOURCE_DIR "/firmware-host/panel/www";
+  panel::PanelModel model;
+  panel::PanelControls initial;
+  initial.joints = static_cast<int>(w->s.joints.size());
+  for (std::size_t j = 0; j < w->s.joints.size(); ++j) {
+    model.joints.push_back({w->s.joints[j].name, "", "", w->s.joints[j].gain, 0.0, 0.0});
+    initial.gain[j] = w->s.joints[j].gain;
+  }
+  panel::PanelServer server(ps, model, initial);
+  panel::PanelLink link(server, *w->loop);
+  control::VisitorBehaviour behaviour({}, control::RestParams{}, w->s.altitude_band_m, std::nullopt);
+  app::ShowDriver driver([&link](show::ShowSnapshot& out) { return link.take(out); }, *w->loop, *w->model, behaviour,
+                         w->s, std::nullopt, 1.0);
+  control::TickObservers observers{&link, &driver};
+  const int port = std::atoi(server.url().c_str() + server.url().rfind(':') + 1);
+  behaviour.begin(*w->model, w->loop->sample().t_s);
+  ASSERT_TRUE(panel_request(
+      port, fmt::format(
+                R"({{"jsonrpc":"2.0","method":"set","params":{{"speed":0.3,"tempo":1.2,"gain":{{"{}":0.5}}}},"id":1}})",
+                w->s.joints[1].name)));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the client's close, on the server's side
+  Counting c;
+  for (int k = 0; k < 500; ++k) {
+    w->loop->run(1, &observers);
+    w->clock.sleep_until(w->loop->loop_time_ns() + std::llround(w->s.period_s() * 1e9));
+  }
+  const long n = c.stop();
+  EXPECT_EQ(link.taken(), 1);
+  EXPECT_EQ(w->loop->joint_gain(1), 0.5);
+  EXPECT_EQ(w->loop->sculpture().joints[1].gain, 0.5);
+  EXPECT_EQ(w->model->manual_speed(), 0.3);
+  EXPECT_EQ(w->model->tempo(), 1.2);
+  EXPECT_EQ(n, 0) << "heap allocations while the panel's settings reached the loop";
 }
 
 TEST_F(SteadyState, AnAllocationInTheTickWouldBeCaught) {
