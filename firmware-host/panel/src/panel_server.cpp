@@ -195,40 +195,43 @@ PanelServer::Client* PanelServer::find(const mg_connection* conn) {
 
 int PanelServer::on_connect(const mg_connection* conn) {
   const mg_request_info* ri = mg_get_request_info(conn);
-  std::lock_guard lock(mutex_);
-  ++counters_.connections;
-  // A token, when the panel has one: ?token=... on the WebSocket's URL (a browser's WebSocket
-  // cannot send headers of its own).
-  if (!settings_.token.empty()) {
-    char given[300] = "";
-    const char* q = ri->query_string ? ri->query_string : "";
-    const int got = mg_get_var(q, std::strlen(q), "token", given, sizeof given);
-    if (got <= 0 || !same_token(given, settings_.token)) {
-      ++counters_.refused_connections;
-      write_refusal(conn, 401, "Unauthorized",
-                    "papilio panel: this panel needs its token: open the page as http://<host>:<port>/?token=...\n");
-      return 1;
+  // Decided under the lock, answered after it: no socket write is made under mutex_, which
+  // telemetry's on_sample takes.
+  int code = 0;
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.connections;
+    if (!settings_.token.empty()) {
+      // A token, when the panel has one: ?token=... on the WebSocket's URL (a browser's WebSocket
+      // cannot send headers of its own).
+      char given[300] = "";
+      const char* q = ri->query_string ? ri->query_string : "";
+      const int got = mg_get_var(q, std::strlen(q), "token", given, sizeof given);
+      if (got <= 0 || !same_token(given, settings_.token)) code = 401;
+    } else {
+      // Without a token (loopback only), a page from another site in this board's browser must
+      // not steer the sculpture: a browser names the page's origin, and it must be this server's.
+      const char* origin = mg_get_header(conn, "Origin");
+      const char* host = mg_get_header(conn, "Host");
+      if (origin && (!host || std::string(origin) != std::string("http://") + host)) code = 403;
     }
-  } else {
-    // Without a token (loopback only), a page from another site in this board's browser must not
-    // steer the sculpture: a browser names the page's origin, and it must be this server's.
-    const char* origin = mg_get_header(conn, "Origin");
-    const char* host = mg_get_header(conn, "Host");
-    if (origin && (!host || std::string(origin) != std::string("http://") + host)) {
-      ++counters_.refused_connections;
-      write_refusal(conn, 403, "Forbidden", "papilio panel: another site's page may not use this panel\n");
-      return 1;
+    if (code == 0 && clients_.size() + pending_.size() >= static_cast<std::size_t>(settings_.max_clients)) code = 503;
+    if (code == 0) {
+      pending_.push_back(conn);
+      return 0;
     }
-  }
-  if (static_cast<int>(clients_.size()) + pending_ >= settings_.max_clients) {
     ++counters_.refused_connections;
+  }
+  if (code == 401)
+    write_refusal(conn, 401, "Unauthorized",
+                  "papilio panel: this panel needs its token: open the page as http://<host>:<port>/?token=...\n");
+  else if (code == 403)
+    write_refusal(conn, 403, "Forbidden", "papilio panel: another site's page may not use this panel\n");
+  else
     write_refusal(conn, 503, "Service Unavailable",
                   "papilio panel: " + std::to_string(settings_.max_clients) +
                       " clients already ([panel] max_clients)\n");
-    return 1;
-  }
-  ++pending_;
-  return 0;
+  return 1;
 }
 
 void PanelServer::on_ready(mg_connection* conn) {
@@ -237,7 +240,7 @@ void PanelServer::on_ready(mg_connection* conn) {
   Client& ref = *c;
   {
     std::lock_guard lock(mutex_);
-    --pending_;
+    pending_.erase(std::remove(pending_.begin(), pending_.end(), conn), pending_.end());
     clients_.push_back(std::move(c));
     counters_.clients = static_cast<int>(clients_.size());
   }
@@ -329,7 +332,8 @@ void PanelServer::on_close(const mg_connection* conn) {
     std::lock_guard lock(mutex_);
     auto it = std::find_if(clients_.begin(), clients_.end(), [&](const auto& c) { return c->conn == conn; });
     if (it == clients_.end()) {
-      // Refused before it was ready, or its handshake failed.
+      // Refused before it was ready, or its handshake failed: its place is free again.
+      pending_.erase(std::remove(pending_.begin(), pending_.end(), conn), pending_.end());
       return;
     }
     gone = std::move(*it);

@@ -90,7 +90,8 @@ class PanelServer {
 
   mutable std::mutex mutex_;  // guards the state below and every Session
   std::vector<std::unique_ptr<Client>> clients_;
-  int pending_ = 0;  // connections accepted but not yet ready (counted against max_clients)
+  // Connections accepted but not yet ready, counted against max_clients (at most that many).
+  std::vector<const mg_connection*> pending_;
   PanelCounters counters_;
   std::atomic<std::uint64_t> dropped_clients_{0};  // counted where a client's own lock is held
   PanelStatus status_{};
