@@ -18,6 +18,7 @@
 
 #include "papilio/app/hardware/gpio_world.hpp"
 #include "papilio/app/hardware/hardware.hpp"
+#include "papilio/app/run/panel_model.hpp"
 #include "papilio/app/run/service.hpp"
 #include "papilio/app/run/show_driver.hpp"
 #include "papilio/app/run/show_network.hpp"
@@ -27,6 +28,7 @@
 #include "papilio/app/tools/motion.hpp"
 #include "papilio/app/tools/plot.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/panel/panel_link.hpp"
 
 namespace papilio::app {
 
@@ -531,6 +533,21 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (show_receiver) std::printf("  show       listening: %s\n", show_receiver->banner().c_str());
   if (direct_joints) std::printf("  show       the joints follow the direct personality\n");
   if (sacn_sender) std::printf("  show       %s\n", sacn_sender->banner().c_str());
+  // The live panel (docs/panel.md): bound here, before the loop, so a port that cannot be had stops
+  // the run with the reason; nothing listens without [panel].
+  std::unique_ptr<panel::PanelServer> panel_server;
+  if (settings.panel.enabled) {
+    try {
+      panel_server =
+          std::make_unique<panel::PanelServer>(settings.panel, panel_model(settings, model, opt.fast),
+                                               panel_controls(settings, speed, opt.tempo.value_or(settings.tempo)));
+    } catch (const std::exception& e) {
+      spdlog::error("papilio run: {}: {}", settings.file, e.what());
+      return 1;
+    }
+    std::printf("  panel      %s%s\n", panel_server->url().c_str(),
+                settings.panel.token.empty() ? "" : fmt::format(" (token from {})", settings.panel.token_file).c_str());
+  }
   std::fflush(stdout);
 
   std::string error;
@@ -556,12 +573,24 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
                         opt.tempo.value_or(settings.tempo));
     service.set_show(&show_driver->last());
   }
-  // In this order after each tick: the events and the duration, the triggers, the show, the
-  // joints over the network (a node's frame times, a conductor's frame out), the service,
+  // The panel's speed, tempo, cues and e-stop go through a ShowDriver of their own, as a console's
+  // do; "auto" drive is the model's own speed. The panel's status and gains go by PanelLink.
+  std::optional<panel::PanelLink> panel_link;
+  std::optional<ShowDriver> panel_driver;
+  if (panel_server) {
+    panel_link.emplace(*panel_server, loop);
+    panel_driver.emplace([&panel_link](show::ShowSnapshot& out) { return panel_link->take(out); }, loop, model,
+                         triggers.behaviour(), settings, std::nullopt, opt.tempo.value_or(settings.tempo));
+    telemetry.set_on_sample([&panel_server](const control::TickSample& s) { panel_server->on_sample(s); });
+  }
+  // In this order after each tick: the events and the duration, the triggers, the show, the panel,
+  // the joints over the network (a node's frame times, a conductor's frame out), the service,
   // telemetry.
   control::TickObservers observers{&driver,
                                    &triggers,
                                    show_driver ? &*show_driver : nullptr,
+                                   panel_link ? &*panel_link : nullptr,
+                                   panel_driver ? &*panel_driver : nullptr,
                                    direct_joints ? &*direct_joints : nullptr,
                                    conductor ? &*conductor : nullptr,
                                    &service,
@@ -584,6 +613,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (sacn_sender) sacn_sender->stop();
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   telemetry.finish();
+  if (panel_server) panel_server->stop();
   service.finish();
   if (telemetry.output_lost())
     spdlog::warn("papilio run: standard output was closed (its reader went away): the sculpture was parked and the "
@@ -615,6 +645,14 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   if (trace && code == 0) print_motion_summary(settings, settings.file, trace->path());
   if (show_driver) print_show_summary(*show_driver, settings.period_s());
   print_network_summary(direct_joints ? &*direct_joints : nullptr, sacn_sender.get(), settings.period_s());
+  if (panel_server) {
+    const panel::PanelCounters k = panel_server->counters();
+    std::printf("  panel      %llu connections, %llu refused, %llu dropped for not reading; %ld changes taken, %ld "
+                "software e-stops, %ld gains held to their bounds\n",
+                static_cast<unsigned long long>(k.connections), static_cast<unsigned long long>(k.refused_connections),
+                static_cast<unsigned long long>(k.dropped_clients), panel_link->taken(), panel_driver->estops(),
+                panel_link->gains_held());
+  }
 
   const control::StopReason why = loop.supervisor().reason();
   if (why == control::StopReason::bus_lost) {
