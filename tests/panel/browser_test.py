@@ -21,6 +21,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from panel_browser import Run, browser, png_variance, sim_config, wait_for  # noqa: E402
 
 
+# The default [safety] preview_s, 0.4 s, in ticks of the sim config's 100 Hz loop.
+PREVIEW_TICKS = 40
+
+
 def main(src, papilio):
     tmp = tempfile.mkdtemp(prefix="papilio-panel-")
     cfg, trace = os.path.join(tmp, "panel.toml"), os.path.join(tmp, "trace.csv")
@@ -69,8 +73,11 @@ def main(src, papilio):
         after_tick = result["after_tick"]
         assert result["drive"] == "manual"
         assert driver.find_element(By.ID, "speed-out").text == "0.00"
-        # A second of the slowed flight in the trace before the e-stop.
-        wait_for(driver, "window.papilio.lastTick > %d" % (after_tick + 100), what="a second more of flight")
+        # A second of the slowed flight in the trace before the e-stop, after the preview: the
+        # trace's flight columns are the model's as the servos perform it, [safety] preview_s
+        # (0.4 s, the default) after the model flew it.
+        wait_for(driver, "window.papilio.lastTick > %d" % (after_tick + 100 + PREVIEW_TICKS),
+                 what="a second more of flight")
         # The e-stop: latched on the page (and it stays latched: nothing on the page resets it).
         driver.find_element(By.ID, "estop").click()
         wait_for(driver, "window.papilio.lastResult && window.papilio.lastResult.estop", what="the e-stop to be answered")
@@ -106,13 +113,15 @@ def main(src, papilio):
     tick = lambda r: round(float(r["t_s"]) / period)  # noqa: E731
     before = [float(r["flap_hz"]) for r in rows if after_tick - 30 <= tick(r) <= after_tick and r["state"] == "running"]
     assert before and sum(before) / len(before) > 3, "the butterfly was not flapping before the slider moved"
-    # The slider's speed 0 takes hold at the next tick: within a stroke update the flapping slows, and
+    # The slider's speed 0 takes hold at the next tick: within a stroke update the flapping slows by a
+    # quarter (the model's sliding window of strokes brings the rest over a second or two), and
     # it keeps falling. Nothing of it before the tick the server named.
-    drop = next((tick(r) for r in rows if tick(r) > after_tick and float(r["flap_hz"]) < 0.5 * sum(before) / len(before)),
+    drop = next((tick(r) for r in rows if tick(r) > after_tick and float(r["flap_hz"]) < 0.75 * sum(before) / len(before)),
                 None)
     assert drop is not None, "the trace's flapping did not slow after the speed slider went to 0"
-    assert drop - after_tick <= 100, "the flapping slowed %d ticks after the slider, not at the next ticks" % (
-        drop - after_tick)
+    assert drop - after_tick <= 100 + PREVIEW_TICKS, (
+        "the flapping slowed %d ticks after the slider, not at the next ticks (and the preview's %d)" %
+        (drop - after_tick, PREVIEW_TICKS))
     # Gain 0 on the left fore-wing: from half a second after its tick to the speed's, it stands
     # still while the right one flaps (the limits held: the guard's clips are in the summary).
     span = [r for r in rows if gain_tick + 60 <= tick(r) <= after_tick]
