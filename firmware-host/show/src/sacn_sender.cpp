@@ -36,7 +36,9 @@ SacnSender::SacnSender(const SacnOutSettings& s, const e131::Cid& cid) : s_(s), 
   }
   in_addr iface{};
   iface.s_addr = htonl(s.interface_ip);
-  if (setsockopt(fd_, IPPROTO_IP, IP_MULTICAST_IF, &iface, sizeof iface) != 0) {
+  // Only multicast needs its interface named; a unicast destination is routed as any datagram
+  // (and qemu-user, which runs the arm64 suite, has no IP_MULTICAST_IF).
+  if (s.destination == 0 && setsockopt(fd_, IPPROTO_IP, IP_MULTICAST_IF, &iface, sizeof iface) != 0) {
     const int err = errno;
     close(fd_);
     refuse("cannot send multicast on " + s.interface, err,
