@@ -108,7 +108,9 @@ TEST(SacnSender, EachFrameIsADataPacketAButterflyThenASyncPacket) {
   node.on_e131(s, INADDR_LOOPBACK, 0.001);
   // With the first frame, the universe discovery packet (section 12): the universes it sends on,
   // sorted, each once (40 carries data and sync).
-  const e131::Packet disc = e131::decode(rx.next());
+  // The packet holds views into its bytes: they must outlive it.
+  const Bytes discovery_bytes = rx.next();
+  const e131::Packet disc = e131::decode(discovery_bytes);
   ASSERT_TRUE(disc.ok()) << e131::to_string(disc.error);
   ASSERT_EQ(disc.kind, e131::Kind::discovery);
   EXPECT_EQ(disc.discovery.universe_count, 2u);
