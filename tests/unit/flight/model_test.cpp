@@ -5,6 +5,7 @@
 #include <cstring>
 #include <optional>
 
+#include "../../support/slow_builds.hpp"
 #include "papilio/flight/model.hpp"
 
 namespace papilio::flight {
@@ -456,7 +457,9 @@ FlightParams gliding_loop() {
 TEST(FlightModel, GlidesHoldTheWingsAtRestSlowTheButterflyAndEndWithinTheirBounds) {
   const FlightParams p = gliding_loop();
   FlightModel m(p);
-  const auto steps = static_cast<long>(180.0 / p.dt_s);
+  // Three minutes natively; under qemu-user or the sanitizers a quarter (support/slow_builds.hpp).
+  const double seconds = papilio::testing::slow_build_share(180.0, 4);
+  const auto steps = static_cast<long>(seconds / p.dt_s);
   long glide_steps = 0, flap_steps = 0, held = 0, held_checked = 0;
   double glide_speed = 0.0, flap_speed = 0.0, longest = 0.0, current = 0.0;
   const double rest = deg2rad(p.maneuver.angle[static_cast<int>(Angle::gamma)].mean_deg);
@@ -483,10 +486,10 @@ TEST(FlightModel, GlidesHoldTheWingsAtRestSlowTheButterflyAndEndWithinTheirBound
   }
   const auto glides = static_cast<double>(m.state().glides);
   // About one glide every ten seconds of eligible flight.
-  EXPECT_GE(glides, 5.0);
-  EXPECT_LE(glides, 40.0);
+  EXPECT_GE(glides, seconds / 36.0);
+  EXPECT_LE(glides, seconds / 4.5);
   EXPECT_LE(longest, p.glide_max_s + p.dt_s) << "a glide outlived glide_max_s";
-  ASSERT_GT(held_checked, 100);
+  ASSERT_GT(held_checked, 50);
   EXPECT_EQ(held, held_checked) << "the wings held still through every glide";
   EXPECT_LT(glide_speed / static_cast<double>(glide_steps), flap_speed / static_cast<double>(flap_steps))
       << "gliding is slower than flapping";
@@ -497,7 +500,8 @@ TEST(FlightModel, NoGlidesUnderAManualSpeedOrWithARateOfZeroAndTheSameSeedGlides
   auto glides_of = [](const FlightParams& q, std::optional<double> manual) {
     FlightModel m(q);
     m.set_manual_speed(manual);
-    for (long k = 0; k < static_cast<long>(60.0 / q.dt_s); ++k) m.step();
+    // A minute natively, 20 s under qemu-user or the sanitizers: the seed's first glides come early.
+    for (long k = 0; k < static_cast<long>(papilio::testing::slow_build_share(60.0, 3) / q.dt_s); ++k) m.step();
     return m.state().glides;
   };
   const auto first = glides_of(p, std::nullopt);
