@@ -160,15 +160,20 @@ void ControlLoop::begin_homing() {
   ramp_start_ns_ = loop_ns_;
 }
 
-void ControlLoop::begin_stopping() {
-  // From the current command and its velocity, so the stop starts without a jerk in slope.
+void ControlLoop::plan_from_commands(JointRamp& ramp, double (*pose)(const JointSpec&, const flight::ManeuverParams&),
+                                     double fraction, double min_s) {
   const auto& mp = s_.flight->params().maneuver;
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     scratch_from_[j] = guards_[j].position();
     scratch_v_[j] = guards_[j].velocity();
-    scratch_to_[j] = park_degrees(s_.joints[j], mp);
+    scratch_to_[j] = pose(s_.joints[j], mp);
   }
-  ramp_.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, p_.stopping_fraction, p_.stopping_min_s);
+  ramp.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, fraction, min_s);
+}
+
+void ControlLoop::begin_stopping() {
+  // From the current command and its velocity, so the stop starts without a jerk in slope.
+  plan_from_commands(ramp_, park_degrees, p_.stopping_fraction, p_.stopping_min_s);
   // The ramp starts from the last command, which was the previous tick's: this tick is its second.
   ramp_start_ns_ = loop_ns_ - period_ns_;
 }
@@ -189,13 +194,7 @@ void ControlLoop::poll_joint_source() {
   if (following_ && !follow) {
     // Nothing drives the joints now: home, from each joint's command and velocity (no kink), within
     // the homing limits, as a stop ramps to its park pose.
-    const auto& mp = s_.flight->params().maneuver;
-    for (std::size_t j = 0; j < s_.joints.size(); ++j) {
-      scratch_from_[j] = guards_[j].position();
-      scratch_v_[j] = guards_[j].velocity();
-      scratch_to_[j] = home_degrees(s_.joints[j], mp);
-    }
-    rest_ramp_.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, p_.homing_fraction, p_.homing_min_s);
+    plan_from_commands(rest_ramp_, home_degrees, p_.homing_fraction, p_.homing_min_s);
     rest_start_ns_ = loop_ns_ - period_ns_;  // from the last command, as the stop ramp does
   }
   following_ = follow;

@@ -83,8 +83,8 @@ show::e131::Cid conductor_cid(const show::SacnOutSettings& s) {
   // papilio's application id: with the machine's id it gives the board's own CID, the same at every
   // start (E1.31 section 5.6: a CID stays with the component), and no file to keep.
   // Its bytes as an aggregate: SD_ID128_MAKE is a C compound literal, which clang refuses in C++.
-  constexpr sd_id128_t kApp = {{0x6e, 0x2a, 0x41, 0x9c, 0x0d, 0x57, 0x4b, 0x3e, 0x9f, 0x11, 0x8c, 0x52, 0xe4, 0x70,
-                                0xa3, 0x1d}};
+  constexpr sd_id128_t kApp = {
+      {0x6e, 0x2a, 0x41, 0x9c, 0x0d, 0x57, 0x4b, 0x3e, 0x9f, 0x11, 0x8c, 0x52, 0xe4, 0x70, 0xa3, 0x1d}};
   sd_id128_t id{};
   if (const int r = sd_id128_get_machine_app_specific(kApp, &id); r < 0)
     throw std::runtime_error(

@@ -217,6 +217,10 @@ class ControlLoop {
  private:
   void begin_homing();
   void begin_stopping();
+  /// Plans `ramp` from every joint's command and velocity to `pose` of it, within `fraction` of the
+  /// joints' limits and at least `min_s` (a stop to the park pose, a rest to home).
+  void plan_from_commands(JointRamp& ramp, double (*pose)(const JointSpec&, const flight::ManeuverParams&),
+                          double fraction, double min_s);
   void begin_running();
   /// The feedback the tracking check may judge: NaN where the bus is failing or its reading stale.
   const double* tracked_feedback();
