@@ -275,10 +275,12 @@ TEST(BenchInteractive, AtEightyByTwentyFourEveryColumnTheHelpAndAWrappedErrorsFi
   Tmux t(s.dir.path(), window_command(s), 80, 24);
   ASSERT_TRUE(t.available()) << "tmux is missing: scripts/install-deps.sh installs it";
   std::string screen;
-  ASSERT_TRUE(t.shows("left_fore_flap", screen)) << screen;
+  // The help's last line is drawn last: waiting for it, not for the first rows, keeps a screen
+  // caught mid-draw (slow under qemu-user) from reading as a cut-off one.
   // The header's last columns and the help's last line: cut off at 80 columns before.
+  ASSERT_TRUE(t.shows("s save  q quit", screen)) << screen;
   EXPECT_TRUE(std::regex_search(screen, std::regex(R"(pulse +feedbk +deg)"))) << screen;
-  EXPECT_NE(screen.find("s save  q quit"), std::string::npos) << screen;
+  EXPECT_NE(screen.find("left_fore_flap"), std::string::npos) << screen;
   // A sweep is a move: "moving" while it runs, "holding" once stopped.
   t.keys({"Down", "w"});
   ASSERT_TRUE(t.shows("state: moving", screen)) << screen;
