@@ -1,5 +1,7 @@
 #include "papilio/configfile/parse.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -158,6 +160,17 @@ toml::table parse_toml(std::string_view text, std::string_view path) {
     }
   }
   return toml::parse(text, path);
+}
+
+std::string toml_key(std::string_view key) {
+  const bool bare = !key.empty() && std::all_of(key.begin(), key.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+  });
+  std::string out;
+  if (!bare) out += '"';
+  out.append(key.data(), key.size());
+  if (!bare) out += '"';
+  return out;
 }
 
 }  // namespace papilio::configfile

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 namespace papilio::control {
 
@@ -12,19 +13,56 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kWarpMargin = 0.98;
 }  // namespace
 
+namespace {
+// The joints of butterfly b, in config order.
+std::vector<JointSpec> joints_of(const std::vector<JointSpec>& all, int b) {
+  std::vector<JointSpec> own;
+  for (const JointSpec& j : all)
+    if (j.butterfly == b) own.push_back(j);
+  return own;
+}
+}  // namespace
+
+ControlLoop::Flier::Flier(flight::FlightModel& m, const std::vector<JointSpec>& own, const LimiterParams& l,
+                          std::size_t view_count, int substeps)
+    : model(&m),
+      limiter(own, m.params().maneuver, l),
+      performer(m.params().maneuver, limiter),
+      trial(performer),
+      speed_inputs(static_cast<std::size_t>(substeps), 0.0),
+      level_inputs(static_cast<std::size_t>(substeps), 0.0),
+      views(view_count, view_model(m)) {}
+
 ControlLoop::ControlLoop(Sculpture sculpture, LoopParams params, LimiterParams limiter)
     : s_(std::move(sculpture)),
       p_(params),
-      limiter_(s_.joints, s_.flight->params().maneuver, sampled_limits(limiter, params.period_s)),
-      performer_(s_.flight->params().maneuver, limiter_),
-      trial_(performer_),
       tracking_(s_.joints.size(), params.period_s,
                 {params.tracking_error_deg, params.tracking_timeout_s, params.following_ratio}) {
+  if (s_.flock) s_.flight = &s_.flock->butterfly(0);
+  if (!s_.flight) throw std::invalid_argument("a sculpture needs a flight model or a flock");
+  if (s_.joints.size() > static_cast<std::size_t>(kMaxJoints))
+    throw std::invalid_argument("more joints than a loop drives (kMaxJoints)");
+  const int count = s_.flock ? s_.flock->size() : 1;
+  for (const JointSpec& j : s_.joints)
+    if (j.butterfly < 0 || j.butterfly >= count) throw std::invalid_argument("a joint of no butterfly");
+  substeps_ = std::clamp(static_cast<int>(std::lround(p_.period_s / s_.flight->params().dt_s)), 1, 1000);
+  // Each butterfly's ring holds its model's last preview ticks; before the flight begins every
+  // entry is where it starts.
+  preview_views_ = static_cast<std::size_t>(std::max(0L, std::lround(p_.preview_s / p_.period_s))) + 1;
+  const LimiterParams sampled = sampled_limits(limiter, params.period_s);
+  for (int b = 0; b < count; ++b) {
+    flight::FlightModel& m = s_.flock ? s_.flock->butterfly(b) : *s_.flight;
+    fliers_.push_back(std::make_unique<Flier>(m, joints_of(s_.joints, b), sampled, preview_views_, substeps_));
+  }
+  for (std::size_t j = 0; j < s_.joints.size(); ++j)
+    fliers_[static_cast<std::size_t>(s_.joints[j].butterfly)]->joints.push_back(j);
+  butterfly_views_.assign(fliers_.size(), ButterflyView{});
+  sample_.butterflies = count;
+  sample_.flock = butterfly_views_.data();
   const std::size_t n = s_.joints.size();
-  const auto& mp = s_.flight->params().maneuver;
-  for (const JointSpec& j : s_.joints) {
-    guards_.emplace_back(j, p_.period_s);
-    guards_.back().reset(home_degrees(j, mp));
+  for (std::size_t j = 0; j < n; ++j) {
+    guards_.emplace_back(s_.joints[j], p_.period_s);
+    guards_.back().reset(home_degrees(s_.joints[j], maneuver_of(j)));
   }
   scratch_from_.assign(n, 0.0);
   scratch_v_.assign(n, 0.0);
@@ -40,13 +78,7 @@ ControlLoop::ControlLoop(Sculpture sculpture, LoopParams params, LimiterParams l
     hal::ServoFrame& f = frames_.at(static_cast<std::size_t>(j.bus));
     f.count = std::max(f.count, j.channel + 1);
   }
-  substeps_ = std::clamp(static_cast<int>(std::lround(p_.period_s / s_.flight->params().dt_s)), 1,
-                         static_cast<int>(speed_inputs_.size()));
   sample_.joints = static_cast<int>(n);
-  // The ring holds the model's last preview ticks; before the flight begins every entry is where
-  // it starts.
-  const auto preview_ticks = static_cast<std::size_t>(std::max(0L, std::lround(p_.preview_s / p_.period_s)));
-  views_.assign(preview_ticks + 1, view_model());
 }
 
 long ControlLoop::guard_clips() const {
@@ -114,8 +146,23 @@ void ControlLoop::watch_outputs_lost() {
   }
 }
 
+void ControlLoop::watch_buses_out() {
+  for (std::size_t b = 0; b < s_.buses.size() && b < 32; ++b) {
+    if (critical(b)) continue;
+    const std::uint32_t bit = 1U << b;
+    const bool out = static_cast<double>(s_.buses[b]->health().failing_for_ns) * 1e-9 > p_.bus_timeout_s;
+    if (out) {
+      buses_out_ |= bit;
+    } else if (buses_out_ & bit) {
+      // Back: where its servos are is unknown after the outage, so its joints home again from
+      // their feedback and blend into the flight, as after lost outputs.
+      buses_out_ &= ~bit;
+      if (supervisor_.state() == SafetyState::running) begin_rejoin(b);
+    }
+  }
+}
+
 void ControlLoop::begin_rejoin(std::size_t b) {
-  const auto& mp = s_.flight->params().maneuver;
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     const double at = guards_[j].position();
     scratch_from_[j] = scratch_to_[j] = at;  // the other buses' joints: no move in this plan
@@ -126,7 +173,7 @@ void ControlLoop::begin_rejoin(std::size_t b) {
     guards_[j].reset(std::isfinite(fb) ? fb : at);
     tracking_.forget(j);
     scratch_from_[j] = guards_[j].position();
-    scratch_to_[j] = home_degrees(s_.joints[j], mp);
+    scratch_to_[j] = home_degrees(s_.joints[j], maneuver_of(j));
   }
   rejoin_[b].ramp.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, p_.homing_fraction, p_.homing_min_s);
   rejoin_[b].start_ns = loop_ns_;
@@ -141,20 +188,19 @@ double ControlLoop::rejoining_degrees(std::size_t j, double flight_deg) {
   // leaves home at rest and meets the flight at the flight's own velocity.
   const double u = (t - r.ramp.duration()) / rejoin_blend_s();
   if (u >= 1.0) return flight_deg;  // this bus is done: command_joints() clears start_ns
-  const double home = home_degrees(s_.joints[j], s_.flight->params().maneuver);
+  const double home = home_degrees(s_.joints[j], maneuver_of(j));
   return home + u * u * (3.0 - 2.0 * u) * (flight_deg - home);
 }
 
 void ControlLoop::begin_homing() {
   // From wherever the servos are (their feedback), at rest, to the home pose.
-  const auto& mp = s_.flight->params().maneuver;
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     const double fb = sample_.fb_deg[j];
     const double from = std::isfinite(fb) ? fb : guards_[j].position();
     guards_[j].reset(from);
     scratch_from_[j] = guards_[j].position();
     scratch_v_[j] = 0.0;
-    scratch_to_[j] = home_degrees(s_.joints[j], mp);
+    scratch_to_[j] = home_degrees(s_.joints[j], maneuver_of(j));
   }
   ramp_.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, p_.homing_fraction, p_.homing_min_s);
   ramp_start_ns_ = loop_ns_;
@@ -162,11 +208,10 @@ void ControlLoop::begin_homing() {
 
 void ControlLoop::plan_from_commands(JointRamp& ramp, double (*pose)(const JointSpec&, const flight::ManeuverParams&),
                                      double fraction, double min_s) {
-  const auto& mp = s_.flight->params().maneuver;
   for (std::size_t j = 0; j < s_.joints.size(); ++j) {
     scratch_from_[j] = guards_[j].position();
     scratch_v_[j] = guards_[j].velocity();
-    scratch_to_[j] = pose(s_.joints[j], mp);
+    scratch_to_[j] = pose(s_.joints[j], maneuver_of(j));
   }
   ramp.plan(s_.joints, scratch_from_, scratch_v_, scratch_to_, fraction, min_s);
 }
@@ -180,9 +225,11 @@ void ControlLoop::begin_stopping() {
 
 void ControlLoop::begin_running() {
   // The joints' own maneuver starts from rest at the home pose, so the first stroke grows from zero.
-  performer_.reset();
-  speed_window_.reset();
-  warp_ = 1.0;
+  for (auto& f : fliers_) {
+    f->performer.reset();
+    f->speed_window.reset();
+    f->warp = 1.0;
+  }
   tracking_.reset();
   for (Rejoin& r : rejoin_) r.start_ns = -1;  // the whole sculpture starts from rest at home
   // A joint source drives the joints once it has a frame; until then they rest where homing left them.
@@ -205,9 +252,9 @@ double ControlLoop::sourced_degrees(std::size_t j) const {
   return rest_ramp_.at(j, static_cast<double>(loop_ns_ - rest_start_ns_) * 1e-9);
 }
 
-ControlLoop::SpeedWindows ControlLoop::speed_windows(double dt) const {
-  const double model_hz = s_.flight->maneuver().flap_frequency_hz();
-  const double perf_hz = performer_.flap_frequency_hz();
+ControlLoop::SpeedWindows ControlLoop::speed_windows(const Flier& f, double dt) const {
+  const double model_hz = f.model->maneuver().flap_frequency_hz();
+  const double perf_hz = f.performer.flap_frequency_hz();
   const double longest_s = SpeedWindow::kMaxSamples * dt;
   const double model_beat_s = model_hz > 0.0 ? 1.0 / model_hz : longest_s;
   // The sculpture's own last two strokes, at least the model's wingbeat: the past that best
@@ -215,12 +262,12 @@ ControlLoop::SpeedWindows ControlLoop::speed_windows(double dt) const {
   // faster would jerk).
   const double strokes_s = std::max(model_beat_s, perf_hz > 0.0 ? 2.0 / perf_hz : longest_s);
   double freq_s = strokes_s;
-  if (views_.size() > 1) {
+  if (f.views.size() > 1) {
     // With a preview of D the newest sample is D ahead of the stroke being performed. The
     // frequency's window is centred where its response lands, its two lags' delay L from now: it
     // spans now - L ± (D - L) on the performed timeline, at least one model wingbeat.
-    const double preview = static_cast<double>(views_.size() - 1) * p_.period_s;
-    freq_s = std::max(model_beat_s, 2.0 * (preview - performer_.response_delay_s()));
+    const double preview = static_cast<double>(f.views.size() - 1) * p_.period_s;
+    freq_s = std::max(model_beat_s, 2.0 * (preview - f.performer.response_delay_s()));
   }
   auto samples = [&](double s) {
     return static_cast<int>(std::lround(std::min(s / dt, double{SpeedWindow::kMaxSamples})));
@@ -228,22 +275,22 @@ ControlLoop::SpeedWindows ControlLoop::speed_windows(double dt) const {
   return {samples(freq_s), samples(strokes_s)};
 }
 
-void ControlLoop::advance_joint_maneuver(double dt) {
+void ControlLoop::advance_joint_maneuver(Flier& f, double dt) {
   // The performer plans within the limits; its moves between plans could still ask for more (a
   // hair, at most). Then the joints' time runs slower this tick, for every joint at once, so phases
   // stay coupled.
   // To first order a warp k scales this tick's motion by k, so each joint bounds k linearly:
   // |k v1| <= vmax and |k v1 - v_prev| <= amax T, with v1 its velocity at full speed.
-  const double tempo = s_.flight->tempo();
+  const double tempo = f.model->tempo();
   const double T = p_.period_s;
-  const auto& mp = s_.flight->params().maneuver;
-  trial_ = performer_;
+  const auto& mp = f.model->params().maneuver;
+  f.trial = f.performer;
   for (int k = 0; k < substeps_; ++k)
-    trial_.step(dt, speed_inputs_[static_cast<std::size_t>(k)], level_inputs_[static_cast<std::size_t>(k)], tempo);
+    f.trial.step(dt, f.speed_inputs[static_cast<std::size_t>(k)], f.level_inputs[static_cast<std::size_t>(k)], tempo);
   double lo = 0.0, hi = 1.0;
-  for (std::size_t j = 0; j < s_.joints.size(); ++j) {
+  for (const std::size_t j : f.joints) {
     const JointSpec& js = s_.joints[j];
-    const double v1 = (joint_degrees(js, trial_.angles(), mp) - guards_[j].position()) / T;
+    const double v1 = (joint_degrees(js, f.trial.angles(), mp) - guards_[j].position()) / T;
     if (std::abs(v1) < 1e-9) continue;
     hi = std::min(hi, kWarpMargin * js.max_velocity_dps / std::abs(v1));
     const double dv = kWarpMargin * js.max_accel_dps2 * T;
@@ -254,13 +301,13 @@ void ControlLoop::advance_joint_maneuver(double dt) {
   // An empty interval means no warp satisfies every joint; the slower end is the safer one.
   const double warp = std::clamp(lo <= hi ? hi : std::min(lo, hi), 0.0, 1.0);
   if (warp < 1.0) {
-    trial_ = performer_;
+    f.trial = f.performer;
     for (int k = 0; k < substeps_; ++k)
-      trial_.step(dt * warp, speed_inputs_[static_cast<std::size_t>(k)], level_inputs_[static_cast<std::size_t>(k)],
-                  tempo);
+      f.trial.step(dt * warp, f.speed_inputs[static_cast<std::size_t>(k)], f.level_inputs[static_cast<std::size_t>(k)],
+                   tempo);
   }
-  performer_ = trial_;
-  warp_ = warp;
+  f.performer = f.trial;
+  f.warp = warp;
 }
 
 void ControlLoop::command_joints() {
@@ -270,9 +317,12 @@ void ControlLoop::command_joints() {
     double want;
     switch (st) {
       case SafetyState::running:
-        want = rejoining_degrees(j, s_.joint_source ? sourced_degrees(j)
-                                                    : joint_degrees(s_.joints[j], performer_.angles(),
-                                                                    s_.flight->params().maneuver));
+        want = rejoining_degrees(
+            j, s_.joint_source
+                   ? sourced_degrees(j)
+                   : joint_degrees(s_.joints[j],
+                                   fliers_[static_cast<std::size_t>(s_.joints[j].butterfly)]->performer.angles(),
+                                   maneuver_of(j)));
         break;
       case SafetyState::homing:
       case SafetyState::stopping:
@@ -331,8 +381,7 @@ void ControlLoop::read_feedback() {
   }
 }
 
-ControlLoop::ModelView ControlLoop::view_model() const {
-  const flight::FlightModel& f = *s_.flight;
+ControlLoop::ModelView ControlLoop::view_model(const flight::FlightModel& f) {
   const flight::FlightState& fs = f.state();
   ModelView v;
   v.target = f.path().target();
@@ -348,9 +397,12 @@ ControlLoop::ModelView ControlLoop::view_model() const {
   return v;
 }
 
-void ControlLoop::record_model_view() {
-  view_head_ = (view_head_ + 1) % views_.size();
-  views_[view_head_] = view_model();
+void ControlLoop::record_model_views() {
+  for (auto& f : fliers_) {
+    if (f->views.size() == 1) continue;
+    f->view_head = (f->view_head + 1) % f->views.size();
+    f->views[f->view_head] = view_model(*f->model);
+  }
 }
 
 void ControlLoop::fill_sample() {
@@ -362,7 +414,28 @@ void ControlLoop::fill_sample() {
   // Without a preview the model as it is now, cues between flights included; with one, the model
   // as it was preview_s of flight ago (the oldest entry of the ring), which is what the servos
   // perform now.
-  const ModelView v = views_.size() == 1 ? view_model() : views_[(view_head_ + 1) % views_.size()];
+  const bool running = sample_.state == SafetyState::running;
+  sample_.flying = 0;
+  for (std::size_t b = 0; b < fliers_.size(); ++b) {
+    const Flier& f = *fliers_[b];
+    const ModelView v = f.views.size() == 1 ? view_model(*f.model) : f.views[(f.view_head + 1) % f.views.size()];
+    ButterflyView& out = butterfly_views_[b];
+    out.target = v.target;
+    out.position = v.position;
+    out.velocity = v.velocity;
+    out.angles_deg = v.angles_deg;
+    out.keypoint = v.keypoint;
+    out.heading_deg = v.heading_deg;
+    out.flap_hz = v.flap_hz;
+    out.flap_pp_deg = v.flap_pp_deg;
+    out.gliding = v.gliding;
+    out.amp_scale = f.performer.amplitude_scale();
+    out.tempo_scale = f.performer.tempo_scale() * f.warp;
+    out.flap_phase_deg = flight::rad2deg(f.performer.flap_phase());
+    out.flying = running && (v.gliding || f.performer.flap_level() > Performer::kNoStrokeLevel);
+    sample_.flying += out.flying ? 1 : 0;
+  }
+  const ButterflyView& v = butterfly_views_.front();
   sample_.target = v.target;
   sample_.position = v.position;
   sample_.velocity = v.velocity;
@@ -372,10 +445,11 @@ void ControlLoop::fill_sample() {
   sample_.flap_hz = v.flap_hz;
   sample_.flap_pp_deg = v.flap_pp_deg;
   sample_.gliding = v.gliding;
-  sample_.amp_scale = performer_.amplitude_scale();
-  sample_.tempo_scale = performer_.tempo_scale() * warp_;
-  sample_.flap_phase_deg = flight::rad2deg(performer_.flap_phase());
+  sample_.amp_scale = v.amp_scale;
+  sample_.tempo_scale = v.tempo_scale;
+  sample_.flap_phase_deg = v.flap_phase_deg;
   sample_.guard_clips = guard_clips();
+  sample_.buses_out = buses_out_;
 }
 
 bool ControlLoop::tick(std::int64_t lateness_ns) {
@@ -409,6 +483,7 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
   if (in.tracking_lost && tracking_loss_.joint >= 0)
     blame_slow_bus(in, s_.joints[static_cast<std::size_t>(tracking_loss_.joint)].bus, now);
   watch_outputs_lost();  // after the tracking check, which a rejoin then restarts for its joints
+  watch_buses_out();
   in.overruns = consecutive_overruns_ >= p_.max_consecutive_overruns;
   const SafetyState before = supervisor_.state();
   in.motion_done = (before == SafetyState::homing || before == SafetyState::stopping) &&
@@ -430,26 +505,16 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
   io_.set_power(supervisor_.power_allowed());
 
   if (st == SafetyState::running) {
-    flight::FlightModel& f = *s_.flight;
-    const double dt = f.params().dt_s;
-    for (int k = 0; k < substeps_; ++k) {
-      f.step();
-      // The speed over the model's last wingbeat, or the sculpture's own last two strokes when
-      // that is longer: a whole period of the model's swing averages out, and so do the surges of
-      // its stroke's slow updates and the turns at each keypoint, which a stroke of the sculpture
-      // could not show anyway. The joints see how fast the butterfly flies, not where it is in its
-      // stroke.
-      speed_window_.push(f.speed_input());
-      const SpeedWindows w = speed_windows(dt);
-      speed_inputs_[static_cast<std::size_t>(k)] = speed_window_.mean(w.freq_samples);
-      level_inputs_[static_cast<std::size_t>(k)] = speed_window_.mean(w.level_samples);
-    }
-    if (views_.size() > 1) record_model_view();
-    // The newest model state, as the speed: with a preview the wings ease into a glide as the
-    // flight they perform reaches it, and out of it as it ends.
-    performer_.set_gliding(f.state().gliding);
+    step_flight();
+    record_model_views();
     ease_gains();  // before the time warp reads them, so both see this tick's gains
-    advance_joint_maneuver(dt);
+    const double dt = s_.flight->params().dt_s;
+    for (auto& f : fliers_) {
+      // The newest model state, as the speed: with a preview the wings ease into a glide as the
+      // flight they perform reaches it, and out of it as it ends.
+      f->performer.set_gliding(f->model->state().gliding);
+      advance_joint_maneuver(*f, dt);
+    }
   }
   sample_.sourced = SourcedFrame{};
   if (st == SafetyState::running && s_.joint_source) poll_joint_source();
@@ -464,6 +529,26 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
   work_.record(sample_.work_ns);
   last_tick_ns_ = now;
   return !(st == SafetyState::parked || (st == SafetyState::estop && in.stop_requested));
+}
+
+void ControlLoop::step_flight() {
+  const double dt = s_.flight->params().dt_s;
+  for (int k = 0; k < substeps_; ++k) {
+    if (!s_.flock) s_.flight->step();
+    else if (s_.pool) s_.flock->step(*s_.pool);
+    else s_.flock->step();
+    // The speed over the model's last wingbeat, or the sculpture's own last two strokes when
+    // that is longer: a whole period of the model's swing averages out, and so do the surges of
+    // its stroke's slow updates and the turns at each keypoint, which a stroke of the sculpture
+    // could not show anyway. The joints see how fast the butterfly flies, not where it is in its
+    // stroke.
+    for (auto& f : fliers_) {
+      f->speed_window.push(f->model->speed_input());
+      const SpeedWindows w = speed_windows(*f, dt);
+      f->speed_inputs[static_cast<std::size_t>(k)] = f->speed_window.mean(w.freq_samples);
+      f->level_inputs[static_cast<std::size_t>(k)] = f->speed_window.mean(w.level_samples);
+    }
+  }
 }
 
 bool ControlLoop::run(std::int64_t max_ticks, TickObserver* observer) {
@@ -562,7 +647,7 @@ void ControlLoop::check_bus_delivery(SupervisorInputs& in, std::int64_t now) {
     restart();
     if (m.sent < kFewestFrames) continue;
     w.last = m;
-    if (p_.bus_rate_stop_fraction > 0.0 && share(m) < p_.bus_rate_stop_fraction) {
+    if (p_.bus_rate_stop_fraction > 0.0 && share(m) < p_.bus_rate_stop_fraction && critical(b)) {
       in.bus_lost = true;
       if (lost_bus_ >= 0) continue;
       note_bus_stop(static_cast<int>(b), BusStopCause::slow, h);
@@ -575,7 +660,9 @@ void ControlLoop::check_bus_delivery(SupervisorInputs& in, std::int64_t now) {
 }
 
 void ControlLoop::blame_slow_bus(SupervisorInputs& in, int bus, std::int64_t now) {
-  if (bus < 0 || static_cast<std::size_t>(bus) >= s_.buses.size() || lost_bus_ >= 0) return;
+  if (bus < 0 || static_cast<std::size_t>(bus) >= s_.buses.size() || lost_bus_ >= 0 ||
+      !critical(static_cast<std::size_t>(bus)))
+    return;
   const DeliveryWindow& w = delivery_[static_cast<std::size_t>(bus)];
   const hal::BusHealth h = s_.buses[static_cast<std::size_t>(bus)]->health();
   // The window so far, or the last whole one when this one has hardly begun.

@@ -10,11 +10,17 @@
 // valid file.
 #include <toml++/toml.h>
 
+#include <string>
 #include <string_view>
 
 namespace papilio::configfile {
 
 /// toml::parse(text, path), or toml::parse_error (with the line) for a document the screen refuses.
 toml::table parse_toml(std::string_view text, std::string_view path);
+
+/// `key` as a TOML key: bare when it is letters, digits, _ and - only, else quoted (a flock's
+/// joint "b01.left_fore_flap" would otherwise read back as two nested tables). Names papilio
+/// writes hold no quote or backslash, which it does not escape.
+std::string toml_key(std::string_view key);
 
 }  // namespace papilio::configfile

@@ -131,7 +131,8 @@ void save_bench_state(const std::string& path, const std::vector<control::JointS
       "# papilio bench state: the pulse each joint was last left at by `papilio bench`, so the next bench\n"
       "# command starts from there. Not a config; deleting it is safe.\nformat = 1\n";
   for (std::size_t j = 0; j < joints.size() && j < st.pulse_us.size(); ++j)
-    if (st.pulse_us[j]) out += fmt::format("\n[joint.{}]\npulse_us = {:.2f}\n", joints[j].name, *st.pulse_us[j]);
+    if (st.pulse_us[j])
+      out += fmt::format("\n[joint.{}]\npulse_us = {:.2f}\n", configfile::toml_key(joints[j].name), *st.pulse_us[j]);
   write_file_atomically(path, out, {false, 0644});
 }
 

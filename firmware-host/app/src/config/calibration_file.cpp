@@ -79,7 +79,8 @@ std::string format_calibration_file(std::string_view config_name, const std::vec
     if (c.nominal) continue;
     listed += fmt::format("{}\"{}\"", listed.empty() ? "" : ", ", joints[j].name);
     tables += fmt::format("\n[joint.{}]\nmin_us = {:.1f}\ncenter_us = {:.1f}\nmax_us = {:.1f}\nreversed = {}\n",
-                          joints[j].name, c.min_us, c.center_us, c.max_us, c.reversed ? "true" : "false");
+                          configfile::toml_key(joints[j].name), c.min_us, c.center_us, c.max_us,
+                          c.reversed ? "true" : "false");
   }
   std::string body = fmt::format(
       "# papilio calibration for {}, written by `papilio bench`. Edit it only with papilio bench: the last\n"

@@ -122,8 +122,7 @@ void read_flight(ConfigSection& f, Settings& s) {
 
 // [target] mode = "path": a spline through path_points_m, followed by its closest point plus a
 // look-ahead (docs/model.md §3, "Path mode").
-void read_target_path(ConfigSection& t, Settings& s) {
-  flight::FlightParams& p = s.flight;
+void read_target_path(ConfigSection& t, flight::FlightParams& p) {
   for (const char* key : {"keypoints_m", "point_m", "loop"})
     if (t.has(key))
       t.fail(key, fmt::format("is for mode = \"keypoints\", but mode = \"path\". Fix: remove it{}",
@@ -162,8 +161,8 @@ void read_target_path(ConfigSection& t, Settings& s) {
                                   (first - p.start_position_m).norm(), p.sensory_range_m));
 }
 
-void read_target_keypoints(ConfigSection& t, Settings& s) {
-  flight::FlightParams& p = s.flight;
+void read_target_keypoints(ConfigSection& t, flight::FlightParams& p) {
+  p.path.mode = flight::TargetMode::keypoints;  // a butterfly's own keypoints, under a room that flies a path
   for (const char* key : {"path_points_m", "path_kind", "path_loop", "lookahead_m"})
     if (t.has(key))
       t.fail(key, "is for mode = \"path\", but mode is \"keypoints\" (the default). Fix: set mode = \"path\" "
@@ -195,12 +194,13 @@ void read_target_keypoints(ConfigSection& t, Settings& s) {
                                   (k.front() - p.start_position_m).norm(), p.sensory_range_m));
 }
 
-void read_target(ConfigSection& t, Settings& s) {
+// [target], or a [[butterfly]]'s own target table (band: null, the room's band is everyone's).
+void read_target(ConfigSection& t, flight::FlightParams& p, std::array<double, 2>* band) {
   const bool path = t.get_choice("mode", "keypoints", {"keypoints", "path"}) == "path";
-  if (path) read_target_path(t, s);
-  else read_target_keypoints(t, s);
-  s.flight.start_heading_deg = t.get_double("start_heading_deg", s.flight.start_heading_deg, -360.0, 360.0, "deg");
-  s.altitude_band_m = t.get_range("altitude_band_m", s.altitude_band_m, -1e4, 1e4, "m");
+  if (path) read_target_path(t, p);
+  else read_target_keypoints(t, p);
+  p.start_heading_deg = t.get_double("start_heading_deg", p.start_heading_deg, -360.0, 360.0, "deg");
+  if (band) *band = t.get_range("altitude_band_m", *band, -1e4, 1e4, "m");
   t.finish();
 }
 
@@ -208,6 +208,121 @@ bool valid_name(const std::string& n) {
   if (n.empty() || n.size() > 40) return false;
   return std::all_of(n.begin(), n.end(),
                      [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; });
+}
+
+// [flock]: the rules that hold a flock together and apart, and its threads (docs/flock.md).
+void read_flock(ConfigSection& f, Settings& s) {
+  flight::FlockingParams& r = s.flocking;
+  r.min_separation_m = f.get_double("min_separation_m", r.min_separation_m, 0.01, 10.0, "m");
+  r.separation_range_m = f.get_double("separation_range_m", r.separation_range_m, 0.01, 100.0, "m");
+  if (r.separation_range_m <= r.min_separation_m)
+    f.fail("separation_range_m",
+           fmt::format("{:g} m is not beyond min_separation_m ({:g} m), so separation would never "
+                       "act before the hard minimum. Fix: about three times min_separation_m",
+                       r.separation_range_m, r.min_separation_m));
+  r.separation_mps2 = f.get_double("separation_mps2", r.separation_mps2, 0.0, 1000.0, "m/s²");
+  r.neighbour_range_m = f.get_double("neighbour_range_m", r.neighbour_range_m, 0.0, 100.0, "m");
+  r.alignment_per_s = f.get_double("alignment_per_s", r.alignment_per_s, 0.0, 100.0, "1/s");
+  r.cohesion_per_s2 = f.get_double("cohesion_per_s2", r.cohesion_per_s2, 0.0, 100.0, "1/s²");
+  r.max_steering_mps2 = f.get_double("max_steering_mps2", r.max_steering_mps2, 0.0, 1000.0, "m/s²");
+  r.max_speed_mps = f.get_double("max_speed_mps", r.max_speed_mps, 0.1, 1000.0, "m/s");
+  r.place_per_s2 = f.get_double("place_per_s2", r.place_per_s2, 0.0, 1000.0, "1/s²");
+  r.place_max_mps2 = f.get_double("place_max_mps2", r.place_max_mps2, 0.0, 1000.0, "m/s²");
+  s.flock_threads = static_cast<int>(f.get_int("worker_threads", s.flock_threads, 1, flight::WorkerPool::kMaxThreads));
+  f.finish();
+}
+
+// One [[butterfly]]: what it has of its own over the room's [flight], [maneuver] and [target].
+void read_butterfly(ConfigSection& b, Settings& s, std::size_t index) {
+  ButterflySettings bs;
+  bs.line = b.line();
+  bs.name = b.get_string("name", "");
+  if (!valid_name(bs.name))
+    b.fail("name", "is missing or not a plain name. Fix: give each [[butterfly]] a name of letters, digits, _ or -, "
+                   "e.g. name = \"b01\"");
+  b.rename(fmt::format("butterfly \"{}\"", bs.name));
+  for (const auto& other : s.butterflies)
+    if (other.name == bs.name) b.fail("name", fmt::format("\"{}\" names two butterflies. Fix: rename one", bs.name));
+  flight::FlightParams& p = bs.flight;
+  p = s.flight;
+  p.species =
+      *flight::species_from_name(b.get_choice("species",
+                                              s.flight.species == flight::Species::monarch ? "monarch" : "swallowtail",
+                                              {"monarch", "swallowtail"}));
+  p.mass_kg = b.get_double("mass_kg", s.flight.mass_kg, 0.0, 0.1, "kg");
+  p.wing_area_m2 = b.get_double("wing_area_m2", s.flight.wing_area_m2, 0.0, 0.1, "m²");
+  p.wing_triangles = static_cast<int>(b.get_int("wing_triangles", s.flight.wing_triangles, 4, 200000));
+  if (p.wing_triangles % 2 != 0)
+    b.fail("wing_triangles", fmt::format("{} is odd, but left and right wings are mirror images. Fix: use {}",
+                                         p.wing_triangles, p.wing_triangles + 1));
+  // Each its own restlessness and glides by default: the room's seed moved on by its place.
+  p.seed = static_cast<std::uint64_t>(b.get_int("seed", static_cast<long long>((s.flight.seed + index + 1) & INT64_MAX),
+                                                0, INT64_MAX));
+  if (auto t = b.section("target")) {
+    for (const char* key : {"path_offset_m", "start_along_m", "leader"})
+      if (b.has(key))
+        b.fail(key, "is for a butterfly that shares the room's [target], but this one has a target of its own. "
+                    "Fix: remove it, or the butterfly's target table");
+    read_target(*t, p, nullptr);
+  } else {
+    // The room's target, perhaps moved beside it (a lane of a shared path), started where it says.
+    const Vec3 offset = b.get_vec3("path_offset_m", Vec3::Zero(), -1e4, 1e4, "m");
+    if (offset != Vec3::Zero()) {
+      p.path = flight::offset_path(p.path, offset);
+      p.start_position_m += offset;
+    }
+    if (b.has("start_along_m")) {
+      if (p.path.mode != flight::TargetMode::path)
+        b.fail("start_along_m", "places the butterfly along a path, but the room's [target] flies keypoints. Fix: "
+                                "set start_m instead, or [target] mode = \"path\"");
+      p.start_position_m = flight::point_along(p.path, b.get_double("start_along_m", 0.0, 0.0, 1e6, "m"));
+    }
+    if (p.path.mode == flight::TargetMode::keypoints)
+      p.path.first_keypoint =
+          static_cast<int>(b.get_int("first_keypoint", 1, 1, static_cast<long long>(p.path.keypoints.size()))) - 1;
+    bs.leader = b.get_string("leader", "");
+    if (!bs.leader.empty()) {
+      if (p.path.mode != flight::TargetMode::path)
+        b.fail("leader", "keeps a place on a shared path, but the room's [target] flies keypoints. Fix: [target] "
+                         "mode = \"path\", or remove leader");
+      bs.place.behind_m = b.get_double("behind_m", 0.5, -1e4, 1e4, "m");
+    }
+  }
+  p.start_position_m = b.get_vec3("start_m", p.start_position_m, -1e4, 1e4, "m");
+  p.start_heading_deg = b.get_double("start_heading_deg", p.start_heading_deg, -360.0, 360.0, "deg");
+  b.finish();
+  s.butterflies.push_back(std::move(bs));
+}
+
+void read_butterflies(ConfigSection& top, Settings& s) {
+  auto tables = top.section_array("butterfly");
+  if (tables.size() > static_cast<std::size_t>(flight::Flock::kMaxButterflies))
+    tables[flight::Flock::kMaxButterflies].fail(
+        "name", fmt::format("is butterfly {}, more than a flock holds ({}). Fix: split the flock over two papilio "
+                            "hosts (docs/show-control.md, the conductor)",
+                            tables.size(), flight::Flock::kMaxButterflies));
+  for (std::size_t i = 0; i < tables.size(); ++i) read_butterfly(tables[i], s, i);
+  // Leaders by name, now that every butterfly is known; the flock checks the rest (no cycles needed:
+  // a place is kept behind the leader's progress, whatever the leader keeps).
+  for (std::size_t i = 0; i < s.butterflies.size(); ++i) {
+    ButterflySettings& b = s.butterflies[i];
+    if (b.leader.empty()) continue;
+    const auto it = std::find_if(s.butterflies.begin(), s.butterflies.end(),
+                                 [&](const ButterflySettings& o) { return o.name == b.leader; });
+    if (it == s.butterflies.end() || it == s.butterflies.begin() + static_cast<long>(i))
+      tables[i].fail("leader", fmt::format("\"{}\" is {}. Fix: name another [[butterfly]] of this config", b.leader,
+                                           it == s.butterflies.end() ? "no [[butterfly]]" : "this butterfly"));
+    b.place.leader = static_cast<int>(it - s.butterflies.begin());
+  }
+  // Two starts closer than the flock's minimum distance could never be separated without a jump.
+  for (std::size_t i = 0; i < s.butterflies.size(); ++i)
+    for (std::size_t k = 0; k < i; ++k) {
+      const double d = (s.butterflies[i].flight.start_position_m - s.butterflies[k].flight.start_position_m).norm();
+      if (d < s.flocking.min_separation_m)
+        tables[i].fail("start_m", fmt::format("is {:.3f} m from butterfly \"{}\"'s start, closer than [flock] "
+                                              "min_separation_m ({:g} m). Fix: start them farther apart",
+                                              d, s.butterflies[k].name, s.flocking.min_separation_m));
+    }
 }
 
 void read_buses(ConfigSection& top, Settings& s, const hal::BusBackendRegistry& backends) {
@@ -229,6 +344,8 @@ void read_buses(ConfigSection& top, Settings& s, const hal::BusBackendRegistry& 
         list += fmt::format("{}\"{}\"", i == 0 ? "" : i + 1 == types.size() ? " or " : ", ", types[i]);
       b.fail("type", fmt::format("is missing. Fix: type = {} (docs/config.md, [[bus]])", list));
     }
+    // A bus that is not critical may fail on its own while the others fly on (docs/flock.md).
+    bus.critical = b.get_bool("critical", true);
     bus.backend = backends.find(bus.type);
     bus.config = bus.backend->read(b, bus.name, bus.type);  // beside the backend, in hal/<backend>/ or sim/
     bus.channels = bus.config->channel_count();
@@ -245,6 +362,25 @@ void read_joints(ConfigSection& top, Settings& s) {
     js.name = j.get_string("name", "");
     if (!valid_name(js.name))
       j.fail("name", "is missing or not a plain name. Fix: name = \"left_fore_flap\" (letters, digits, _ or -)");
+    // In a flock a joint belongs to a butterfly, and is named within it: "b01.left_fore_flap"
+    // everywhere outside its table (the bench, the calibration, messages).
+    if (!s.butterflies.empty()) {
+      const std::string owner = j.get_string("butterfly", s.butterflies.size() == 1 ? s.butterflies.front().name : "");
+      const auto it = std::find_if(s.butterflies.begin(), s.butterflies.end(),
+                                   [&](const ButterflySettings& b) { return b.name == owner; });
+      if (it == s.butterflies.end())
+        j.fail("butterfly", owner.empty() ? "is missing, and the config has several [[butterfly]] tables. Fix: name "
+                                            "the butterfly this joint moves, e.g. butterfly = \"b01\""
+                                          : fmt::format("\"{}\" is not a [[butterfly]] name. Fix: use one of the "
+                                                        "butterflies' names",
+                                                        owner));
+      js.butterfly = static_cast<int>(it - s.butterflies.begin());
+      js.local_name = js.name;
+      js.name = it->name + "." + js.name;
+    } else if (j.has("butterfly")) {
+      j.fail("butterfly", "names a butterfly, but the config has no [[butterfly]] table: it flies one. Fix: remove "
+                          "it, or add the [[butterfly]] tables of a flock (docs/flock.md)");
+    }
     j.rename(fmt::format("joint \"{}\"", js.name));
     for (const auto& other : s.joints)
       if (other.name == js.name) j.fail("name", fmt::format("\"{}\" names two joints. Fix: rename one", js.name));
@@ -352,6 +488,20 @@ void check_loop_rate(const Settings& s) {
   }
 }
 
+flight::FlockParams Settings::flock_params() const {
+  flight::FlockParams f;
+  f.room = flight;
+  f.rules = flocking;
+  bool places = false;
+  for (const ButterflySettings& b : butterflies) {
+    f.butterflies.push_back(b.flight);
+    places = places || b.place.leader >= 0;
+  }
+  if (places)
+    for (const ButterflySettings& b : butterflies) f.places.push_back(b.place);
+  return f;
+}
+
 Settings load_settings(const std::string& path, const hal::BusBackendRegistry& backends) {
   Settings s =
       parse_settings(read_regular_file(path, "the config", "name a config file, e.g. config/sim.toml"), path, backends);
@@ -381,7 +531,7 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
   // Sections are read in an order that lets later ones check against earlier ones.
   if (auto f = top.section("flight")) read_flight(*f, s);
   if (auto m = top.section("maneuver")) read_maneuver(*m, s);
-  if (auto t = top.section("target")) read_target(*t, s);
+  if (auto t = top.section("target")) read_target(*t, s.flight, &s.altitude_band_m);
   auto loop = top.section("loop");
   if (loop) {
     s.loop.period_line = loop->line();
@@ -418,9 +568,16 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
   if (auto n = top.section("sacn_out")) show::read_sacn_out(*n, s.show);  // papilio as the conductor
   // The live panel (docs/panel.md): off unless [panel] names where it listens.
   if (auto n = top.section("panel")) panel::read_panel(*n, s.panel);
+  if (auto f = top.section("flock")) read_flock(*f, s);
+  read_butterflies(top, s);
   read_buses(top, s, backends);
   read_joints(top, s);
   top.finish();
+  if (s.joints.size() > static_cast<std::size_t>(control::kMaxJoints))
+    throw ConfigError(path, s.joint_lines[static_cast<std::size_t>(control::kMaxJoints)], "joint",
+                      fmt::format("is joint {}, more than one papilio drives ({}). Fix: drive the rest from a second "
+                                  "papilio, as a direct node of this one's [sacn_out] (docs/show-control.md)",
+                                  s.joints.size(), control::kMaxJoints));
   show::fit_direct(s.show, static_cast<int>(s.joints.size()), path);
   // An empty file (a power cut's zero-length copy, say) would give a service that drives nothing
   // for ever, and is never restarted: a config must drive at least one joint.

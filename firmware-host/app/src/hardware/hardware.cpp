@@ -40,7 +40,10 @@ control::Sculpture Hardware::sculpture(flight::FlightModel& model) const {
   s.power_relay = gpio_->power_relay();
   s.reset_button = gpio_->reset();
   s.status_led = gpio_->status_led();
-  for (const BusSettings& b : settings_.buses) s.bus_names.push_back(b.name);
+  for (const BusSettings& b : settings_.buses) {
+    s.bus_names.push_back(b.name);
+    s.bus_critical.push_back(b.critical);
+  }
   return s;
 }
 

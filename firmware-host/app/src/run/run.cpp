@@ -443,9 +443,28 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     }
   }
 
-  flight::FlightModel model(settings.flight);
-  model.set_manual_speed(opt.speed ? opt.speed : settings.manual_speed);
-  model.set_tempo(opt.tempo.value_or(settings.tempo));
+  // One butterfly, or a flock of them ([[butterfly]], docs/flock.md) on a pool of threads started
+  // here, before the loop. `model` is the one butterfly, or the flock's first.
+  std::optional<flight::FlightModel> single;
+  std::unique_ptr<flight::Flock> flock;
+  std::unique_ptr<flight::WorkerPool> pool;
+  try {
+    if (settings.butterflies.empty()) {
+      single.emplace(settings.flight);
+    } else {
+      flock = std::make_unique<flight::Flock>(settings.flock_params());
+      if (settings.flock_threads > 1) pool = std::make_unique<flight::WorkerPool>(settings.flock_threads);
+    }
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("papilio run: {}: {}", settings.file, e.what());
+    return 2;
+  }
+  flight::FlightModel& model = single ? *single : flock->butterfly(0);
+  for (int b = 0; b < settings.butterfly_count(); ++b) {
+    flight::FlightModel& m = single ? *single : flock->butterfly(b);
+    m.set_manual_speed(opt.speed ? opt.speed : settings.manual_speed);
+    m.set_tempo(opt.tempo.value_or(settings.tempo));
+  }
   std::unique_ptr<Hardware> world_ptr;
   try {
     world_ptr = std::make_unique<Hardware>(settings, opt.fast);
@@ -489,6 +508,11 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     return 2;
   }
   control::Sculpture sculpture = world.sculpture(model);
+  if (flock) {
+    sculpture.flight = nullptr;
+    sculpture.flock = flock.get();
+    sculpture.pool = pool.get();
+  }
   if (direct_joints) sculpture.joint_source = &*direct_joints;
   control::ControlLoop loop(std::move(sculpture), settings.safety, settings.limiter);
 
@@ -509,11 +533,11 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   }
   std::unique_ptr<TraceWriter> trace;
   try {
-    std::vector<std::string> names;
-    for (const auto& j : settings.joints) names.push_back(j.name);
+    std::vector<std::string> butterflies;
+    for (const ButterflySettings& b : settings.butterflies) butterflies.push_back(b.name);
     // In real time a disk that falls behind costs trace rows, counted; in lockstep it costs time.
     if (!trace_path.empty())
-      trace = std::make_unique<TraceWriter>(trace_path, names,
+      trace = std::make_unique<TraceWriter>(trace_path, TraceLayout::of(settings.joints, butterflies),
                                             opt.fast ? TraceWriter::WhenBehind::wait : TraceWriter::WhenBehind::drop,
                                             direct_joints || sacn_sender);
   } catch (const std::exception& e) {
@@ -523,8 +547,11 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
 
   const flight::FlightParams& fp = settings.flight;
   const auto speed = opt.speed ? opt.speed : settings.manual_speed;
-  std::printf("papilio run: %s, %d wing triangles, seed %llu, %zu joints on %zu bus%s, %g Hz loop, %s%s\n",
-              std::string(flight::species_info(fp.species).name).c_str(), model.wings().triangle_count(),
+  const std::string flying = flock ? fmt::format("a flock of {} butterflies on {} thread{}", flock->size(),
+                                                 settings.flock_threads, settings.flock_threads == 1 ? "" : "s")
+                                   : fmt::format("{}, {} wing triangles", flight::species_info(fp.species).name,
+                                                 model.wings().triangle_count());
+  std::printf("papilio run: %s, seed %llu, %zu joints on %zu bus%s, %g Hz loop, %s%s\n", flying.c_str(),
               static_cast<unsigned long long>(fp.seed), settings.joints.size(), settings.buses.size(),
               settings.buses.size() == 1 ? "" : "es", 1.0 / settings.period_s(),
               opt.fast ? "lockstep (--fast)" : "real time",
@@ -642,6 +669,12 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   // counts are the ones each bus reports when it closes.
   if (!opt.fast) settle_buses(world);
   print_summary(settings, loop, telemetry, wall_s, trace.get(), world, opt.fast);
+  if (flock)
+    std::printf("  flock      %d butterflies, %d flying at the end; closest pair %.3f m now (never under %g m: %llu "
+                "butterfly-steps held at it), %llu speed cuts\n",
+                flock->size(), loop.sample().flying, flock->closest_pair_m(), settings.flocking.min_separation_m,
+                static_cast<unsigned long long>(flock->contacts()),
+                static_cast<unsigned long long>(flock->speed_cuts()));
   if (trace && code == 0) print_motion_summary(settings, settings.file, trace->path());
   if (show_driver) print_show_summary(*show_driver, settings.period_s());
   print_network_summary(direct_joints ? &*direct_joints : nullptr, sacn_sender.get(), settings.period_s());

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -11,8 +12,11 @@
 namespace papilio::app {
 
 namespace {
-constexpr std::size_t kQueueSamples = 4096;  // 40 s of ticks at 100 Hz
-}
+constexpr std::size_t kQueueSamples = 2048;  // 20 s of ticks at 100 Hz
+// The flock's views beside them: as many ticks' worth, up to about 12 MB (a large flock's queue
+// then holds fewer ticks; in real time a sample that does not fit is dropped, and counted).
+constexpr std::size_t kMostFlockViews = std::size_t{12} << 20 >> 8;  // ~200 B a view
+}  // namespace
 
 Telemetry::Telemetry(const Settings& settings, TraceWriter* trace, bool lockstep, bool status)
     : settings_(settings),
@@ -20,7 +24,10 @@ Telemetry::Telemetry(const Settings& settings, TraceWriter* trace, bool lockstep
       lockstep_(lockstep),
       status_(status),
       tty_(isatty(STDOUT_FILENO) == 1),
-      queue_(kQueueSamples) {
+      queue_(kQueueSamples),
+      flock_queue_(std::min(kQueueSamples * static_cast<std::size_t>(settings.butterfly_count()),
+                            std::max(kMostFlockViews, static_cast<std::size_t>(settings.butterfly_count())))),
+      views_(static_cast<std::size_t>(settings.butterfly_count())) {
   stats_.arrivals.assign(static_cast<std::size_t>(flight::stop_count(settings.flight.path)), 0);
   if (settings.flight.path.mode == flight::TargetMode::path) path_.emplace(settings.flight.path.spline);
   stats_.err_sq_sum.assign(settings.joints.size(), 0.0);
@@ -42,13 +49,25 @@ void Telemetry::finish() {
 }
 
 void Telemetry::on_tick(const control::TickSample& s) {
-  while (!queue_.try_push(s)) {
+  const auto n = static_cast<std::size_t>(s.flock ? s.butterflies : 0);
+  while (!(flock_queue_.has_room(n) && queue_.has_room(1))) {
     if (!lockstep_) {
       ++dropped_;  // real time: the loop never waits for telemetry
       return;
     }
     std::this_thread::yield();
   }
+  for (std::size_t b = 0; b < n; ++b) flock_queue_.try_push(s.flock[b]);
+  queue_.try_push(s);
+}
+
+bool Telemetry::pop(control::TickSample& s) {
+  if (!queue_.try_pop(s)) return false;
+  const auto n = static_cast<std::size_t>(s.flock ? s.butterflies : 0);
+  if (views_.size() < n) views_.resize(n);  // a sample of more butterflies than the config's: only in tests
+  for (std::size_t b = 0; b < n; ++b) flock_queue_.try_pop(views_[b]);
+  if (s.flock) s.flock = views_.data();
+  return true;
 }
 
 std::vector<SafetyNotice> safety_notices(const control::TickSample& before, const control::TickSample& now,
@@ -169,7 +188,7 @@ void Telemetry::thread_main() {
   bool have = false;
   for (;;) {
     bool got = false;
-    while (queue_.try_pop(s)) {
+    while (pop(s)) {
       consume(s);
       got = have = true;
     }
@@ -180,7 +199,7 @@ void Telemetry::thread_main() {
     }
     if (!got) {
       if (done_.load()) {
-        while (queue_.try_pop(s)) consume(s);
+        while (pop(s)) consume(s);
         break;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(2));

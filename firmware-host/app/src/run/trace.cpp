@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -13,7 +14,31 @@
 
 namespace papilio::app {
 
-std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& joints) {
+TraceLayout TraceLayout::of(const std::vector<control::JointSpec>& joints,
+                            const std::vector<std::string>& butterflies) {
+  TraceLayout l;
+  l.butterflies = butterflies;
+  for (const control::JointSpec& j : joints)
+    if (std::find(l.joint_columns.begin(), l.joint_columns.end(), j.short_name()) == l.joint_columns.end())
+      l.joint_columns.push_back(j.short_name());
+  l.joint_of.assign(std::max<std::size_t>(1, butterflies.size()), std::vector<int>(l.joint_columns.size(), -1));
+  for (std::size_t j = 0; j < joints.size(); ++j) {
+    const auto c = std::find(l.joint_columns.begin(), l.joint_columns.end(), joints[j].short_name());
+    const auto b = butterflies.empty() ? 0 : static_cast<std::size_t>(joints[j].butterfly);
+    l.joint_of.at(b)[static_cast<std::size_t>(c - l.joint_columns.begin())] = static_cast<int>(j);
+  }
+  return l;
+}
+
+TraceLayout TraceLayout::of_names(const std::vector<std::string>& joint_names) {
+  TraceLayout l;
+  l.joint_columns = joint_names;
+  l.joint_of.emplace_back();
+  for (std::size_t j = 0; j < joint_names.size(); ++j) l.joint_of[0].push_back(static_cast<int>(j));
+  return l;
+}
+
+std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& joints, bool flock) {
   std::vector<std::string> cols{"t_s",       "target_x_m", "target_y_m", "target_z_m", "pos_x_m",   "pos_y_m",
                                 "pos_z_m",   "vel_x_mps",  "vel_y_mps",  "vel_z_mps",  "speed_mps", "beta_deg",
                                 "gamma_deg", "zeta_deg",   "psi_deg",    "phi_deg"};
@@ -24,6 +49,7 @@ std::vector<std::string> TraceWriter::columns(const std::vector<std::string>& jo
   for (const char* c : {"limit_amp_scale", "limit_tempo_scale", "keypoint", "heading_deg", "flap_hz", "flap_pp_deg",
                         "state", "flap_phase_deg", "guard_clips", "gliding"})
     cols.emplace_back(c);
+  if (flock) cols.emplace_back("butterfly");
   return cols;
 }
 
@@ -51,9 +77,8 @@ std::FILE* open_fifo(const std::string& path) {
 }
 }  // namespace
 
-TraceWriter::TraceWriter(const std::string& path, const std::vector<std::string>& joint_names, WhenBehind when_behind,
-                         bool network)
-    : path_(path), when_behind_(when_behind), network_(network) {
+TraceWriter::TraceWriter(const std::string& path, TraceLayout layout, WhenBehind when_behind, bool network)
+    : path_(path), when_behind_(when_behind), network_(network), layout_(std::move(layout)) {
   struct stat st {};
   const bool fifo = ::stat(path.c_str(), &st) == 0 && S_ISFIFO(st.st_mode);
   file_ = fifo ? open_fifo(path) : std::fopen(path.c_str(), "w");
@@ -61,9 +86,11 @@ TraceWriter::TraceWriter(const std::string& path, const std::vector<std::string>
     throw std::runtime_error(fmt::format("cannot write the trace {}: {}. Fix: check that its folder exists "
                                          "and is writable",
                                          path, std::strerror(errno)));
-  fill_.reserve(kBacklogBytes + kRowSlack);
-  pending_.reserve(kBacklogBytes + kRowSlack);
-  auto cols = columns(joint_names);
+  // A tick's rows past the backlog: one, or a flock's.
+  capacity_ = kBacklogBytes + kRowSlack * std::max<std::size_t>(1, layout_.butterflies.size());
+  fill_.reserve(capacity_);
+  pending_.reserve(capacity_);
+  auto cols = columns(layout_.joint_columns, !layout_.butterflies.empty());
   if (network_)
     for (const std::string& c : network_columns()) cols.push_back(c);
   for (std::size_t i = 0; i < cols.size(); ++i) {
@@ -87,7 +114,7 @@ TraceWriter::~TraceWriter() {
 
 void TraceWriter::thread_main() {
   std::string writing;
-  writing.reserve(kBacklogBytes + kRowSlack);
+  writing.reserve(capacity_);
   for (;;) {
     std::unique_lock<std::mutex> lock(mutex_);
     handed_.wait(lock, [this] { return !pending_.empty() || closing_; });
@@ -120,41 +147,63 @@ bool TraceWriter::hand_over(bool wait) {
   return true;
 }
 
-void TraceWriter::write(const control::TickSample& s) {
-  const std::size_t before = fill_.size();
+void TraceWriter::format_row(const control::TickSample& s, std::size_t b) {
+  // The butterfly's own flight: the sample's fields are butterfly 0's.
+  const bool flock = !layout_.butterflies.empty();
+  const control::ButterflyView* v =
+      flock && s.flock && b < static_cast<std::size_t>(s.butterflies) ? &s.flock[b] : nullptr;
+  const flight::Vec3& target = v ? v->target : s.target;
+  const flight::Vec3& position = v ? v->position : s.position;
+  const flight::Vec3& velocity = v ? v->velocity : s.velocity;
   auto out = std::back_inserter(fill_);
-  fmt::format_to(out, "{:.3f},{:.4f},{:.4f},{:.4f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.5f},{:.5f}", s.t_s,
-                 s.target.x(), s.target.y(), s.target.z(), s.position.x(), s.position.y(), s.position.z(),
-                 s.velocity.x(), s.velocity.y(), s.velocity.z(), s.velocity.norm());
-  for (double a : s.angles_deg) fmt::format_to(out, ",{:.4f}", a);
-  for (int j = 0; j < s.joints; ++j) {
+  fmt::format_to(out, "{:.3f},{:.4f},{:.4f},{:.4f},{:.6f},{:.6f},{:.6f},{:.5f},{:.5f},{:.5f},{:.5f}", s.t_s, target.x(),
+                 target.y(), target.z(), position.x(), position.y(), position.z(), velocity.x(), velocity.y(),
+                 velocity.z(), velocity.norm());
+  for (double a : v ? v->angles_deg : s.angles_deg) fmt::format_to(out, ",{:.4f}", a);
+  for (const int j : layout_.joint_of.at(flock ? b : 0)) {
+    if (j < 0 || j >= s.joints) {
+      fill_ += ",,";  // a joint this butterfly does not have
+      continue;
+    }
     const double fb = s.fb_deg[static_cast<std::size_t>(j)];
     fmt::format_to(out, ",{:.4f}", s.cmd_deg[static_cast<std::size_t>(j)]);
     if (std::isfinite(fb)) fmt::format_to(out, ",{:.4f}", fb);
     else fill_ += ',';  // no feedback from this bus
   }
   // The keypoint counted from 1, as the status line and the summary count it.
-  fmt::format_to(out, ",{:.5f},{:.5f},{},{:.3f},{:.4f},{:.3f},{},{:.3f},{},{}", s.amp_scale, s.tempo_scale,
-                 s.keypoint + 1, s.heading_deg, s.flap_hz, s.flap_pp_deg, control::to_string(s.state), s.flap_phase_deg,
-                 s.guard_clips, s.gliding ? 1 : 0);
+  fmt::format_to(out, ",{:.5f},{:.5f},{},{:.3f},{:.4f},{:.3f},{},{:.3f},{},{}", v ? v->amp_scale : s.amp_scale,
+                 v ? v->tempo_scale : s.tempo_scale, (v ? v->keypoint : s.keypoint) + 1,
+                 v ? v->heading_deg : s.heading_deg, v ? v->flap_hz : s.flap_hz, v ? v->flap_pp_deg : s.flap_pp_deg,
+                 control::to_string(s.state), v ? v->flap_phase_deg : s.flap_phase_deg, s.guard_clips,
+                 (v ? v->gliding : s.gliding) ? 1 : 0);
+  if (flock) {
+    fill_ += ',';
+    fill_ += layout_.butterflies[b];
+  }
   if (network_) {
     fmt::format_to(out, ",{},{}", s.tick, s.write_ns);
     if (s.sourced.sequence >= 0) fmt::format_to(out, ",{},{}", s.sourced.sequence, s.sourced.arrival_ns);
     else fill_ += ",,";
   }
   fill_ += '\n';
+}
+
+void TraceWriter::write(const control::TickSample& s) {
+  const std::size_t before = fill_.size();
+  const std::size_t rows = std::max<std::size_t>(1, layout_.butterflies.size());
+  for (std::size_t b = 0; b < rows; ++b) format_row(s, b);
   if (fill_.size() < kFlushBytes || hand_over(false) || fill_.size() < kBacklogBytes) {
-    ++rows_;
+    rows_ += static_cast<long>(rows);
     return;
   }
   // The writer thread still has the last buffer and this one is full: the disk is a backlog behind.
   if (when_behind_ == WhenBehind::wait) {
     hand_over(true);
-    ++rows_;
+    rows_ += static_cast<long>(rows);
     return;
   }
   fill_.resize(before);  // within capacity: no allocation, no wait
-  ++dropped_;
+  dropped_ += static_cast<long>(rows);
 }
 
 void TraceWriter::close() {

@@ -10,7 +10,12 @@ namespace papilio::control {
 
 /// One joint of the sculpture, as [[joint]] in the config describes it.
 struct JointSpec {
+  /// Unique in the config. In a flock, "<butterfly>.<local_name>" ("b01.left_fore_flap").
   std::string name;
+  std::string local_name;  ///< in a flock, its name within its butterfly; empty otherwise
+  int butterfly = 0;       ///< in a flock, the butterfly it moves (its index); 0 otherwise
+  /// Its name within its butterfly: what the trace's columns are called.
+  const std::string& short_name() const { return local_name.empty() ? name : local_name; }
   flight::Angle source = flight::Angle::gamma;  ///< the maneuvering angle it follows
   double sign = 1.0;                            ///< -1 mirrors it (the right side of a bilateral pair)
   std::string side = "center";                  ///< "left", "right" or "center", as configured (sign follows it)

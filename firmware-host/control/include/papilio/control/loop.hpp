@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdint>
 #include <initializer_list>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -18,14 +19,18 @@
 #include "papilio/control/safety_io.hpp"
 #include "papilio/control/supervisor.hpp"
 #include "papilio/control/tracking_check.hpp"
+#include "papilio/flight/flock.hpp"
 #include "papilio/flight/model.hpp"
+#include "papilio/flight/worker_pool.hpp"
 #include "papilio/hal/clock.hpp"
 #include "papilio/hal/digital_io.hpp"
 #include "papilio/hal/servo_bus.hpp"
 
 namespace papilio::control {
 
-inline constexpr int kMaxJoints = hal::kMaxChannels;
+/// The most joints one loop drives, over all its buses and butterflies: the size of a tick's
+/// sample (a flock of 64 butterflies of 4 joints).
+inline constexpr int kMaxJoints = 256;
 
 struct LoopParams {
   double period_s = 0.01;         ///< 100 Hz suits hobby servos
@@ -62,6 +67,19 @@ struct SourcedFrame {
   std::int64_t arrival_ns = 0;  ///< when it arrived (hal::monotonic_ns)
 };
 
+/// One butterfly of the tick's sample: its flight as the servos perform it now (preview_s ago for
+/// the model) and its performer.
+struct ButterflyView {
+  flight::Vec3 target{0, 0, 0}, position{0, 0, 0}, velocity{0, 0, 0};
+  std::array<double, flight::kAngleCount> angles_deg{};  ///< the model's, unconstrained
+  int keypoint = 0;
+  double heading_deg = 0.0, flap_hz = 0.0, flap_pp_deg = 0.0;
+  bool gliding = false;  ///< the model glides (wings held at rest), as performed
+  double amp_scale = 1.0, tempo_scale = 1.0;
+  double flap_phase_deg = 0.0;  ///< the performer's flap phase, [0, 360): what drives every stroke
+  bool flying = false;          ///< running, and its wings perform a stroke or a glide (not perched)
+};
+
 /// Everything one tick did, for telemetry and the trace. Plain data, fixed size.
 struct TickSample {
   std::int64_t tick = 0;
@@ -86,6 +104,13 @@ struct TickSample {
   std::uint32_t rejoining_buses = 0;  ///< bit b: bus b's joints are homing again to rejoin the flight
   std::int64_t write_ns = 0;          ///< when the tick handed its frames to the buses (hal::monotonic_ns)
   SourcedFrame sourced;               ///< the JointSource's frame this tick took (sequence -1: none)
+  /// Every butterfly (the fields above are butterfly 0's): `butterflies` of them at `flock`, which
+  /// the loop owns and rewrites each tick. Valid only while an observer's on_tick runs; a copy kept
+  /// past it (telemetry's queue) must carry its own (Telemetry does).
+  int butterflies = 1;
+  const ButterflyView* flock = nullptr;
+  int flying = 0;               ///< butterflies flying (ButterflyView::flying)
+  std::uint32_t buses_out = 0;  ///< bit b: bus b, not critical, is out while the others fly on
 };
 
 /// Joint angles from outside the loop: the show's "direct" personality (docs/show-control.md).
@@ -103,7 +128,15 @@ class JointSource {
 
 /// The sculpture the loop drives: borrowed, not owned.
 struct Sculpture {
+  /// One butterfly; or, with `flock`, null (the loop sets it to the flock's first butterfly).
   flight::FlightModel* flight = nullptr;
+  /// A flock (docs/flock.md): each joint moves the butterfly its JointSpec::butterfly names.
+  flight::Flock* flock = nullptr;
+  flight::WorkerPool* pool = nullptr;  ///< optional: the flock steps on it (else on the loop's thread)
+  /// Per bus, whether its loss stops the sculpture (empty: every bus is critical). A bus that is
+  /// not critical may fail on its own: its joints hold, the others fly on, and it rejoins (homing
+  /// again) when it comes back.
+  std::vector<bool> bus_critical;
   std::vector<JointSpec> joints;
   std::vector<Calibration> calibration;  ///< one per joint
   std::vector<hal::ServoBus*> buses;
@@ -192,7 +225,13 @@ class ControlLoop {
   const SafetySupervisor& supervisor() const { return supervisor_; }
   /// The buses' opening, servo power, the e-stop and reset inputs and the status LED.
   const SafetyIo& safety_io() const { return io_; }
-  const MotionLimiter& limiter() const { return limiter_; }
+  /// Butterfly b's motion limiter (its joints' envelope; b 0 without a flock).
+  const MotionLimiter& limiter(int b = 0) const { return fliers_.at(static_cast<std::size_t>(b))->limiter; }
+  /// Butterflies the loop flies (1 without a flock).
+  int butterflies() const { return static_cast<int>(fliers_.size()); }
+  /// Buses that are out now, not critical, while the rest fly on (bit b: bus b; buses past 31 are
+  /// not shown).
+  std::uint32_t buses_out() const { return buses_out_; }
   const LatencyHistogram& lateness() const { return lateness_; }
   const LatencyHistogram& work() const { return work_; }
   std::int64_t overruns() const { return overruns_; }
@@ -232,20 +271,6 @@ class ControlLoop {
   double rejoining_degrees(std::size_t j, double flight_deg);
   /// How long a rejoining joint takes to blend from home into the flight.
   double rejoin_blend_s() const { return std::max(p_.homing_min_s, 10.0 * p_.period_s); }
-  /// How many model steps of speed the joints' maneuver averages, for its frequency and its stroke.
-  struct SpeedWindows {
-    int freq_samples = 1, level_samples = 1;
-  };
-  SpeedWindows speed_windows(double dt) const;
-  void advance_joint_maneuver(double dt);
-  /// Asks the joint source for this tick's angles; on losing it, plans the rest ramp home.
-  void poll_joint_source();
-  /// While running with a joint source: joint j's angle from it, or on the rest ramp.
-  double sourced_degrees(std::size_t j) const;
-  void command_joints();
-  void write_buses();
-  void read_feedback();
-  void fill_sample();
   // What the trace shows of the model: its state at one tick, kept for the preview.
   struct ModelView {
     flight::Vec3 target{0, 0, 0}, position{0, 0, 0}, velocity{0, 0, 0};
@@ -254,10 +279,52 @@ class ControlLoop {
     double heading_deg = 0.0, flap_hz = 0.0, flap_pp_deg = 0.0;
     bool gliding = false;
   };
-  /// The model's state now, as the trace shows it.
-  ModelView view_model() const;
-  /// Notes the model's state after this tick's steps; the sample then shows the one preview_s ago.
-  void record_model_view();
+  // One butterfly as its joints perform it: its model, its joints' envelope and performer, the
+  // speed they follow, the preview's ring of its model's states. Each its own, so one butterfly's
+  // warp or stroke never reaches another's joints.
+  struct Flier {
+    Flier(flight::FlightModel& m, const std::vector<JointSpec>& own, const LimiterParams& l, std::size_t views,
+          int substeps);
+    flight::FlightModel* model;
+    std::vector<std::size_t> joints;  // its joints, as indices into the sculpture's
+    MotionLimiter limiter;
+    Performer performer;               // what its joints perform (after limiter, which it reads)
+    Performer trial;                   // scratch for the time warp
+    SpeedWindow speed_window;          // its model's speed over its last wingbeat
+    std::vector<double> speed_inputs;  // per substep of this tick: the frequency's mean ...
+    std::vector<double> level_inputs;  // ... and the stroke's
+    std::vector<ModelView> views;      // its model's last preview ticks, a ring (size ticks + 1)
+    std::size_t view_head = 0;         // the newest entry of views
+    double warp = 1.0;
+  };
+  /// The maneuver joint j's butterfly flies.
+  const flight::ManeuverParams& maneuver_of(std::size_t j) const {
+    return fliers_[static_cast<std::size_t>(s_.joints[j].butterfly)]->model->params().maneuver;
+  }
+  /// How many model steps of speed the joints' maneuver averages, for its frequency and its stroke.
+  struct SpeedWindows {
+    int freq_samples = 1, level_samples = 1;
+  };
+  SpeedWindows speed_windows(const Flier& f, double dt) const;
+  /// Steps every butterfly's model through this tick, noting the speeds its joints follow.
+  void step_flight();
+  void advance_joint_maneuver(Flier& f, double dt);
+  /// Asks the joint source for this tick's angles; on losing it, plans the rest ramp home.
+  void poll_joint_source();
+  /// While running with a joint source: joint j's angle from it, or on the rest ramp.
+  double sourced_degrees(std::size_t j) const;
+  void command_joints();
+  void write_buses();
+  void read_feedback();
+  void fill_sample();
+  /// A model's state now, as the trace shows it.
+  static ModelView view_model(const flight::FlightModel& f);
+  /// Notes each model's state after this tick's steps; the sample then shows the one preview_s ago.
+  void record_model_views();
+  /// A bus that is not critical: its failure leaves the others flying (Sculpture::bus_critical).
+  bool critical(std::size_t b) const { return s_.bus_critical.empty() || s_.bus_critical.at(b); }
+  /// Notes the buses out (not critical, failing) and starts a rejoin for each that came back.
+  void watch_buses_out();
   // The buses' health beyond failing: their devices' fault bits, and the frames they deliver.
   // A span of the window while the bus was failing.
   struct Outage {
@@ -284,15 +351,9 @@ class ControlLoop {
   Sculpture s_;
   SafetyIo io_{s_};  // after s_, whose lines it drives
   LoopParams p_;
-  MotionLimiter limiter_;
-  Performer performer_;                      // what the joints perform (after limiter_, which it reads)
-  Performer trial_;                          // scratch for the time warp
-  SpeedWindow speed_window_;                 // the model's speed over its last wingbeat
-  std::array<double, 1000> speed_inputs_{};  // per substep of this tick: the frequency's mean
-  std::array<double, 1000> level_inputs_{};  // ... and the stroke's
-  std::vector<ModelView> views_;             // the model's last preview ticks, a ring (size ticks + 1)
-  std::size_t view_head_ = 0;                // the newest entry of views_
-  double warp_ = 1.0;
+  std::vector<std::unique_ptr<Flier>> fliers_;  // one per butterfly (a Performer points at its limiter)
+  std::vector<ButterflyView> butterfly_views_;  // the sample's flock
+  std::uint32_t buses_out_ = 0;
   SafetySupervisor supervisor_;
   std::vector<JointGuard> guards_;
   long pulse_clips_ = 0;
@@ -336,6 +397,7 @@ class ControlLoop {
   BusStop bus_stop_;
   std::vector<DeliveryWindow> delivery_;  // per bus
   int substeps_ = 10;
+  std::size_t preview_views_ = 1;  // entries of each flier's ring
 };
 
 }  // namespace papilio::control

@@ -49,7 +49,8 @@ class SafetyIo {
   /// request_estop()), whether it is held (unreadable: held), and a reset (a press of the reset
   /// button or request_reset()). Never blocks, never allocates.
   void sample(SupervisorInputs& in);
-  /// The first bus that has been failing for longer than `timeout_s`, or -1.
+  /// The first critical bus (Sculpture::bus_critical) that has been failing for longer than
+  /// `timeout_s`, or -1.
   int failing_bus(double timeout_s) const;
   /// The status LED shows `state`'s pattern at loop time `t_s`; it is written only when it changes.
   void show(SafetyState state, StopReason reason, double t_s);

@@ -30,6 +30,12 @@ class SpscQueue {
     return true;
   }
   std::size_t capacity() const { return cap_ - 1; }
+  /// Producer: whether `n` more fit now (the consumer only ever makes more room).
+  bool has_room(std::size_t n) const {
+    const std::size_t h = head_.load(std::memory_order_relaxed);
+    const std::size_t t = tail_.load(std::memory_order_acquire);
+    return (h + cap_ - t) % cap_ + n <= cap_ - 1;
+  }
 
  private:
   std::size_t cap_;

@@ -18,7 +18,9 @@
 #include "papilio/control/joint.hpp"
 #include "papilio/control/limiter.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/flight/flock.hpp"
 #include "papilio/flight/model.hpp"
+#include "papilio/flight/worker_pool.hpp"
 #include "papilio/hal/bus_backend.hpp"
 #include "papilio/panel/panel_settings.hpp"
 #include "papilio/show/show_settings.hpp"
@@ -42,8 +44,9 @@ struct LoopSettings {
 /// One [[bus]]: its name and type, and what its backend read from the rest of its keys.
 struct BusSettings {
   std::string name;
-  std::string type;                                     ///< a registered type: "sim", "modbus-tcp", ...
-  int channels = 16;                                    ///< config->channel_count()
+  std::string type;      ///< a registered type: "sim", "modbus-tcp", ...
+  int channels = 16;     ///< config->channel_count()
+  bool critical = true;  ///< false: its loss leaves the other buses flying (control::Sculpture::bus_critical)
   const hal::BusBackend* backend = nullptr;             ///< the registry's entry for `type`
   std::shared_ptr<const hal::BusBackendConfig> config;  ///< what the backend read
   int line = 0;
@@ -64,6 +67,16 @@ struct TraceSettings {
   int every_ticks = 1;  ///< one row every this many ticks
 };
 
+/// One [[butterfly]] of a flock (docs/flock.md): the room's [flight], [maneuver] and [target] with
+/// what it sets of its own.
+struct ButterflySettings {
+  std::string name;
+  flight::FlightParams flight;  ///< everything it flies by
+  std::string leader;           ///< the butterfly whose place on a shared path it keeps (empty: none)
+  flight::PathPlace place;      ///< ... as an index, and how far behind
+  int line = 0;
+};
+
 /// Everything a config sets.
 struct Settings {
   std::string file;  ///< where it came from (empty for the built-in defaults)
@@ -81,6 +94,15 @@ struct Settings {
   std::vector<control::Calibration> calibration;  ///< one per joint
   /// What loading found and let pass, for the user (papilio run, check and bench print each).
   std::vector<std::string> warnings;
+  /// [[butterfly]]: a flock's butterflies (empty: one butterfly, `flight`, as every config before
+  /// flocks). Each joint's JointSpec::butterfly indexes it.
+  std::vector<ButterflySettings> butterflies;
+  flight::FlockingParams flocking;  ///< [flock]: the rules between them
+  int flock_threads = 1;            ///< [flock] worker_threads: the flock steps on this many threads
+  /// The flock to build: every butterfly, the room (`flight`) and the rules. Only with butterflies.
+  flight::FlockParams flock_params() const;
+  /// Butterflies the loop flies: 1 without [[butterfly]] tables.
+  int butterfly_count() const { return butterflies.empty() ? 1 : static_cast<int>(butterflies.size()); }
   control::LoopParams safety;  ///< [safety], and [loop] period_s
   /// One tick, [loop] period_s; the model takes period / step substeps.
   double period_s() const { return safety.period_s; }

@@ -83,7 +83,13 @@ class Telemetry final : public control::TickObserver {
   bool lockstep_;
   bool status_;
   bool tty_;
+  /// Pops the oldest sample, its flock's views beside it (s.flock points at views_).
+  bool pop(control::TickSample& s);
   control::SpscQueue<control::TickSample> queue_;
+  // A sample's butterflies travel beside it, as many as the sample says, in the same order; the
+  // sample is pushed only once they all are, so the consumer always finds them.
+  control::SpscQueue<control::ButterflyView> flock_queue_;
+  std::vector<control::ButterflyView> views_;  ///< the popped sample's
   std::thread thread_;
   std::atomic<bool> done_{false};
   long dropped_ = 0;
