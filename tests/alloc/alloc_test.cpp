@@ -292,8 +292,8 @@ TEST_F(SteadyState, ShowCuesAndFadersAllocateNothing) {
   ss.sacn.port = testing::free_udp_port();
   ss.sacn.multicast = false;
   show::ShowReceiver rx(ss);
-  control::VisitorBehaviour behaviour({}, control::RestParams{}, w->s.altitude_band_m, std::nullopt);
-  app::ShowDriver driver(rx, *w->loop, *w->model, behaviour, w->s, std::nullopt, 1.0);
+  control::Visitors behaviour(*w->model, {}, control::RestParams{}, w->s.altitude_band_m, std::nullopt);
+  app::ShowDriver driver(rx, *w->loop, behaviour, w->s, std::nullopt, 1.0);
   rx.start();
   const int fd = socket(AF_INET, SOCK_DGRAM, 0);
   sockaddr_in to{};
@@ -314,7 +314,7 @@ TEST_F(SteadyState, ShowCuesAndFadersAllocateNothing) {
     w->clock.sleep_until(w->loop->loop_time_ns() + std::llround(w->s.period_s() * 1e9));
   };
   // In a run the TriggerDriver begins the behaviour on its first running tick; here, the test.
-  behaviour.begin(*w->model, w->loop->sample().t_s);
+  behaviour.begin(w->loop->sample().t_s);
   for (int k = 0; k < 10; ++k) tick();
   Counting c;
   for (std::size_t k = 0; k < packets.size(); ++k) {
@@ -431,12 +431,12 @@ TEST_F(SteadyState, ThePanelsSettingsAllocateNothingInTheTick) {
   }
   panel::PanelServer server(ps, model, initial);
   panel::PanelLink link(server, *w->loop);
-  control::VisitorBehaviour behaviour({}, control::RestParams{}, w->s.altitude_band_m, std::nullopt);
-  app::ShowDriver driver([&link](show::ShowSnapshot& out) { return link.take(out); }, *w->loop, *w->model, behaviour,
-                         w->s, std::nullopt, 1.0);
+  control::Visitors behaviour(*w->model, {}, control::RestParams{}, w->s.altitude_band_m, std::nullopt);
+  app::ShowDriver driver([&link](show::ShowSnapshot& out) { return link.take(out); }, *w->loop, behaviour, w->s,
+                         std::nullopt, 1.0);
   control::TickObservers observers{&link, &driver};
   const int port = std::atoi(server.url().c_str() + server.url().rfind(':') + 1);
-  behaviour.begin(*w->model, w->loop->sample().t_s);
+  behaviour.begin(w->loop->sample().t_s);
   ASSERT_TRUE(panel_request(
       port, fmt::format(
                 R"({{"jsonrpc":"2.0","method":"set","params":{{"speed":0.3,"tempo":1.2,"gain":{{"{}":0.5}}}},"id":1}})",
@@ -581,6 +581,52 @@ TEST(FlockSteadyState, StepsOnAPoolAllocateNothing) {
   const long n = counting.stop();
   EXPECT_EQ(n, 0) << "heap allocations in " << steps << " flock steps";
   EXPECT_GT(flock.contacts(), 0u) << "the step constraint never acted: the test would not see its allocations";
+}
+
+// The example installation's whole tick (config/flock-24.toml: 24 butterflies, 96 joints, six
+// buses), its flock on a pool of two threads, a trigger waking the three nearest its sensor and a
+// show's cue reaching all: nothing allocates, on any thread.
+TEST(FlockLoopSteadyState, TheFlock24InstallationsTicksAllocateNothing) {
+  const app::Settings s = app::load_settings(fmt::format("{}/config/flock-24.toml", PAPILIO_SOURCE_DIR));
+  ASSERT_EQ(s.butterflies.size(), 24u);
+  flight::Flock flock(s.flock_params());
+  flight::WorkerPool pool(2);
+  app::Hardware world(s, true);
+  control::Sculpture sculpture = world.sculpture(flock.butterfly(0));
+  sculpture.flight = nullptr;
+  sculpture.flock = &flock;
+  sculpture.pool = &pool;
+  control::ControlLoop loop(std::move(sculpture), s.safety, s.limiter);
+  ASSERT_EQ(loop.butterflies(), 24);
+  control::TriggerSpec pir;
+  pir.name = "pir";
+  pir.nearest = 3;
+  pir.sensor_m = flight::Vec3(4.0, 0.0, 2.2);
+  pir.cooldown_s = 0.0;
+  control::Visitors visitors(flock, {pir}, control::RestParams{}, s.altitude_band_m, std::nullopt);
+  const control::ControlLoop* lp = &loop;
+  Advancing obs(world, lp, std::llround(s.period_s() * 1e9));
+  std::string error;
+  ASSERT_TRUE(loop.start(error)) << error;
+  for (int k = 0; k < 5000 && loop.sample().state != control::SafetyState::running; ++k) loop.run(1, &obs);
+  ASSERT_EQ(loop.sample().state, control::SafetyState::running);
+  visitors.begin(loop.sample().t_s);
+  ASSERT_TRUE(loop.run(100, &obs));
+  obs.ticks = obs.running = 0;
+  const long ticks = testing::slow_build_share(1000L, 10);
+  Counting c;
+  bool more = true;
+  for (long k = 0; k < ticks && more; ++k) {
+    more = loop.run(1, &obs);
+    if (k == ticks / 3) visitors.fire(0, loop.sample().t_s);
+    if (k == 2 * ticks / 3) visitors.cue_rest(loop.sample().t_s);
+    visitors.update(loop.sample().t_s);
+  }
+  const long n = c.stop();
+  EXPECT_TRUE(more);
+  EXPECT_EQ(obs.running, ticks) << "still flying: every bus delivered and every servo followed";
+  EXPECT_EQ(n, 0) << "heap allocations in " << ticks << " steady-state ticks of a flock of 24";
+  EXPECT_EQ(loop.sample().butterflies, 24);
 }
 
 }  // namespace

@@ -133,4 +133,84 @@ void VisitorBehaviour::update(flight::FlightModel& f, double t_s) {
   heading_to_ = f.path().target();
 }
 
+Visitors::Visitors(flight::FlightModel& one, const std::vector<TriggerSpec>& triggers, RestParams rest,
+                   std::array<double, 2> band_m, std::optional<double> base_speed)
+    : one_(&one), behaviours_{VisitorBehaviour(triggers, rest, band_m, base_speed)}, triggers_(triggers) {}
+
+Visitors::Visitors(flight::Flock& flock, const std::vector<TriggerSpec>& triggers, RestParams rest,
+                   std::array<double, 2> band_m, std::optional<double> base_speed)
+    : flock_(&flock), triggers_(triggers) {
+  behaviours_.reserve(static_cast<std::size_t>(flock.size()));
+  for (int b = 0; b < flock.size(); ++b) behaviours_.emplace_back(triggers, rest, band_m, base_speed);
+}
+
+void Visitors::begin(double t_s) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) behaviours_[b].begin(model(b), t_s);
+}
+
+bool Visitors::fire(std::size_t index, double t_s) {
+  if (index >= triggers_.size()) return false;
+  const TriggerSpec& t = triggers_[index];
+  bool any = false;
+  if (!flock_ || t.nearest <= 0) {
+    for (std::size_t b = 0; b < behaviours_.size(); ++b) any = behaviours_[b].fire(index, model(b), t_s) || any;
+    return any;
+  }
+  // The nearest few to the sensor, by where they are now: a PIR wakes those that can see it.
+  for (const int b : flock_->select(flight::Addressee::nearest_to(t.sensor_m, t.nearest)))
+    any = behaviours_[static_cast<std::size_t>(b)].fire(index, model(static_cast<std::size_t>(b)), t_s) || any;
+  return any;
+}
+
+void Visitors::update(double t_s) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) behaviours_[b].update(model(b), t_s);
+}
+
+bool Visitors::cue_wake(double t_s) {
+  bool any = false;
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) any = behaviours_[b].cue_wake(model(b), t_s) || any;
+  return any;
+}
+
+void Visitors::cue_rest(double t_s) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) behaviours_[b].cue_rest(model(b), t_s);
+}
+
+void Visitors::cue_flee(const flight::Vec3& from, double distance, double t_s) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) behaviours_[b].cue_flee(model(b), from, distance, t_s);
+}
+
+void Visitors::cue_point(const flight::Vec3& point, double t_s) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) {
+    behaviours_[b].cue_wake(model(b), t_s);
+    model(b).divert(point, false);
+  }
+}
+
+void Visitors::set_base_speed(std::optional<double> speed) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) behaviours_[b].set_base_speed(model(b), speed);
+}
+
+void Visitors::set_tempo(double tempo) {
+  for (std::size_t b = 0; b < behaviours_.size(); ++b) model(b).set_tempo(tempo);
+}
+
+int Visitors::wakes() const {
+  int n = 0;
+  for (const VisitorBehaviour& v : behaviours_) n += v.wakes();
+  return n;
+}
+
+int Visitors::flees() const {
+  int n = 0;
+  for (const VisitorBehaviour& v : behaviours_) n += v.flees();
+  return n;
+}
+
+int Visitors::ignored() const {
+  int n = 0;
+  for (const VisitorBehaviour& v : behaviours_) n += v.ignored();
+  return n;
+}
+
 }  // namespace papilio::control

@@ -114,6 +114,18 @@ void read_gpio(ConfigSection& g, Settings& s) {
                           "from the sensor)");
     b.action = action == "wake" ? control::TriggerAction::wake : control::TriggerAction::flee;
     b.cooldown_s = t.get_double("cooldown_s", b.cooldown_s, 0.0, 3600.0, "s");
+    // In a flock a trigger may reach only the butterflies nearest its sensor (a PIR at one end of
+    // a ceiling wakes the three above it).
+    b.nearest = static_cast<int>(t.get_int("nearest", 0, 0, flight::Flock::kMaxButterflies));
+    if (b.nearest > 0 && s.butterflies.empty())
+      t.fail("nearest", "picks the butterflies of a flock nearest the sensor, but the config flies one butterfly. "
+                        "Fix: remove it, or add the flock's [[butterfly]] tables (docs/flock.md)");
+    if (b.nearest > 0 && b.action == control::TriggerAction::wake) {
+      if (!t.has("sensor_m"))
+        t.fail("sensor_m", "is missing: nearest = N wakes the N butterflies nearest the sensor. Fix: where the sensor "
+                           "is, in the flight's coordinates, e.g. sensor_m = [0.0, -2.0, 1.0]");
+      b.sensor_m = t.get_vec3("sensor_m", b.sensor_m, -1e4, 1e4, "m");
+    }
     if (b.action == control::TriggerAction::flee) {
       if (!t.has("sensor_m"))
         t.fail("sensor_m",

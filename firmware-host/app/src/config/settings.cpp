@@ -558,6 +558,9 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
     s.trace.every_ticks = static_cast<int>(t->get_int("every_ticks", s.trace.every_ticks, 1, 1000000));
     t->finish();
   }
+  // A flock's butterflies take the room's flight, maneuver and target; the triggers then address them.
+  if (auto f = top.section("flock")) read_flock(*f, s);
+  read_butterflies(top, s);
   if (auto f = top.section("safety")) read_safety(*f, s);
   s.gpio.file = path;
   if (auto g = top.section("gpio")) read_gpio(*g, s);  // gpio_settings.cpp
@@ -568,8 +571,6 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
   if (auto n = top.section("sacn_out")) show::read_sacn_out(*n, s.show);  // papilio as the conductor
   // The live panel (docs/panel.md): off unless [panel] names where it listens.
   if (auto n = top.section("panel")) panel::read_panel(*n, s.panel);
-  if (auto f = top.section("flock")) read_flock(*f, s);
-  read_butterflies(top, s);
   read_buses(top, s, backends);
   read_joints(top, s);
   top.finish();

@@ -128,8 +128,12 @@ std::vector<control::TriggerSpec> behaviours(const GpioSettings& g) {
 TriggerDriver::TriggerDriver(GpioWorld& gpio, flight::FlightModel& model, const Settings& s,
                              std::optional<double> base_speed)
     : gpio_(gpio),
-      model_(model),
-      behaviour_(behaviours(s.gpio), s.gpio.rest, s.altitude_band_m, base_speed),
+      visitors_(model, behaviours(s.gpio), s.gpio.rest, s.altitude_band_m, base_speed),
+      fired_(s.gpio.triggers.size(), false) {}
+
+TriggerDriver::TriggerDriver(GpioWorld& gpio, flight::Flock& flock, const Settings& s, std::optional<double> base_speed)
+    : gpio_(gpio),
+      visitors_(flock, behaviours(s.gpio), s.gpio.rest, s.altitude_band_m, base_speed),
       fired_(s.gpio.triggers.size(), false) {}
 
 void TriggerDriver::on_tick(const control::TickSample& sample) {
@@ -140,13 +144,13 @@ void TriggerDriver::on_tick(const control::TickSample& sample) {
     while (triggers[i]->poll_edge(ev))
       if (ev.edge == hal::Edge::rising && running) fired_[i] = true;  // presses while not flying are dropped
   if (running) {
-    if (!behaviour_.begun()) behaviour_.begin(model_, sample.t_s);
+    if (!visitors_.begun()) visitors_.begin(sample.t_s);
     for (std::size_t i = 0; i < fired_.size(); ++i) {
       if (!fired_[i]) continue;
-      behaviour_.fire(i, model_, sample.t_s);
+      visitors_.fire(i, sample.t_s);
       fired_[i] = false;
     }
-    behaviour_.update(model_, sample.t_s);
+    visitors_.update(sample.t_s);
   }
 }
 

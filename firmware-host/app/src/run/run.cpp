@@ -592,12 +592,15 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   telemetry.set_on_output_lost([&loop] { loop.request_stop(); });
   RunDriver driver(loop, world, settings, opt.events,
                    opt.latency_test ? opt.duration_s.value_or(10.0) : opt.duration_s);
-  TriggerDriver triggers(world.gpio(), model, settings, speed);  // the visitors at [[gpio.trigger]]
+  // The visitors at [[gpio.trigger]], each reaching the butterflies it addresses.
+  std::optional<TriggerDriver> trigger_driver;
+  if (flock) trigger_driver.emplace(world.gpio(), *flock, settings, speed);
+  else trigger_driver.emplace(world.gpio(), model, settings, speed);
+  TriggerDriver& triggers = *trigger_driver;
   // The show's cues steer the same behaviour the triggers do (docs/show-control.md).
   std::optional<ShowDriver> show_driver;
   if (show_receiver) {
-    show_driver.emplace(*show_receiver, loop, model, triggers.behaviour(), settings, speed,
-                        opt.tempo.value_or(settings.tempo));
+    show_driver.emplace(*show_receiver, loop, triggers.visitors(), settings, speed, opt.tempo.value_or(settings.tempo));
     service.set_show(&show_driver->last());
   }
   // The panel's speed, tempo, cues and e-stop go through a ShowDriver of their own, as a console's
@@ -606,8 +609,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   std::optional<ShowDriver> panel_driver;
   if (panel_server) {
     panel_link.emplace(*panel_server, loop);
-    panel_driver.emplace([&panel_link](show::ShowSnapshot& out) { return panel_link->take(out); }, loop, model,
-                         triggers.behaviour(), settings, std::nullopt, opt.tempo.value_or(settings.tempo));
+    panel_driver.emplace([&panel_link](show::ShowSnapshot& out) { return panel_link->take(out); }, loop,
+                         triggers.visitors(), settings, std::nullopt, opt.tempo.value_or(settings.tempo));
     telemetry.set_on_sample([&panel_server](const control::TickSample& s) { panel_server->on_sample(s); });
   }
   // In this order after each tick: the events and the duration, the triggers, the show, the panel,

@@ -10,19 +10,16 @@ namespace {
 constexpr double kFleeDistanceM = 1.5;
 }  // namespace
 
-ShowDriver::ShowDriver(show::ShowReceiver& receiver, control::ControlLoop& loop, flight::FlightModel& model,
-                       control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
-                       double base_tempo)
-    : ShowDriver([&receiver](show::ShowSnapshot& out) { return receiver.take(out); }, loop, model, behaviour, settings,
+ShowDriver::ShowDriver(show::ShowReceiver& receiver, control::ControlLoop& loop, control::Visitors& visitors,
+                       const Settings& settings, std::optional<double> base_speed, double base_tempo)
+    : ShowDriver([&receiver](show::ShowSnapshot& out) { return receiver.take(out); }, loop, visitors, settings,
                  base_speed, base_tempo) {}
 
-ShowDriver::ShowDriver(TakeSnapshot take, control::ControlLoop& loop, flight::FlightModel& model,
-                       control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
-                       double base_tempo)
+ShowDriver::ShowDriver(TakeSnapshot take, control::ControlLoop& loop, control::Visitors& visitors,
+                       const Settings& settings, std::optional<double> base_speed, double base_tempo)
     : take_(std::move(take)),
       loop_(loop),
-      model_(model),
-      behaviour_(behaviour),
+      behaviour_(visitors),
       settings_(settings),
       base_speed_(base_speed),
       base_tempo_(base_tempo),
@@ -31,9 +28,9 @@ ShowDriver::ShowDriver(TakeSnapshot take, control::ControlLoop& loop, flight::Fl
 
 void ShowDriver::apply_cue(const show::ShowState& s, double t_s) {
   switch (s.cue) {
-    case show::Cue::wake: behaviour_.cue_wake(model_, t_s); break;
-    case show::Cue::rest: behaviour_.cue_rest(model_, t_s); break;
-    case show::Cue::flee: behaviour_.cue_flee(model_, flight::Vec3::Zero(), kFleeDistanceM, t_s); break;
+    case show::Cue::wake: behaviour_.cue_wake(t_s); break;
+    case show::Cue::rest: behaviour_.cue_rest(t_s); break;
+    case show::Cue::flee: behaviour_.cue_flee(flight::Vec3::Zero(), kFleeDistanceM, t_s); break;
     case show::Cue::path: {
       const auto& kp = settings_.flight.path.keypoints;
       // Keypoint mode only: a spline path has no keypoints to go to.
@@ -41,8 +38,7 @@ void ShowDriver::apply_cue(const show::ShowState& s, double t_s) {
         ++dropped_;
         return;
       }
-      behaviour_.cue_wake(model_, t_s);
-      model_.divert(kp[s.cue_arg], false);
+      behaviour_.cue_point(kp[s.cue_arg], t_s);
       break;
     }
     case show::Cue::stop: loop_.request_stop(); break;
@@ -57,12 +53,12 @@ void ShowDriver::apply_faders(const show::ShowState& s) {
   std::optional<double> speed = c.speed ? c.speed : base_speed_;
   if (c.intensity) speed = speed.value_or(1.0) * *c.intensity;
   if (speed != speed_applied_) {
-    behaviour_.set_base_speed(model_, speed);
+    behaviour_.set_base_speed(speed);
     speed_applied_ = speed;
   }
   const double tempo = c.tempo.value_or(base_tempo_);
   if (tempo != tempo_applied_) {
-    model_.set_tempo(tempo);
+    behaviour_.set_tempo(tempo);
     tempo_applied_ = tempo;
   }
 }
@@ -95,7 +91,7 @@ void ShowDriver::on_tick(const control::TickSample& sample) {
   const bool running = sample.state == control::SafetyState::running;
   if (s.loss_serial != loss_seen_) {
     loss_seen_ = s.loss_serial;
-    if (s.on_loss == show::OnLoss::rest && running && behaviour_.begun()) behaviour_.cue_rest(model_, sample.t_s);
+    if (s.on_loss == show::OnLoss::rest && running && behaviour_.begun()) behaviour_.cue_rest(sample.t_s);
   }
   if (s.cue_serial != cue_seen_) {
     cue_seen_ = s.cue_serial;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "papilio/flight/flock.hpp"
 #include "papilio/flight/model.hpp"
 
 namespace papilio::control {
@@ -24,6 +25,8 @@ struct TriggerSpec {
   flight::Vec3 sensor_m{0.0, 0.0, 0.0};  ///< flee: where the sensor is
   double flee_distance_m = 1.5;          ///< flee: how far from the butterfly the new target is
   double cooldown_s = 2.0;               ///< after firing, ignored for this long
+  /// In a flock: it reaches the nearest this many butterflies to sensor_m (0: all of them).
+  int nearest = 0;
 };
 
 /// Rest and waking.
@@ -91,6 +94,54 @@ class VisitorBehaviour {
   long arrivals_seen_ = 0;
   flight::Vec3 heading_to_{0.0, 0.0, 0.0};  // the target before this tick's step
   int wakes_ = 0, flees_ = 0, ignored_ = 0;
+};
+
+/// What visitors and a show reach: one butterfly, or each of a flock's, every one with a
+/// VisitorBehaviour of its own (it rests, wakes and settles by itself). A trigger reaches the
+/// butterflies its spec addresses (TriggerSpec::nearest: the nearest few to its sensor, or all);
+/// a show's cues and faders reach all. On the loop's thread; allocates nothing after construction.
+class Visitors {
+ public:
+  /// One butterfly.
+  Visitors(flight::FlightModel& one, const std::vector<TriggerSpec>& triggers, RestParams rest,
+           std::array<double, 2> band_m, std::optional<double> base_speed);
+  /// A flock's butterflies (borrowed).
+  Visitors(flight::Flock& flock, const std::vector<TriggerSpec>& triggers, RestParams rest,
+           std::array<double, 2> band_m, std::optional<double> base_speed);
+
+  /// How many butterflies.
+  int size() const { return static_cast<int>(behaviours_.size()); }
+  /// Butterfly b's behaviour (its mode and counters).
+  const VisitorBehaviour& behaviour(int b = 0) const { return behaviours_.at(static_cast<std::size_t>(b)); }
+  /// The loop has started running at `t_s`: every butterfly begins (at rest, when configured).
+  void begin(double t_s);
+  bool begun() const { return behaviours_.front().begun(); }
+  /// Trigger `index` asserted at `t_s`: each butterfly it addresses takes it. False when none did
+  /// (cooling down, or not begun).
+  bool fire(std::size_t index, double t_s);
+  /// Once per running tick, after any fire(): every butterfly's ramps and settling.
+  void update(double t_s);
+  /// A show's cues, to every butterfly (VisitorBehaviour's). cue_wake: false when none was resting.
+  bool cue_wake(double t_s);
+  void cue_rest(double t_s);
+  void cue_flee(const flight::Vec3& from, double distance, double t_s);
+  /// Wakes every butterfly and sends it to `point` (a show's "path N" cue).
+  void cue_point(const flight::Vec3& point, double t_s);
+  /// A show's speed and tempo faders, to every butterfly.
+  void set_base_speed(std::optional<double> speed);
+  void set_tempo(double tempo);
+  /// Summed over the butterflies: wakes, flees, triggers ignored while cooling down.
+  int wakes() const;
+  int flees() const;
+  int ignored() const;
+
+ private:
+  flight::FlightModel& model(std::size_t b) { return flock_ ? flock_->butterfly(static_cast<int>(b)) : *one_; }
+
+  flight::FlightModel* one_ = nullptr;
+  flight::Flock* flock_ = nullptr;
+  std::vector<VisitorBehaviour> behaviours_;
+  std::vector<TriggerSpec> triggers_;
 };
 
 constexpr const char* to_string(TriggerAction a) { return a == TriggerAction::wake ? "wake" : "flee"; }

@@ -73,17 +73,19 @@ class TriggerDriver final : public control::TickObserver {
   /// `base_speed`: the run's manual speed (--speed), which the butterfly returns to once awake.
   TriggerDriver(GpioWorld& gpio, flight::FlightModel& model, const Settings& settings,
                 std::optional<double> base_speed);
+  /// The same for a flock: a trigger reaches the butterflies its [[gpio.trigger]] addresses.
+  TriggerDriver(GpioWorld& gpio, flight::Flock& flock, const Settings& settings, std::optional<double> base_speed);
 
   void on_tick(const control::TickSample& sample) override;
 
-  const control::VisitorBehaviour& behaviour() const { return behaviour_; }
-  /// The same behaviour, for the show's cues (run/show_driver.hpp) to steer on the loop's thread.
-  control::VisitorBehaviour& behaviour() { return behaviour_; }
+  /// Butterfly b's behaviour (the only one's, without a flock).
+  const control::VisitorBehaviour& behaviour(int b = 0) const { return visitors_.behaviour(b); }
+  /// Every butterfly's, for the show's cues (run/show_driver.hpp) to steer on the loop's thread.
+  control::Visitors& visitors() { return visitors_; }
 
  private:
   GpioWorld& gpio_;
-  flight::FlightModel& model_;
-  control::VisitorBehaviour behaviour_;
+  control::Visitors visitors_;
   std::vector<bool> fired_;
 };
 

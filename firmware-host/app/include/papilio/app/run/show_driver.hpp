@@ -20,16 +20,14 @@ class ShowDriver final : public control::TickObserver {
  public:
   /// `base_speed`: the run's manual speed (--speed or [maneuver] speed), which a speed fader at 0
   /// gives back; `behaviour`: the visitor behaviour the cues steer (TriggerDriver's).
-  ShowDriver(show::ShowReceiver& receiver, control::ControlLoop& loop, flight::FlightModel& model,
-             control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
-             double base_tempo);
+  ShowDriver(show::ShowReceiver& receiver, control::ControlLoop& loop, control::Visitors& visitors,
+             const Settings& settings, std::optional<double> base_speed, double base_tempo);
   /// The newest snapshot comes from `take` instead (true when one came since the last call; on the
   /// loop's thread, wait-free): the live panel's speed, tempo, cues and e-stop (docs/panel.md) are
   /// applied by this same code. Set before the loop runs.
   using TakeSnapshot = std::function<bool(show::ShowSnapshot&)>;
-  ShowDriver(TakeSnapshot take, control::ControlLoop& loop, flight::FlightModel& model,
-             control::VisitorBehaviour& behaviour, const Settings& settings, std::optional<double> base_speed,
-             double base_tempo);
+  ShowDriver(TakeSnapshot take, control::ControlLoop& loop, control::Visitors& visitors, const Settings& settings,
+             std::optional<double> base_speed, double base_tempo);
 
   void on_tick(const control::TickSample& sample) override;
 
@@ -50,8 +48,7 @@ class ShowDriver final : public control::TickObserver {
 
   TakeSnapshot take_;
   control::ControlLoop& loop_;
-  flight::FlightModel& model_;
-  control::VisitorBehaviour& behaviour_;
+  control::Visitors& behaviour_;  ///< the butterflies the cues and faders reach
   const Settings& settings_;
   std::optional<double> base_speed_;
   double base_tempo_;
