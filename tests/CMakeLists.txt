@@ -59,6 +59,7 @@ add_executable(control_tests
   unit/control/limiter_test.cpp
   unit/control/joint_test.cpp
   unit/control/loop_test.cpp
+  unit/control/flock_loop_test.cpp
   unit/control/performer_test.cpp
   unit/control/safety_io_test.cpp
   unit/control/tracking_check_test.cpp
