@@ -608,8 +608,20 @@ void ControlLoop::check_bus_delivery(SupervisorInputs& in, std::int64_t now) {
   const SafetyState st = supervisor_.state();
   // Only while the servos move on purpose: a frame rate matters for a motion.
   const bool moving = st == SafetyState::homing || st == SafetyState::running || st == SafetyState::stopping;
+  // The worst bus for the status line: a rank (out, failing, faults) and its faults.
+  int worst = -1;
+  std::uint64_t worst_rank = 0;
+  sample_.worst_bus_faults = 0;
   for (std::size_t b = 0; b < s_.buses.size(); ++b) {
     const hal::BusHealth h = s_.buses[b]->health();
+    const std::uint64_t faults = h.timeouts + h.io_errors + h.protocol_errors + h.reconnects;
+    const bool out = b < 32 && (buses_out_ & (1U << b)) != 0;
+    const std::uint64_t rank = faults + (h.failing_for_ns > 0 ? 1ULL << 40 : 0) + (out ? 1ULL << 41 : 0);
+    if (rank > worst_rank) {
+      worst = static_cast<int>(b);
+      worst_rank = rank;
+      sample_.worst_bus_faults = faults;
+    }
     if (h.stop_faults > 0) {
       in.bus_lost = true;
       note_bus_stop(static_cast<int>(b), BusStopCause::fault, h);
@@ -657,6 +669,7 @@ void ControlLoop::check_bus_delivery(SupervisorInputs& in, std::int64_t now) {
       bus_stop_ = m;
     }
   }
+  sample_.worst_bus = worst;
 }
 
 void ControlLoop::blame_slow_bus(SupervisorInputs& in, int bus, std::int64_t now) {

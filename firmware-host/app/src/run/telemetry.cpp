@@ -167,10 +167,31 @@ void Telemetry::consume(const control::TickSample& s) {
 
 std::string status_line(const control::TickSample& s, const Settings& settings, const RunStats& st) {
   double err = 0.0;
+  int worst = -1;
   for (int j = 0; j < s.joints; ++j)
-    if (std::isfinite(s.fb_deg[static_cast<std::size_t>(j)]))
-      err = std::max(err, std::abs(s.cmd_deg[static_cast<std::size_t>(j)] - s.fb_deg[static_cast<std::size_t>(j)]));
+    if (std::isfinite(s.fb_deg[static_cast<std::size_t>(j)])) {
+      const double e = std::abs(s.cmd_deg[static_cast<std::size_t>(j)] - s.fb_deg[static_cast<std::size_t>(j)]);
+      if (worst < 0 || e > err) {
+        err = e;
+        worst = j;
+      }
+    }
   (void)st;
+  if (!settings.butterflies.empty()) {
+    // A flock: how many fly, the joint furthest from its command, the bus in the worst health.
+    std::string line = fmt::format("t {:7.2f} s  {:<8} flock {}/{} flying", s.t_s, control::to_string(s.state),
+                                   s.flying, s.butterflies);
+    if (worst >= 0)
+      line += fmt::format("  worst joint {} {:.1f}°", settings.joints[static_cast<std::size_t>(worst)].name, err);
+    if (s.worst_bus >= 0 && static_cast<std::size_t>(s.worst_bus) < settings.buses.size()) {
+      const bool out = s.worst_bus < 32 && (s.buses_out & (1U << s.worst_bus)) != 0;
+      line += fmt::format("  worst bus {} {} fault{}{}", settings.buses[static_cast<std::size_t>(s.worst_bus)].name,
+                          s.worst_bus_faults, s.worst_bus_faults == 1 ? "" : "s", out ? ", OUT" : "");
+    } else {
+      line += "  buses ok";
+    }
+    return line + fmt::format("  servos: tempo x{:.2f} amp x{:.2f}", s.tempo_scale, s.amp_scale);
+  }
   std::string line = fmt::format(
       "t {:7.2f} s  {:<8} pos ({:5.2f}, {:5.2f}, {:4.2f}) m  {:4.2f} m/s  keypoint {}/{}  flap {:4.1f} Hz {:5.1f}°",
       s.t_s, control::to_string(s.state), s.position.x(), s.position.y(), s.position.z(), s.velocity.norm(),

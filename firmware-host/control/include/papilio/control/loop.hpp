@@ -111,6 +111,10 @@ struct TickSample {
   const ButterflyView* flock = nullptr;
   int flying = 0;               ///< butterflies flying (ButterflyView::flying)
   std::uint32_t buses_out = 0;  ///< bit b: bus b, not critical, is out while the others fly on
+  /// The bus in the worst health: out, else failing now, else with the most faults (timeouts, I/O
+  /// and protocol errors, reconnects) so far; -1 while every bus is clean.
+  int worst_bus = -1;
+  std::uint64_t worst_bus_faults = 0;  ///< ... its faults so far
 };
 
 /// Joint angles from outside the loop: the show's "direct" personality (docs/show-control.md).
