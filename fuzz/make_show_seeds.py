@@ -99,6 +99,10 @@ def main(out: Path):
         a / "dmx-two-slots.bin": artnet_dmx(slots=bytes([20, 0])),
         a / "dmx-port-address-7fff.bin": artnet_dmx(port_address=0x7FFF, slots=control(estop=255)),
         a / "sync.bin": artnet(0x5200, b"\0\0"),
+        # Aux1 and Aux2 are "transmitted as zero"; a receiver takes an ArtSync whatever they hold.
+        a / "sync-aux-set.bin": artnet(0x5200, b"\x01\xff"),
+        # The direct personality's joints, sequenced, which the target buffers for its ArtSync.
+        a / "dmx-direct-sequenced.bin": artnet_dmx(slots=bytes([0x80, 0x00, 0x70, 0x10] * 5), sequence=7),
         a / "poll.bin": artnet(0x2000, b"\x02\x00"),
         a / "poll-reply-opcode.bin": artnet(0x2100, b"\0" * 20),
         o / "wake.bin": osc(b"/papilio/wake"),

@@ -112,6 +112,14 @@ inline Bytes artnet_dmx(std::uint16_t port_address, const Bytes& slots, std::uin
   return b;
 }
 
+/// An ArtSync packet, as Art-Net 4's "ArtSync - Packet Definition" lays it out: ID "Art-Net\0" (8),
+/// OpCode OpSync 0x5200 low byte first (2), ProtVerHi 0, ProtVerLo 14 (2), Aux1 and Aux2, "transmitted
+/// as zero" (2): 14 bytes.
+inline Bytes artnet_sync() {
+  const Bytes b{'A', 'r', 't', '-', 'N', 'e', 't', 0, 0x00, 0x52, 0, 14, 0, 0};
+  return b;
+}
+
 /// The control personality's five slots at `address` (1-based) in a 512-slot universe.
 inline Bytes control_slots(int address, std::uint8_t cue, std::uint8_t speed = 0, std::uint8_t tempo = 0,
                            std::uint8_t intensity = 0, std::uint8_t estop = 0) {

@@ -6,6 +6,24 @@
 
 namespace papilio::show {
 
+namespace {
+
+// Art-Net has no CID: a source is its address and port. The address comes first, so an ArtSync
+// (which names no universe) can be matched to the ArtDmx's source by its first four bytes.
+SourceId artnet_source(std::uint32_t ip, std::uint16_t port) {
+  SourceId id{};
+  for (int i = 0; i < 4; ++i) id[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(ip >> (24 - 8 * i));
+  id[4] = static_cast<std::uint8_t>(port >> 8);
+  id[5] = static_cast<std::uint8_t>(port);
+  return id;
+}
+
+std::uint32_t artnet_ip(const SourceId& id) {
+  return (std::uint32_t{id[0]} << 24) | (std::uint32_t{id[1]} << 16) | (std::uint32_t{id[2]} << 8) | id[3];
+}
+
+}  // namespace
+
 ShowInputs::ShowInputs(Patch sacn, Patch artnet)
     : sacn_{std::move(sacn), UniverseInput(0.0)}, artnet_{std::move(artnet), UniverseInput(0.0)} {
   sacn_.universe = UniverseInput(sacn_.patch.loss_timeout_s);
@@ -40,6 +58,15 @@ void ShowInputs::lost(const Port& port) {
       if (port.patch.personality == Personality::direct) ++direct_.replaced;
     }
     sync_ = Sync{};
+  }
+  // The same for a frame waiting for an ArtSync; the next source starts non-synchronous, as a node
+  // does at power on, until its own first ArtSync.
+  if (&port == &artnet_) {
+    if (artsync_.pending) {
+      ++counters_.sync_replaced;
+      if (port.patch.personality == Personality::direct) ++direct_.replaced;
+    }
+    artsync_ = ArtSync{};
   }
 }
 
@@ -89,7 +116,14 @@ bool ShowInputs::sync_active(std::uint16_t address, const SourceId& source, doub
   return sync_.address == address && sync_.source == source && now_s - sync_.last_s < e131::kNetworkDataLossTimeoutS;
 }
 
+void ShowInputs::e131_sync_expire(double now_s) {
+  if (sync_.address == 0 || sync_.timed_out || now_s - sync_.last_s < e131::kNetworkDataLossTimeoutS) return;
+  sync_.timed_out = true;
+  ++counters_.sync_timeouts;
+}
+
 void ShowInputs::synchronise(const e131::Data& d, const SourceId& source, double now_s) {
+  e131_sync_expire(now_s);
   sync_.wanted = d.sync_address;
   if (d.sync_address == 0) {
     // Section 6.2.4.1: an unsynchronised packet discards any data waiting, and is acted on at once.
@@ -123,10 +157,15 @@ void ShowInputs::on_e131_sync(const e131::Packet& p, double now_s) {
   ++counters_.sync;
   // Section 6.3.3.1: a sync packet with address 0 is meaningless, and ignored. Only the holder's
   // sync packets release its data.
-  if (p.sync.sync_address == 0 || !sacn_.universe.held() || p.cid != sacn_.universe.holder()) return;
+  if (p.sync.sync_address == 0 || !sacn_.universe.held() || p.cid != sacn_.universe.holder()) {
+    ++counters_.sync_ignored;
+    return;
+  }
+  e131_sync_expire(now_s);  // a stop before this packet is counted, even if no tick looked
   sync_.address = p.sync.sync_address;
   sync_.source = p.cid;
   sync_.last_s = now_s;
+  sync_.timed_out = false;
   if (!sync_.pending || sync_.pending_address != p.sync.sync_address) return;
   sync_.pending = false;
   sync_.synchronised = true;
@@ -179,7 +218,7 @@ void ShowInputs::on_artnet(std::span<const std::uint8_t> datagram, std::uint32_t
   }
   if (!artnet_.patch.enabled || !allowed(artnet_.patch, from_ip)) return;
   switch (p.kind) {
-    case artnet::Kind::sync: ++counters_.sync; return;
+    case artnet::Kind::sync: on_artsync(from_ip, now_s); return;
     case artnet::Kind::poll: ++counters_.poll; return;
     case artnet::Kind::other: ++counters_.other_opcode; return;
     case artnet::Kind::dmx: break;
@@ -189,16 +228,61 @@ void ShowInputs::on_artnet(std::span<const std::uint8_t> datagram, std::uint32_t
     return;
   }
   Offer o;
-  // Art-Net has no CID: a source is its address and port.
-  for (int i = 0; i < 4; ++i)
-    o.source[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(from_ip >> (24 - 8 * i));
-  o.source[4] = static_cast<std::uint8_t>(from_port >> 8);
-  o.source[5] = static_cast<std::uint8_t>(from_port);
+  o.source = artnet_source(from_ip, from_port);
   o.priority = 100;
   o.sequenced = p.dmx.sequence != 0;
   o.sequence = p.dmx.sequence;
   o.slots = p.dmx.slots;
-  if (offer(artnet_, o, now_s)) apply(artnet_, p.dmx.sequence, now_s);
+  if (offer(artnet_, o, now_s)) artsync_dmx(p.dmx.sequence, now_s);
+}
+
+// Art-Net 4, ArtSync, "Managing Synchronous and non-Synchronous modes" and "Multiple controllers".
+void ShowInputs::artsync_expire(double now_s) {
+  if (!artsync_.synchronous || now_s - artsync_.last_s < artnet::kSyncTimeoutS) return;
+  // "a node shall time out to non-synchronous operation if an ArtSync is not received for 4
+  // seconds or more": the ArtDmx waiting is output now, as it would have been without ArtSync.
+  artsync_.synchronous = false;
+  ++counters_.sync_timeouts;
+  if (!artsync_.pending) return;
+  artsync_.pending = false;
+  apply(artnet_, artsync_.pending_sequence, now_s);
+}
+
+void ShowInputs::artsync_dmx(std::uint8_t sequence, double now_s) {
+  artsync_expire(now_s);
+  // Non-synchronous (at power on, and after the time-out): "ArtDmx packets will be immediately
+  // processed and output".
+  if (!artsync_.synchronous) {
+    apply(artnet_, sequence, now_s);
+    return;
+  }
+  // Synchronous: "received ArtDmx packets will be buffered and output when the next ArtSync is
+  // received"; of several, the newest (its levels are the universe's already).
+  if (artsync_.pending) {
+    ++counters_.sync_replaced;
+    if (artnet_.patch.personality == Personality::direct) ++direct_.replaced;
+  }
+  artsync_.pending = true;
+  artsync_.pending_sequence = sequence;
+  ++counters_.held_for_sync;
+}
+
+void ShowInputs::on_artsync(std::uint32_t from_ip, double now_s) {
+  ++counters_.sync;
+  // "a node shall compare the source IP of the ArtSync to the source IP of the most recent ArtDmx
+  // packet. The ArtSync shall be ignored if the IP addresses do not match." The ArtDmx the port
+  // outputs are its holder's (papilio merges no streams, so there is no merging to ignore it for).
+  if (!artnet_.universe.held() || artnet_ip(artnet_.universe.holder()) != from_ip) {
+    ++counters_.sync_ignored;
+    return;
+  }
+  artsync_expire(now_s);  // a time-out before this ArtSync is counted, even if no tick looked
+  artsync_.synchronous = true;  // "When a node receives an ArtSync packet it should transfer to synchronous operation"
+  artsync_.last_s = now_s;
+  if (!artsync_.pending) return;
+  artsync_.pending = false;
+  ++counters_.synced;
+  apply(artnet_, artsync_.pending_sequence, now_s);
 }
 
 const char* to_string(OscError e) {
@@ -300,6 +384,8 @@ void ShowInputs::on_osc(std::string_view path, std::span<const OscArg> args, std
 void ShowInputs::expire(double now_s) {
   for (Port* port : {&sacn_, &artnet_})
     if (port->universe.expire(now_s)) lost(*port);
+  e131_sync_expire(now_s);
+  artsync_expire(now_s);
   // Synchronisation lost (section 11.1.2) with a frame waiting whose source set
   // Force_Synchronization: it need not wait for a sync packet any more.
   if (sync_.pending && sync_.pending_force && !sync_active(sync_.pending_address, sync_.source, now_s)) {

@@ -1,6 +1,6 @@
 // The direct personality (docs/show-control.md, "Channel map: the direct personality"), E1.31
 // universe synchronisation as ShowInputs keeps it (ANSI E1.31-2018 sections 6.2.4, 6.2.6, 6.3.3,
-// 11.1 and 11.2), and the data and sync packets papilio sends as the conductor, byte for byte
+// 11.1 and 11.2) and Art-Net 4's ArtSync, and the data and sync packets papilio sends as the conductor, byte for byte
 // against tables 4-1 and 4-2.
 #include <gtest/gtest.h>
 
@@ -16,6 +16,8 @@
 namespace {
 
 using namespace papilio::show;
+using papilio::testing::artnet_dmx;
+using papilio::testing::artnet_sync;
 using papilio::testing::Bytes;
 using papilio::testing::e131_data;
 using papilio::testing::e131_sync;
@@ -262,6 +264,178 @@ TEST(ShowInputsSync, TheControlPersonalityIsSynchronisedToo) {
   EXPECT_EQ(in.state().cue, Cue::wake);  // held
   in.on_e131(e131_sync(5, 2), kConductor, 0.03);
   EXPECT_EQ(in.state().cue, Cue::rest);
+}
+
+TEST(ShowInputsSync, TheEndOfSynchronisationIsCountedOnceAndIgnoredSyncPacketsToo) {
+  // Section 11.1.2: no sync packet for E131_NETWORK_DATA_LOSS_TIMEOUT (2.5 s) and synchronisation
+  // is lost: one count, whether a tick or a data packet sees it first, until sync packets return.
+  ShowInputs in(direct_patch(2), Patch{});
+  in.on_e131(frame(1, 100, 9), kConductor, 0.0);
+  in.on_e131(e131_sync(9, 1), kConductor, 0.01);
+  in.on_e131(e131_sync(0, 2), kConductor, 0.02);  // address 0: ignored (6.3.3.1)
+  Bytes other = e131_sync(9, 3);
+  for (std::size_t i = 22; i < 38; ++i) other[i] = 0x99;  // another CID: ignored
+  in.on_e131(other, kConductor, 0.03);
+  EXPECT_EQ(in.counters().sync, 3u);
+  EXPECT_EQ(in.counters().sync_ignored, 2u);
+  // The data goes on at 25 Hz (so the source is not lost), the sync packets stop.
+  std::uint8_t seq = 2;
+  for (double t = 0.04; t < 2.5; t += 0.04) in.on_e131(frame(seq++, 200, 9), kConductor, t);
+  in.expire(2.50);  // 2.49 s after the holder's last sync packet: still synchronised
+  EXPECT_EQ(in.counters().sync_timeouts, 0u);
+  in.expire(2.52);
+  in.expire(2.60);
+  in.on_e131(frame(seq++, 200, 9), kConductor, 2.61);
+  EXPECT_EQ(in.counters().sync_timeouts, 1u);
+  // Back, and lost again: a second, seen first by a data packet this time.
+  in.on_e131(e131_sync(9, 4), kConductor, 2.62);
+  in.on_e131(frame(seq++, 300, 9), kConductor, 4.0);
+  EXPECT_EQ(in.counters().sync_timeouts, 1u);
+  in.on_e131(frame(seq++, 300, 9), kConductor, 5.2);
+  EXPECT_EQ(in.counters().sync_timeouts, 2u);
+  in.expire(5.3);
+  EXPECT_EQ(in.counters().sync_timeouts, 2u);
+  EXPECT_EQ(in.counters().losses, 0u);
+  EXPECT_EQ(in.counters().sync, 4u);
+}
+
+// ---- ArtSync (Art-Net 4, "ArtSync": "Managing Synchronous and non-Synchronous modes" and
+// "Multiple controllers") ----
+
+constexpr std::uint16_t kArtPort = 6454;
+
+Bytes art_frame(std::uint8_t sequence, std::uint16_t value) {
+  Bytes slots(4, 0);
+  const std::uint16_t v[] = {value, static_cast<std::uint16_t>(65535 - value)};
+  encode_direct(slots, 1, v);
+  return artnet_dmx(1, slots, sequence);
+}
+
+TEST(ShowInputsArtSync, TheArtSyncPacketIsFourteenBytesOfTheSpecification) {
+  const Bytes b = artnet_sync();
+  ASSERT_EQ(b.size(), 14u);
+  const artnet::Packet p = artnet::decode(b);
+  ASSERT_TRUE(p.ok()) << artnet::to_string(p.error);
+  EXPECT_EQ(p.kind, artnet::Kind::sync);
+  EXPECT_EQ(p.opcode, 0x5200);
+}
+
+TEST(ShowInputsArtSync, NonSynchronousUntilTheFirstArtSyncThenEachArtDmxWaitsForTheNext) {
+  // "At power on or reset a node shall operate in non-synchronous mode. This means that ArtDmx
+  // packets will be immediately processed and output."
+  ShowInputs in(Patch{}, direct_patch(2));
+  in.on_artnet(art_frame(1, 100), kConductor, kArtPort, 0.0);
+  EXPECT_EQ(in.direct().serial, 1u);
+  EXPECT_EQ(in.direct().levels.value[0], 100);
+  // "When a node receives an ArtSync packet it should transfer to synchronous operation. This
+  // means that received ArtDmx packets will be buffered and output when the next ArtSync is
+  // received."
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.01);
+  EXPECT_EQ(in.direct().serial, 1u);  // nothing was waiting
+  in.on_artnet(art_frame(2, 200), kConductor, kArtPort, 0.02);
+  in.on_artnet(art_frame(3, 300), kConductor, kArtPort, 0.025);
+  EXPECT_EQ(in.direct().serial, 1u);
+  EXPECT_EQ(in.direct().levels.value[0], 100);
+  EXPECT_EQ(in.counters().held_for_sync, 2u);
+  EXPECT_EQ(in.counters().sync_replaced, 1u);  // frame 2, which frame 3 replaced
+  EXPECT_EQ(in.direct().replaced, 1u);
+  // The ArtSync: the newest buffered frame goes out, stamped with the ArtSync's arrival.
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.03);
+  EXPECT_EQ(in.direct().serial, 2u);
+  EXPECT_EQ(in.direct().levels.value[0], 300);
+  EXPECT_EQ(in.direct().sequence, 3);
+  EXPECT_DOUBLE_EQ(in.direct().arrival_s, 0.03);
+  EXPECT_EQ(in.counters().sync, 2u);
+  EXPECT_EQ(in.counters().synced, 1u);
+  EXPECT_EQ(in.counters().sync_ignored, 0u);
+  // A second ArtSync with nothing buffered changes nothing.
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.04);
+  EXPECT_EQ(in.direct().serial, 2u);
+  EXPECT_EQ(in.counters().synced, 1u);
+}
+
+TEST(ShowInputsArtSync, AnArtSyncFromAnotherAddressThanTheArtDmxIsIgnored) {
+  // "a node shall compare the source IP of the ArtSync to the source IP of the most recent ArtDmx
+  // packet. The ArtSync shall be ignored if the IP addresses do not match."
+  constexpr std::uint32_t kOther = 0x0a00000b;  // 10.0.0.11
+  ShowInputs in(Patch{}, direct_patch(2));
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.0);  // before any ArtDmx: nothing to match
+  in.on_artnet(art_frame(1, 100), kConductor, kArtPort, 0.01);
+  in.on_artnet(artnet_sync(), kOther, kArtPort, 0.02);  // not the ArtDmx's sender: still non-synchronous
+  in.on_artnet(art_frame(2, 200), kConductor, kArtPort, 0.03);
+  EXPECT_EQ(in.direct().serial, 2u);
+  EXPECT_EQ(in.counters().sync_ignored, 2u);
+  EXPECT_EQ(in.counters().held_for_sync, 0u);
+  // The sender's own ArtSync, from another port of the same address, counts: the rule is the IP.
+  in.on_artnet(artnet_sync(), kConductor, 49152, 0.04);
+  in.on_artnet(art_frame(3, 300), kConductor, kArtPort, 0.05);
+  EXPECT_EQ(in.counters().held_for_sync, 1u);
+  in.on_artnet(artnet_sync(), kOther, kArtPort, 0.06);  // releases nothing
+  EXPECT_EQ(in.direct().serial, 2u);
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.07);
+  EXPECT_EQ(in.direct().serial, 3u);
+  EXPECT_EQ(in.counters().sync_ignored, 3u);
+  EXPECT_EQ(in.counters().synced, 1u);
+}
+
+TEST(ShowInputsArtSync, FourSecondsWithoutArtSyncIsNonSynchronousAgain) {
+  // "a node shall time out to non-synchronous operation if an ArtSync is not received for 4
+  // seconds or more": the buffered ArtDmx goes out then, and the next ones at once.
+  ShowInputs in(Patch{}, direct_patch(2));
+  in.on_artnet(art_frame(1, 100), kConductor, kArtPort, 0.0);
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.01);
+  // ArtDmx goes on at 25 Hz (the source stays live: no loss), the ArtSync stops.
+  double t = 0.02;
+  std::uint8_t seq = 2;
+  for (; t < 4.0; ++seq, t += 0.04) in.on_artnet(art_frame(seq, 200), kConductor, kArtPort, t);
+  in.expire(4.0);  // 3.99 s after the ArtSync: still synchronous
+  EXPECT_EQ(in.direct().serial, 1u);
+  EXPECT_EQ(in.counters().sync_timeouts, 0u);
+  in.expire(4.02);
+  EXPECT_EQ(in.counters().sync_timeouts, 1u);
+  EXPECT_EQ(in.direct().serial, 2u);  // the buffered frame, output at the time-out
+  EXPECT_EQ(in.direct().levels.value[0], 200);
+  EXPECT_DOUBLE_EQ(in.direct().arrival_s, 4.02);
+  in.on_artnet(art_frame(seq, 300), kConductor, kArtPort, 4.03);
+  EXPECT_EQ(in.direct().serial, 3u);  // at once
+  EXPECT_EQ(in.direct().levels.value[0], 300);
+  in.expire(9.0);
+  EXPECT_EQ(in.counters().sync_timeouts, 1u);  // once
+  EXPECT_EQ(in.counters().losses, 1u);         // the ArtDmx stopped at 4.03 too: a loss, 2.5 s on
+  EXPECT_EQ(in.counters().synced, 0u);
+}
+
+TEST(ShowInputsArtSync, ALostSourceDropsItsBufferedFrameAndTheNextStartsNonSynchronous) {
+  constexpr std::uint32_t kNext = 0x0a00000b;
+  ShowInputs in(Patch{}, direct_patch(2));
+  in.on_artnet(art_frame(1, 100), kConductor, kArtPort, 0.0);
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.01);
+  in.on_artnet(art_frame(2, 200), kConductor, kArtPort, 0.02);  // buffered
+  in.expire(2.6);                                                // silent for the loss timeout
+  EXPECT_EQ(in.counters().losses, 1u);
+  EXPECT_EQ(in.counters().sync_replaced, 1u);
+  EXPECT_EQ(in.direct().replaced, 1u);
+  EXPECT_EQ(in.direct().serial, 1u);
+  in.on_artnet(art_frame(1, 500), kNext, kArtPort, 2.7);  // a new console: output at once
+  EXPECT_EQ(in.direct().serial, 2u);
+  EXPECT_EQ(in.direct().levels.value[0], 500);
+  EXPECT_EQ(in.counters().sync_timeouts, 0u);
+}
+
+TEST(ShowInputsArtSync, TheControlPersonalityWaitsForArtSyncToo) {
+  Patch p;
+  p.enabled = true;
+  p.universe = 0;
+  p.address = 1;
+  ShowInputs in(Patch{}, p);
+  in.on_artnet(artnet_dmx(0, papilio::testing::control_slots(1, 15)), kConductor, kArtPort, 0.0);
+  EXPECT_EQ(in.state().cue, Cue::wake);
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.01);
+  in.on_artnet(artnet_dmx(0, papilio::testing::control_slots(1, 25)), kConductor, kArtPort, 0.02);
+  EXPECT_EQ(in.state().cue, Cue::wake);  // buffered
+  in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.03);
+  EXPECT_EQ(in.state().cue, Cue::rest);
+  EXPECT_EQ(in.state().cue_serial, 2u);
 }
 
 // ---- The packets the conductor sends (tables 4-1 and 4-2) ----

@@ -11,6 +11,9 @@ namespace papilio::show::artnet {
 inline constexpr std::uint16_t kPort = 6454;
 /// The protocol revision this decoder speaks; older packets are refused (ProtVer, 14).
 inline constexpr std::uint16_t kProtocolVersion = 14;
+/// Art-Net 4, ArtSync, "Managing Synchronous and non-Synchronous modes": a node in synchronous mode
+/// falls back to non-synchronous (each ArtDmx output at once) when no ArtSync came for 4 s or more.
+inline constexpr double kSyncTimeoutS = 4.0;
 
 enum class OpCode : std::uint16_t { poll = 0x2000, dmx = 0x5000, sync = 0x5200 };
 

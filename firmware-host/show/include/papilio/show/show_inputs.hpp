@@ -97,10 +97,12 @@ struct ShowCounters {
   std::array<std::uint64_t, kVerdictCount> verdicts{};     ///< what a patched universe made of them
   std::uint64_t not_allowed = 0;                           ///< from a source off the allow-list
   std::uint64_t other_universe = 0;                        ///< well-formed, for a universe papilio is not patched to
-  std::uint64_t sync = 0;                                  ///< E1.31 universe sync and ArtSync packets
-  std::uint64_t held_for_sync = 0;                         ///< E1.31 data held until its sync packet (section 6.2.4.1)
-  std::uint64_t synced = 0;                                ///< held data a sync packet released
+  std::uint64_t sync = 0;                                  ///< E1.31 universe sync and ArtSync packets received
+  std::uint64_t sync_ignored = 0;                          ///< of them, from another source, or E1.31's address 0
+  std::uint64_t held_for_sync = 0;                         ///< data held until its sync packet (E1.31 6.2.4.1, ArtSync)
+  std::uint64_t synced = 0;                                ///< held data a sync packet released: syncs acted on
   std::uint64_t sync_replaced = 0;                         ///< held data that never acted: replaced (11.2.1), or lost
+  std::uint64_t sync_timeouts = 0;                         ///< synchronisation lost: no sync for 2.5 s (E1.31) or 4 s (ArtSync)
   std::uint64_t discovery = 0;                             ///< E1.31 universe discovery
   std::uint64_t poll = 0;                                  ///< ArtPoll (papilio does not answer: it sends nothing)
   std::uint64_t other_opcode = 0;                          ///< Art-Net packets of other kinds
@@ -157,6 +159,15 @@ class ShowInputs {
     std::uint16_t pending_address = 0;
     bool pending_force = false;  // its Force_Synchronization bit
     std::uint8_t pending_sequence = 0;
+    bool timed_out = false;  // the sync packets stopped (counted once, until the next one)
+  };
+  // Art-Net 4's ArtSync on the Art-Net universe ("Managing Synchronous and non-Synchronous modes"):
+  // non-synchronous until the holder's first ArtSync, then each ArtDmx waits for the next one.
+  struct ArtSync {
+    bool synchronous = false;
+    double last_s = 0.0;  // the newest ArtSync taken
+    bool pending = false;  // an accepted ArtDmx waits for it
+    std::uint8_t pending_sequence = 0;
   };
   bool allowed(const Patch& p, std::uint32_t ip);
   void new_cue(Cue c, std::uint8_t arg);
@@ -168,12 +179,20 @@ class ShowInputs {
   void synchronise(const e131::Data& d, const SourceId& source, double now_s);
   void on_e131_sync(const e131::Packet& p, double now_s);
   bool sync_active(std::uint16_t address, const SourceId& source, double now_s) const;
+  /// E1.31: counts the end of synchronisation (section 11.1.2) once, when the sync packets stop.
+  void e131_sync_expire(double now_s);
+  /// An accepted ArtDmx: output at once, or held for the next ArtSync in synchronous mode.
+  void artsync_dmx(std::uint8_t sequence, double now_s);
+  void on_artsync(std::uint32_t from_ip, double now_s);
+  /// Art-Net 4: no ArtSync for 4 s, and the port is non-synchronous again; a held ArtDmx goes out.
+  void artsync_expire(double now_s);
   void lost(const Port& port);
 
   Port sacn_, artnet_;
   ShowState state_;
   DirectState direct_;
   Sync sync_;
+  ArtSync artsync_;
   ShowCounters counters_;
   void refused(const char* protocol, const char* rule);
   std::uint64_t refusals_ = 0;
