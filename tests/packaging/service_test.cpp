@@ -25,11 +25,13 @@
 #include "../integration/modbus/modbus_support.hpp"
 #include "../support/paths.hpp"
 #include "../support/process.hpp"
+#include "../support/udp.hpp"
 #include "papilio/app/config/settings.hpp"
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/app/run/service.hpp"
 #include "papilio/app/run/status.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/show/sacn_sender.hpp"
 
 namespace papilio::app {
 namespace {
@@ -220,6 +222,94 @@ TEST(StatusCommand, ShowsTheShowInputsCountersOnlyWhenTheyAreOn) {
                      "of order, 88 refused, 1 losses, 12 cues"),
             std::string::npos)
       << out;
+  EXPECT_NE(out.find("  show sync   0 sync packets, 0 ignored, 0 acted on, synchronisation lost 0 times"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(out.find("  sacn out "), std::string::npos) << "no [sacn_out], no line";
+  // The sync counters, and the conductor's: each value where its name says.
+  s.show_sync = 501;
+  s.show_sync_ignored = 4;
+  s.show_synced = 480;
+  s.show_sync_timeouts = 2;
+  s.sacn_out = true;
+  s.sacn_out_frames = 900;
+  s.sacn_out_packets = 1801;
+  s.sacn_out_sync = 899;
+  s.sacn_out_discovery = 3;
+  s.sacn_out_errors = 5;
+  s.sacn_out_replaced = 6;
+  { std::ofstream(file) << format_status(s, info, 1000, 10.0); }
+  ::testing::internal::CaptureStdout();
+  EXPECT_EQ(print_status(file, 1000), 0);
+  const std::string both = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(both.find("  show sync   501 sync packets, 4 ignored, 480 acted on, synchronisation lost 2 times"),
+            std::string::npos)
+      << both;
+  EXPECT_NE(both.find("  sacn out    900 frames, 1801 packets (899 sync, 3 discovery), 5 send errors, 6 replaced "
+                      "before sending"),
+            std::string::npos)
+      << both;
+  const toml::table t = toml::parse_file(file.string());
+  EXPECT_EQ(t["show"]["sync_timeouts"].value_or<std::int64_t>(-1), 2);
+  EXPECT_EQ(t["sacn_out"]["send_errors"].value_or<std::int64_t>(-1), 5);
+}
+
+TEST(ServiceMonitor, TheStatusFileHasTheShowsSyncCountersAndTheConductorsFromTheirSources) {
+  // What the loop's thread reads into the snapshot: the ShowSnapshot the ShowDriver took, and the
+  // running sender's own counters, each into its key.
+  Rig rig;
+  TempDir dir;
+  const auto file = dir / "status.toml";
+  RecordingNotifier n(0);
+  ServiceMonitor monitor(*rig.loop, rig.s, n, file);
+  rig.driver.next = &monitor;
+  show::ShowSnapshot shown;
+  shown.counters.received = 70;
+  shown.counters.sync = 61;
+  shown.counters.sync_ignored = 3;
+  shown.counters.synced = 52;
+  shown.counters.sync_timeouts = 1;
+  monitor.set_show(&shown);
+  show::SacnOutSettings out;
+  out.enabled = true;
+  out.interface = "127.0.0.1";
+  out.interface_ip = 0x7f000001;
+  out.destination = 0x7f000001;
+  out.port = papilio::testing::free_udp_port();  // nobody listens: an unconnected socket's sends still go
+  out.universe = 1;
+  out.sync_universe = 1;
+  show::SacnSender tx(out, show::e131::Cid{});
+  tx.start();
+  show::ConductorFrame f;
+  f.butterflies = 1;
+  f.joints = 2;
+  for (int i = 0; i < 3; ++i) {
+    f.sequence = static_cast<std::uint8_t>(i);
+    tx.publish(f);
+    for (int w = 0; w < 500 && tx.counters().frames + tx.counters().replaced < static_cast<std::uint64_t>(i + 1); ++w)
+      std::this_thread::sleep_for(10ms);
+  }
+  const show::SenderCounters sent = tx.counters();
+  ASSERT_GE(sent.frames, 1u);
+  monitor.set_sender(&tx);
+  rig.ticks(100);  // the snapshot at tick 100
+  monitor.on_poll();
+  tx.stop();
+  const toml::table t = toml::parse_file(file.string());
+  EXPECT_EQ(t["show"]["received"].value_or<std::int64_t>(-1), 70);
+  EXPECT_EQ(t["show"]["sync"].value_or<std::int64_t>(-1), 61);
+  EXPECT_EQ(t["show"]["sync_ignored"].value_or<std::int64_t>(-1), 3);
+  EXPECT_EQ(t["show"]["synced"].value_or<std::int64_t>(-1), 52);
+  EXPECT_EQ(t["show"]["sync_timeouts"].value_or<std::int64_t>(-1), 1);
+  const auto k = [&](const char* key) { return t["sacn_out"][key].value_or<std::int64_t>(-1); };
+  EXPECT_EQ(k("frames"), static_cast<std::int64_t>(sent.frames));
+  // Each frame: a data packet and a sync packet; and the discovery packet with the first.
+  EXPECT_EQ(k("packets"), static_cast<std::int64_t>(2 * sent.frames + 1));
+  EXPECT_EQ(k("sync_packets"), static_cast<std::int64_t>(sent.frames));
+  EXPECT_EQ(k("discovery_packets"), 1);
+  EXPECT_EQ(k("send_errors"), 0);
+  EXPECT_EQ(k("replaced"), static_cast<std::int64_t>(sent.replaced));
+  monitor.finish();
 }
 
 TEST(StatusCommand, PrintsAFreshFileAndRefusesMissingDeadOrStaleOnes) {

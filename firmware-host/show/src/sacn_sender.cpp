@@ -79,7 +79,7 @@ void SacnSender::stop() {
 }
 
 SenderCounters SacnSender::counters() const {
-  return {frames_.load(), packets_.load(), replaced_.load(), errors_.load()};
+  return {frames_.load(), packets_.load(), replaced_.load(), errors_.load(), sync_.load(), discovery_.load()};
 }
 
 bool SacnSender::send(std::span<const std::uint8_t> packet, std::uint16_t universe) {
@@ -126,7 +126,9 @@ void SacnSender::send_frame(const ConductorFrame& f, bool terminated) {
   if (terminated || s_.sync_universe == 0) return;
   // Section 11: after every universe of the tick, the sync packet that releases them together, on
   // the sync address's own group (section 6.3.3.1).
-  send(std::span(packet_.data(), e131::encode_sync(packet_, cid_, f.sequence, s_.sync_universe)), s_.sync_universe);
+  if (send(std::span(packet_.data(), e131::encode_sync(packet_, cid_, f.sequence, s_.sync_universe)),
+           s_.sync_universe))
+    sync_.fetch_add(1, std::memory_order_relaxed);
 }
 
 void SacnSender::send_discovery(const ConductorFrame& f) {
@@ -138,9 +140,10 @@ void SacnSender::send_discovery(const ConductorFrame& f) {
   if (s_.sync_universe != 0) list[n++] = s_.sync_universe;
   std::sort(list.begin(), list.begin() + static_cast<long>(n));
   n = static_cast<std::size_t>(std::unique(list.begin(), list.begin() + static_cast<long>(n)) - list.begin());
-  send(std::span(packet_.data(),
-                 e131::encode_discovery(packet_, cid_, s_.source_name, 0, 0, std::span(list.data(), n))),
-       e131::kDiscoveryUniverse);
+  if (send(std::span(packet_.data(),
+                     e131::encode_discovery(packet_, cid_, s_.source_name, 0, 0, std::span(list.data(), n))),
+           e131::kDiscoveryUniverse))
+    discovery_.fetch_add(1, std::memory_order_relaxed);
 }
 
 void SacnSender::run() {

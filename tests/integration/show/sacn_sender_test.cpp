@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <thread>
 #include <vector>
 
 #include "../../support/slow_builds.hpp"
@@ -142,7 +143,31 @@ TEST(SacnSender, EachFrameIsADataPacketAButterflyThenASyncPacket) {
   const show::SenderCounters c = tx.counters();
   EXPECT_EQ(c.frames, 2u);
   EXPECT_EQ(c.packets, 7u + 6u);  // the discovery packet once: the next is 10 s later
+  EXPECT_EQ(c.sync, 2u);          // one a frame; none after the terminations
+  EXPECT_EQ(c.discovery, 1u);
   EXPECT_EQ(c.errors, 0u);
+}
+
+TEST(SacnSender, DatagramsTheNetworkRefusesAreCountedAsSendErrorsNotAsSent) {
+  // The limited broadcast address without SO_BROADCAST: the kernel refuses every sendto (EACCES),
+  // as it would a route that is gone.
+  show::SacnOutSettings s = unicast_to(5568);
+  s.destination = INADDR_BROADCAST;
+  show::SacnSender tx(s, e131::Cid{});
+  tx.start();
+  show::ConductorFrame f;
+  f.butterflies = 1;
+  f.joints = 2;
+  tx.publish(f);
+  for (int i = 0; i < 500 && tx.counters().frames == 0; ++i) std::this_thread::sleep_for(10ms);
+  tx.stop();
+  const show::SenderCounters c = tx.counters();
+  EXPECT_EQ(c.frames, 1u);
+  EXPECT_EQ(c.packets, 0u);
+  EXPECT_EQ(c.sync, 0u);
+  EXPECT_EQ(c.discovery, 0u);
+  // The frame's data and sync packets, the discovery packet, and three Stream_Terminated.
+  EXPECT_EQ(c.errors, 6u);
 }
 
 TEST(SacnSender, AnInterfaceThatIsNotThisMachinesIsRefusedWithAFix) {

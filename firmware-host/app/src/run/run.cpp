@@ -561,6 +561,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   SystemdNotifier notifier;
   ServiceMonitor service(loop, settings, notifier, service_status_path());
   telemetry.set_hook(&service);
+  if (sacn_sender) service.set_sender(sacn_sender.get());  // the conductor's counters in the status file
   // A reader that went away (`papilio run | head`): the run parks and ends, with its trace whole.
   telemetry.set_on_output_lost([&loop] { loop.request_stop(); });
   RunDriver driver(loop, world, settings, opt.events,

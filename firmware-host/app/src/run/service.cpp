@@ -132,6 +132,20 @@ StatusSnapshot ServiceMonitor::snapshot(const control::TickSample& s) const {
     out.show_refused = v(show::Verdict::lower_priority) + v(show::Verdict::refused_source);
     out.show_losses = k.losses;
     out.show_cues = k.cues;
+    out.show_sync = k.sync;
+    out.show_sync_ignored = k.sync_ignored;
+    out.show_synced = k.synced;
+    out.show_sync_timeouts = k.sync_timeouts;
+  }
+  if (sender_) {
+    const show::SenderCounters c = sender_->counters();
+    out.sacn_out = true;
+    out.sacn_out_frames = c.frames;
+    out.sacn_out_packets = c.packets;
+    out.sacn_out_sync = c.sync;
+    out.sacn_out_discovery = c.discovery;
+    out.sacn_out_errors = c.errors;
+    out.sacn_out_replaced = c.replaced;
   }
   return out;
 }

@@ -76,8 +76,9 @@ std::string format_status(const StatusSnapshot& s, const StatusInfo& info, std::
     });
   }
   t.insert("bus", std::move(buses));
+  // TOML's integers are signed 64-bit: a counter past that (never, in practice) is shown at the top.
+  const auto n = [](std::uint64_t v) { return static_cast<std::int64_t>(std::min<std::uint64_t>(v, INT64_MAX)); };
   if (s.show) {
-    const auto n = [](std::uint64_t v) { return static_cast<std::int64_t>(std::min<std::uint64_t>(v, INT64_MAX)); };
     t.insert("show", toml::table{
                          {"held", s.show_held},
                          {"received", n(s.show_received)},
@@ -88,7 +89,21 @@ std::string format_status(const StatusSnapshot& s, const StatusInfo& info, std::
                          {"refused", n(s.show_refused)},
                          {"losses", n(s.show_losses)},
                          {"cues", n(s.show_cues)},
+                         {"sync", n(s.show_sync)},
+                         {"sync_ignored", n(s.show_sync_ignored)},
+                         {"synced", n(s.show_synced)},
+                         {"sync_timeouts", n(s.show_sync_timeouts)},
                      });
+  }
+  if (s.sacn_out) {
+    t.insert("sacn_out", toml::table{
+                             {"frames", n(s.sacn_out_frames)},
+                             {"packets", n(s.sacn_out_packets)},
+                             {"sync_packets", n(s.sacn_out_sync)},
+                             {"discovery_packets", n(s.sacn_out_discovery)},
+                             {"send_errors", n(s.sacn_out_errors)},
+                             {"replaced", n(s.sacn_out_replaced)},
+                         });
   }
   std::ostringstream out;
   out << "# papilio status: rewritten once a second by the running service, read by `papilio status`\n" << t << "\n";
@@ -195,6 +210,15 @@ int print_status_text(std::string_view text, const std::filesystem::path& path, 
                  "%lld refused, %lld losses, %lld cues\n",
                  (*sh)["held"].value_or(false) ? "a source drives it" : "no source", n("received"), n("accepted"),
                  n("malformed"), n("not_allowed"), n("out_of_order"), n("refused"), n("losses"), n("cues"));
+    std::fprintf(out, "  show sync   %lld sync packets, %lld ignored, %lld acted on, synchronisation lost %lld times\n",
+                 n("sync"), n("sync_ignored"), n("synced"), n("sync_timeouts"));
+  }
+  if (const toml::table* so = t["sacn_out"].as_table()) {
+    const auto n = [&](const char* key) { return static_cast<long long>(whole((*so)[key])); };
+    std::fprintf(out,
+                 "  sacn out    %lld frames, %lld packets (%lld sync, %lld discovery), %lld send errors, %lld "
+                 "replaced before sending\n",
+                 n("frames"), n("packets"), n("sync_packets"), n("discovery_packets"), n("send_errors"), n("replaced"));
   }
   // An update time so far off that the age does not fit is as stale as it gets (found by fuzz/).
   std::int64_t age = 0;

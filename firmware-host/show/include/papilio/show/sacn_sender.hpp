@@ -36,10 +36,12 @@ struct ConductorFrame {
 
 /// What the sender did, for the run's summary.
 struct SenderCounters {
-  std::uint64_t frames = 0;    ///< frames sent (each: a data packet a universe, and a sync packet)
-  std::uint64_t packets = 0;   ///< datagrams sent
-  std::uint64_t replaced = 0;  ///< frames the tick handed over that a newer one replaced before sending
-  std::uint64_t errors = 0;    ///< datagrams the network refused
+  std::uint64_t frames = 0;     ///< frames sent (each: a data packet a universe, and a sync packet)
+  std::uint64_t packets = 0;    ///< datagrams sent, of every kind
+  std::uint64_t replaced = 0;   ///< frames the tick handed over that a newer one replaced before sending
+  std::uint64_t errors = 0;     ///< datagrams the network refused
+  std::uint64_t sync = 0;       ///< of the packets sent, universe synchronisation packets (section 11)
+  std::uint64_t discovery = 0;  ///< of the packets sent, universe discovery packets (section 12)
 };
 
 /// The universe of butterfly `b`: the flock's butterflies on consecutive universes from the first.
@@ -65,7 +67,8 @@ class SacnSender {
     if (mailbox_.publish(f)) replaced_.fetch_add(1, std::memory_order_relaxed);
     signal_.wake();
   }
-  /// What was sent (read after stop(), or approximately while running).
+  /// What was sent (read after stop(), or while running from any thread: each counter is an
+  /// atomic of its own, so a reading may be a packet apart from another). Wait-free.
   SenderCounters counters() const;
   /// One line for the run's banner: where it sends.
   const std::string& banner() const { return banner_; }
@@ -89,7 +92,7 @@ class SacnSender {
   std::int64_t discovered_ns_ = 0;  // the thread's: when the last discovery packet went (0: none yet)
   std::array<std::uint8_t, e131::kDataPacketMax> packet_{};
   std::array<std::uint8_t, 512> slots_{};
-  std::atomic<std::uint64_t> frames_{0}, packets_{0}, replaced_{0}, errors_{0};
+  std::atomic<std::uint64_t> frames_{0}, packets_{0}, replaced_{0}, errors_{0}, sync_{0}, discovery_{0};
   enum class Trouble : std::uint8_t { send, count };
   hal::LimitedWarnings<Trouble> warnings_;
   std::string banner_;

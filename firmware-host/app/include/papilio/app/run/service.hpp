@@ -18,6 +18,7 @@
 #include "papilio/app/run/telemetry.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/hal/latest_mailbox.hpp"
+#include "papilio/show/sacn_sender.hpp"
 #include "papilio/show/show_receiver.hpp"
 
 namespace papilio::app {
@@ -99,6 +100,9 @@ class ServiceMonitor final : public control::TickObserver, public TelemetryHook 
   /// The show inputs' newest snapshot as the loop took it (ShowDriver::last()), for the status
   /// file; read on the loop's thread, where it is written. Before the loop runs.
   void set_show(const show::ShowSnapshot* show) { show_ = show; }
+  /// The sACN sender ([sacn_out]), whose counters the status file shows; read (wait-free) on the
+  /// loop's thread. Before the loop runs.
+  void set_sender(const show::SacnSender* sender) { sender_ = sender; }
   /// Telemetry thread: rewrites the status file and the STATUS= line when due.
   void on_poll() override;
   /// One look of the watchdog at the loop's pulse: pets when due and healthy; true when it petted.
@@ -116,6 +120,7 @@ class ServiceMonitor final : public control::TickObserver, public TelemetryHook 
 
   const control::ControlLoop& loop_;
   const show::ShowSnapshot* show_ = nullptr;
+  const show::SacnSender* sender_ = nullptr;
   ServiceNotifier& notifier_;
   Watchdog watchdog_;
   std::int64_t watchdog_poll_ns_;

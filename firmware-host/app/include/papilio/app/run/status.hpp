@@ -37,6 +37,13 @@ struct StatusSnapshot {
   bool show_held = false;  ///< a source drives the butterfly
   std::uint64_t show_received = 0, show_accepted = 0, show_malformed = 0, show_not_allowed = 0, show_out_of_order = 0,
                 show_refused = 0, show_losses = 0, show_cues = 0;
+  /// Their sync packets (E1.31 universe sync, ArtSync): received, ignored (another source, or
+  /// address 0), acted on (each released held data), and synchronisation lost for want of them.
+  std::uint64_t show_sync = 0, show_sync_ignored = 0, show_synced = 0, show_sync_timeouts = 0;
+  /// The sACN sender's counters (show::SenderCounters), when [sacn_out] is on: papilio as the conductor.
+  bool sacn_out = false;
+  std::uint64_t sacn_out_frames = 0, sacn_out_packets = 0, sacn_out_sync = 0, sacn_out_discovery = 0,
+                sacn_out_errors = 0, sacn_out_replaced = 0;
 };
 
 /// What does not change during a run, gathered before it.
