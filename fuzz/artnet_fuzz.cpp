@@ -18,8 +18,26 @@ constexpr std::array<std::uint8_t, 14> kArtSync = {'A', 'r', 't', '-', 'N', 'e',
 
 // ArtDmx of two slots to `port_address`, unsequenced (Sequence 0).
 std::array<std::uint8_t, 20> art_dmx(std::uint16_t port_address) {
-  return {'A', 'r', 't', '-', 'N', 'e', 't', 0, 0x00, 0x50, 0, 14, 0, 0, static_cast<std::uint8_t>(port_address),
-          static_cast<std::uint8_t>(port_address >> 8), 0, 2, 15, 200};
+  return {'A',
+          'r',
+          't',
+          '-',
+          'N',
+          'e',
+          't',
+          0,
+          0x00,
+          0x50,
+          0,
+          14,
+          0,
+          0,
+          static_cast<std::uint8_t>(port_address),
+          static_cast<std::uint8_t>(port_address >> 8),
+          0,
+          2,
+          15,
+          200};
 }
 
 }  // namespace

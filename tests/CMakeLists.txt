@@ -80,6 +80,7 @@ add_executable(show_tests
   unit/show/direct_test.cpp
   unit/show/e131_test.cpp
   unit/show/osc_test.cpp
+  unit/show/phase_lock_test.cpp
   unit/show/show_settings_test.cpp
   unit/show/show_inputs_test.cpp
   unit/show/universe_input_test.cpp)

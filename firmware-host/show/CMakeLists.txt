@@ -8,6 +8,7 @@ add_library(papilio_show STATIC
   src/direct_personality.cpp  # the "direct" personality: 16 bits a joint
   src/e131.cpp                # E1.31 data, sync and discovery packets (ANSI E1.31-2018)
   src/osc_liblo.cpp           # OSC messages through liblo's deserialiser
+  src/phase_lock.cpp          # a direct node's ticks locked to its conductor's frames
   src/show_inputs.cpp         # a datagram through decoder, allow-list, holder and personality
   src/show_receiver.cpp       # the sockets and their thread
   src/sacn_sender.cpp         # sACN out: papilio as the conductor

@@ -126,8 +126,7 @@ void SacnSender::send_frame(const ConductorFrame& f, bool terminated) {
   if (terminated || s_.sync_universe == 0) return;
   // Section 11: after every universe of the tick, the sync packet that releases them together, on
   // the sync address's own group (section 6.3.3.1).
-  if (send(std::span(packet_.data(), e131::encode_sync(packet_, cid_, f.sequence, s_.sync_universe)),
-           s_.sync_universe))
+  if (send(std::span(packet_.data(), e131::encode_sync(packet_, cid_, f.sequence, s_.sync_universe)), s_.sync_universe))
     sync_.fetch_add(1, std::memory_order_relaxed);
 }
 

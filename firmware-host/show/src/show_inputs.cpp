@@ -276,7 +276,7 @@ void ShowInputs::on_artsync(std::uint32_t from_ip, double now_s) {
     ++counters_.sync_ignored;
     return;
   }
-  artsync_expire(now_s);  // a time-out before this ArtSync is counted, even if no tick looked
+  artsync_expire(now_s);        // a time-out before this ArtSync is counted, even if no tick looked
   artsync_.synchronous = true;  // "When a node receives an ArtSync packet it should transfer to synchronous operation"
   artsync_.last_s = now_s;
   if (!artsync_.pending) return;

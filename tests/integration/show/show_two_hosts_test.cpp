@@ -5,7 +5,8 @@
 // CLOCK_MONOTONIC (the namespaces share the machine's clock) and the node's the sequence number and
 // arrival of each frame it took, so the test matches every frame the node applied to the
 // conductor's tick that sent it: their order, their values, the ticks between them, and the skew
-// from the conductor's servo write to the node's (printed as p50, p99 and max). Real time, a few
+// from the conductor's servo write to the node's (printed as p50, p99 and max, over all the frames
+// and over those after the node's phase lock took hold, show::PhaseLock). Real time, a few
 // seconds: native Release only (label native-timing), since under the sanitizers or qemu the two
 // loops' timing means nothing.
 #include <fmt/format.h>
@@ -197,15 +198,24 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
     same_in_a_row = same && run >= 1 ? same_in_a_row + 1 : (same ? 1 : 0);
   }
   const double ticks = static_cast<double>(last - first + 1);
+  // The node's phase lock (show::PhaseLock) takes hold within about half a second of frames (at
+  // most 2% of a period a tick, from up to half a period off); from the first second on, each
+  // frame waits its margin, a tenth of a period, from its arrival to the node's write.
+  ASSERT_GT(skew_ns.size(), 200u);
+  const std::vector<double> locked_skew(skew_ns.begin() + 100, skew_ns.end()),
+      locked_wait(wait_ns.begin() + 100, wait_ns.end());
   std::printf("two hosts: %ld frames applied of %.0f conductor ticks (%ld superseded, %ld replaced before sending)\n"
               "  conductor write to node write: p50 %.0f us (%.2f ticks), p99 %.0f us (%.2f ticks), max %.0f us\n"
               "  frame arrival to node write:   p50 %.0f us (%.2f ticks), p99 %.0f us (%.2f ticks)\n"
-              "  conductor write to arrival (sender thread and network): p50 %.0f us, p99 %.0f us\n",
+              "  conductor write to arrival (sender thread and network): p50 %.0f us, p99 %.0f us\n"
+              "  after the phase lock's first second: skew p50 %.0f us, p99 %.0f us, max %.0f us; wait p50 %.0f us\n",
               matched, ticks, counter(nout, "superseded"), counter(cout, "replaced before sending"),
               percentile(skew_ns, 0.5) / 1e3, percentile(skew_ns, 0.5) / period_ns, percentile(skew_ns, 0.99) / 1e3,
               percentile(skew_ns, 0.99) / period_ns, percentile(skew_ns, 1.0) / 1e3, percentile(wait_ns, 0.5) / 1e3,
               percentile(wait_ns, 0.5) / period_ns, percentile(wait_ns, 0.99) / 1e3,
-              percentile(wait_ns, 0.99) / period_ns, percentile(net_ns, 0.5) / 1e3, percentile(net_ns, 0.99) / 1e3);
+              percentile(wait_ns, 0.99) / period_ns, percentile(net_ns, 0.5) / 1e3, percentile(net_ns, 0.99) / 1e3,
+              percentile(locked_skew, 0.5) / 1e3, percentile(locked_skew, 0.99) / 1e3,
+              percentile(locked_skew, 1.0) / 1e3, percentile(locked_wait, 0.5) / 1e3);
   // About 2.5 s of the conductor's flight, the node running all through it.
   EXPECT_GT(matched, 150);
   EXPECT_EQ(out_of_order, 0) << "the frames are applied in the order the conductor sent them";
@@ -235,6 +245,9 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
         << j.name << ": at rest once the conductor was lost";
   // Within one tick plus the network, for all but the frames the machine's other load delayed.
   EXPECT_LE(percentile(wait_ns, 0.95), 1.5 * period_ns);
+  // Phase-locked: the node's write a tenth of a period after the frame's arrival (unlocked, the
+  // wait is whatever phase the two starts gave, anywhere in the period).
+  EXPECT_NEAR(percentile(locked_wait, 0.5), 0.1 * period_ns, 0.02 * period_ns);
 }
 
 }  // namespace

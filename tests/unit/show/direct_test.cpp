@@ -411,7 +411,7 @@ TEST(ShowInputsArtSync, ALostSourceDropsItsBufferedFrameAndTheNextStartsNonSynch
   in.on_artnet(art_frame(1, 100), kConductor, kArtPort, 0.0);
   in.on_artnet(artnet_sync(), kConductor, kArtPort, 0.01);
   in.on_artnet(art_frame(2, 200), kConductor, kArtPort, 0.02);  // buffered
-  in.expire(2.6);                                                // silent for the loss timeout
+  in.expire(2.6);                                               // silent for the loss timeout
   EXPECT_EQ(in.counters().losses, 1u);
   EXPECT_EQ(in.counters().sync_replaced, 1u);
   EXPECT_EQ(in.direct().replaced, 1u);

@@ -490,6 +490,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   }
   control::Sculpture sculpture = world.sculpture(model);
   if (direct_joints) sculpture.joint_source = &*direct_joints;
+  // A node's ticks phase-locked to its conductor's frames (show::PhaseLock).
+  if (direct_joints) sculpture.clock = &direct_joints->phase_locked(*sculpture.clock, settings.period_s());
   control::ControlLoop loop(std::move(sculpture), settings.safety, settings.limiter);
 
   std::string trace_path = opt.trace_path.empty() ? settings.trace.path : opt.trace_path;

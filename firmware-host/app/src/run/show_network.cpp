@@ -57,7 +57,20 @@ void DirectJoints::finish() {
 }
 
 void DirectJoints::on_tick(const control::TickSample& sample) {
-  if (sample.sourced.sequence >= 0) to_write_.record(sample.write_ns - sample.sourced.arrival_ns);
+  const bool applied = sample.sourced.sequence >= 0;
+  if (applied) to_write_.record(sample.write_ns - sample.sourced.arrival_ns);
+  if (!lock_) return;
+  // The loop calls its observers after the tick and before it moves its deadline on: the shift
+  // moves the next one.
+  if (applied) clock_->shift(lock_->on_frame(sample.sourced.arrival_ns, sample.write_ns));
+  else lock_->on_no_frame();
+}
+
+hal::Clock& DirectJoints::phase_locked(hal::Clock& base, double period_s) {
+  if (base.is_virtual()) return base;
+  clock_.emplace(base);
+  lock_.emplace(std::llround(period_s * 1e9));
+  return *clock_;
 }
 
 Conductor::Conductor(show::SacnSender& sender, const std::vector<control::JointSpec>& joints) : sender_(sender) {

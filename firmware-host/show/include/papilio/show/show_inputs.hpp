@@ -102,7 +102,7 @@ struct ShowCounters {
   std::uint64_t held_for_sync = 0;                         ///< data held until its sync packet (E1.31 6.2.4.1, ArtSync)
   std::uint64_t synced = 0;                                ///< held data a sync packet released: syncs acted on
   std::uint64_t sync_replaced = 0;                         ///< held data that never acted: replaced (11.2.1), or lost
-  std::uint64_t sync_timeouts = 0;                         ///< synchronisation lost: no sync for 2.5 s (E1.31) or 4 s (ArtSync)
+  std::uint64_t sync_timeouts = 0;                         ///< sync lost: none for 2.5 s (E1.31) or 4 s (ArtSync)
   std::uint64_t discovery = 0;                             ///< E1.31 universe discovery
   std::uint64_t poll = 0;                                  ///< ArtPoll (papilio does not answer: it sends nothing)
   std::uint64_t other_opcode = 0;                          ///< Art-Net packets of other kinds
@@ -165,7 +165,7 @@ class ShowInputs {
   // non-synchronous until the holder's first ArtSync, then each ArtDmx waits for the next one.
   struct ArtSync {
     bool synchronous = false;
-    double last_s = 0.0;  // the newest ArtSync taken
+    double last_s = 0.0;   // the newest ArtSync taken
     bool pending = false;  // an accepted ArtDmx waits for it
     std::uint8_t pending_sequence = 0;
   };

@@ -4,11 +4,13 @@
 // a conductor publishes its joints' commands as sACN (Conductor, a tick observer feeding the
 // sender's thread). Both wait-free on the loop's thread: one mailbox take, or one publish, a tick.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "papilio/control/histogram.hpp"
 #include "papilio/control/loop.hpp"
+#include "papilio/show/phase_lock.hpp"
 #include "papilio/show/sacn_sender.hpp"
 #include "papilio/show/show_receiver.hpp"
 
@@ -17,13 +19,21 @@ namespace papilio::app {
 /// A node: its joints follow the direct frames the show receiver takes. While a source holds the
 /// universe they follow its newest frame; once it is lost, on_loss = "hold" keeps them at its last
 /// frame and "rest" sends them home (the loop's rest ramp); before any frame, they rest at home.
+/// In real time the node's ticks also lock their phase to the frames' arrival (show::PhaseLock).
 class DirectJoints final : public control::JointSource, public control::TickObserver {
  public:
   DirectJoints(show::ShowReceiver& receiver, const std::vector<control::JointSpec>& joints);
 
   bool poll(std::span<double> deg, control::SourcedFrame& frame) override;
-  /// After each tick: the frame's time from its arrival to the buses' write.
+  /// After each tick: the frame's time from its arrival to the buses' write, and the phase lock's
+  /// nudge to the next deadline.
   void on_tick(const control::TickSample& sample) override;
+  /// The clock the node's loop ticks on: `base`, its deadlines moved by the phase lock, which
+  /// lives as long as this. A virtual clock (lockstep) is returned as it is: its ticks have no phase
+  /// against frames that come in real time.
+  hal::Clock& phase_locked(hal::Clock& base, double period_s);
+  /// The phase lock, while the loop ticks on phase_locked()'s clock.
+  const show::PhaseLock* phase_lock() const { return lock_ ? &*lock_ : nullptr; }
   /// After the loop and the receiver stopped: the frames that came after the joints' last poll
   /// (the stop, the park) count as not followed.
   void finish();
@@ -44,6 +54,8 @@ class DirectJoints final : public control::JointSource, public control::TickObse
   std::uint32_t serial_ = 0, replaced_ = 0;
   std::uint64_t frames_ = 0, superseded_ = 0;
   control::LatencyHistogram to_write_;
+  std::optional<show::PhaseLockedClock> clock_;
+  std::optional<show::PhaseLock> lock_;
 };
 
 /// A conductor: after each tick, the joints' commands (after the limiter and the guard) go to the
