@@ -204,12 +204,13 @@ TEST(ShowTwoHosts, ANodeFollowsTheConductorWithinATickPlusTheNetwork) {
   ASSERT_GT(skew_ns.size(), 200u);
   const std::vector<double> locked_skew(skew_ns.begin() + 100, skew_ns.end()),
       locked_wait(wait_ns.begin() + 100, wait_ns.end());
-  std::printf("two hosts: %ld frames applied of %.0f conductor ticks (%ld superseded, %ld replaced before sending)\n"
+  std::printf("two hosts: %ld frames applied of %.0f conductor ticks (%ld superseded, %ld replaced before sending, "
+              "%ld late)\n"
               "  conductor write to node write: p50 %.0f us (%.2f ticks), p99 %.0f us (%.2f ticks), max %.0f us\n"
               "  frame arrival to node write:   p50 %.0f us (%.2f ticks), p99 %.0f us (%.2f ticks)\n"
               "  conductor write to arrival (sender thread and network): p50 %.0f us, p99 %.0f us\n"
               "  after the phase lock's first second: skew p50 %.0f us, p99 %.0f us, max %.0f us; wait p50 %.0f us\n",
-              matched, ticks, counter(nout, "superseded"), counter(cout, "replaced before sending"),
+              matched, ticks, counter(nout, "superseded"), counter(cout, "replaced before sending"), late,
               percentile(skew_ns, 0.5) / 1e3, percentile(skew_ns, 0.5) / period_ns, percentile(skew_ns, 0.99) / 1e3,
               percentile(skew_ns, 0.99) / period_ns, percentile(skew_ns, 1.0) / 1e3, percentile(wait_ns, 0.5) / 1e3,
               percentile(wait_ns, 0.5) / period_ns, percentile(wait_ns, 0.99) / 1e3,

@@ -32,7 +32,7 @@ struct Simulated {
 // `ticks` node ticks. The conductor's frame k is written at conductor_phase + k × its period and
 // arrives `net` (plus a jitter of up to `jitter`) later; its period is the node's times (1 + ppm).
 Simulated simulate(std::int64_t conductor_phase, int ticks, double ppm = 0.0, std::int64_t jitter = 0,
-             std::int64_t conductor_period = kPeriod, int stream_ends_at = 1 << 30) {
+                   std::int64_t conductor_period = kPeriod, int stream_ends_at = 1 << 30) {
   PhaseLock lock(kPeriod);
   std::mt19937 rng(7);
   std::uniform_int_distribution<std::int64_t> jit(0, std::max<std::int64_t>(jitter, 0));
