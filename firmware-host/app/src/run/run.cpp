@@ -514,6 +514,8 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     sculpture.pool = pool.get();
   }
   if (direct_joints) sculpture.joint_source = &*direct_joints;
+  // A node's ticks phase-locked to its conductor's frames (show::PhaseLock).
+  if (direct_joints) sculpture.clock = &direct_joints->phase_locked(*sculpture.clock, settings.period_s());
   control::ControlLoop loop(std::move(sculpture), settings.safety, settings.limiter);
 
   std::string trace_path = opt.trace_path.empty() ? settings.trace.path : opt.trace_path;
@@ -588,6 +590,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
   SystemdNotifier notifier;
   ServiceMonitor service(loop, settings, notifier, service_status_path());
   telemetry.set_hook(&service);
+  if (sacn_sender) service.set_sender(sacn_sender.get());  // the conductor's counters in the status file
   // A reader that went away (`papilio run | head`): the run parks and ends, with its trace whole.
   telemetry.set_on_output_lost([&loop] { loop.request_stop(); });
   RunDriver driver(loop, world, settings, opt.events,
