@@ -8,6 +8,11 @@ namespace papilio::hal::maestro {
 
 double BusConfig::frame_rate_bound_hz() const { return frame_budget(*this).max_update_hz; }
 
+int BusConfig::frame_bytes() const {
+  const FrameBudget f = frame_budget(*this);
+  return f.bytes_out + f.bytes_in;
+}
+
 FrameBudget frame_budget(const BusConfig& c) {
   FrameBudget b;
   const bool multiple = c.model && info(*c.model).has_set_multiple;

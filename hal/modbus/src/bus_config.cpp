@@ -35,6 +35,11 @@ int BusConfig::total_channels() const {
 
 double BusConfig::frame_rate_bound_hz() const { return wire_budget(*this).max_update_hz; }
 
+int BusConfig::frame_bytes() const {
+  const WireBudget w = wire_budget(*this);
+  return w.request_bytes + w.response_bytes;
+}
+
 std::vector<std::string> BusConfig::describe() const {
   const WireBudget budget = wire_budget(*this);
   std::vector<std::string> lines{modbus::describe(*this) +

@@ -13,6 +13,8 @@ std::unique_ptr<I2cTransport> make_transport(const BusConfig& config) {
 
 double BusConfig::frame_rate_bound_hz() const { return pca9685::max_update_hz(*this); }
 
+int BusConfig::frame_bytes() const { return static_cast<int>(sizeof(FrameBytes)); }
+
 double max_update_hz(const BusConfig& config) {
   const std::size_t bytes = sizeof(FrameBytes);
   const double frame_s = config.link == Link::i2c_dev ? i2c_dev_write_seconds(config.i2c_dev, bytes)

@@ -38,9 +38,7 @@ struct FlockRig {
   class Driver final : public TickObserver {
    public:
     explicit Driver(FlockRig& rig) : rig_(rig) {}
-    void on_tick(const TickSample&) override {
-      rig_.world->advance_to(rig_.loop->loop_elapsed_ns() + rig_.period_ns);
-    }
+    void on_tick(const TickSample&) override { rig_.world->advance_to(rig_.loop->loop_elapsed_ns() + rig_.period_ns); }
 
    private:
     FlockRig& rig_;

@@ -2,11 +2,19 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <memory>
+#include <optional>
+#include <thread>
+#include <vector>
 
 #include "papilio/control/limiter.hpp"
 #include "papilio/control/performer.hpp"
+#include "papilio/flight/flock.hpp"
+#include "papilio/flight/worker_pool.hpp"
 
 namespace papilio::app {
 
@@ -37,6 +45,109 @@ void print_performance_curve(const Settings& s, const control::MotionLimiter& li
   if (s.limiter.trade >= 0.5)
     std::printf("           note: limit_trade %g >= 0.5: beyond the envelope faster flight flaps slower\n",
                 s.limiter.trade);
+}
+
+// The butterflies of a flock, the rules between them and the threads they step on.
+void print_flock(const Settings& s) {
+  const flight::FlockingParams& r = s.flocking;
+  std::printf("flock      %zu butterflies on %d thread%s: never closer than %g m, separation within %g m, alignment "
+              "and cohesion within %g m\n",
+              s.butterflies.size(), s.flock_threads, s.flock_threads == 1 ? "" : "s", r.min_separation_m,
+              r.separation_range_m, r.neighbour_range_m);
+  std::printf("  %-12s %-11s %9s %6s  %-24s %s\n", "name", "species", "triangles", "joints", "start (m)", "target");
+  for (std::size_t b = 0; b < s.butterflies.size(); ++b) {
+    const ButterflySettings& bs = s.butterflies[b];
+    const flight::FlightParams& f = bs.flight;
+    long joints = 0;
+    for (const control::JointSpec& j : s.joints) joints += j.butterfly == static_cast<int>(b) ? 1 : 0;
+    const std::string target =
+        f.path.mode == flight::TargetMode::path
+            ? fmt::format("path{}",
+                          bs.leader.empty() ? "" : fmt::format(", {:g} m behind {}", bs.place.behind_m, bs.leader))
+            : fmt::format("{} keypoint{}", f.path.keypoints.size(), f.path.keypoints.size() == 1 ? "" : "s");
+    std::printf("  %-12s %-11s %9d %6ld  (%6.2f, %6.2f, %5.2f)    %s\n", bs.name.c_str(),
+                std::string(flight::species_info(f.species).name).c_str(), f.wing_triangles, joints,
+                f.start_position_m.x(), f.start_position_m.y(), f.start_position_m.z(), target.c_str());
+  }
+}
+
+// What one tick's flight costs on this machine: the model's steps for every butterfly (the flock on
+// its threads), timed for up to kBudgetTicks ticks or about half a second. The rest of a tick (the
+// joints, the buses' hand-over) is small beside it (benchmarks/control_bench).
+constexpr int kBudgetTicks = 200;
+constexpr double kBudgetWarnShare = 0.5;  // more than half the period: overruns under any load
+
+bool print_budget(const Settings& s) {
+  const int substeps = static_cast<int>(std::lround(s.period_s() / s.flight.dt_s));
+  std::optional<flight::FlightModel> one;
+  std::unique_ptr<flight::Flock> flock;
+  std::unique_ptr<flight::WorkerPool> pool;
+  if (s.butterflies.empty()) {
+    one.emplace(s.flight);
+  } else {
+    flock = std::make_unique<flight::Flock>(s.flock_params());
+    if (s.flock_threads > 1) pool = std::make_unique<flight::WorkerPool>(s.flock_threads);
+  }
+  auto tick = [&] {
+    for (int k = 0; k < substeps; ++k) {
+      if (one) one->step();
+      else if (pool) flock->step(*pool);
+      else flock->step();
+    }
+  };
+  for (int k = 0; k < 10; ++k) tick();  // past the first steps' cold caches
+  std::vector<double> ms;
+  const auto start = std::chrono::steady_clock::now();
+  for (int k = 0; k < kBudgetTicks; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    tick();
+    const auto t1 = std::chrono::steady_clock::now();
+    ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    if (std::chrono::duration<double>(t1 - start).count() > 0.5) break;
+  }
+  std::sort(ms.begin(), ms.end());
+  const double p50 = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  const double period_ms = s.period_s() * 1e3;
+  const unsigned cores = std::max(1U, std::thread::hardware_concurrency());
+  std::printf("budget     on this machine (%u core%s) the flight of a tick takes %.2f ms (p50; p99 %.2f ms) of its "
+              "%g ms: %.0f%%\n",
+              cores, cores == 1 ? "" : "s", p50, p99, period_ms, 100.0 * p50 / period_ms);
+  if (p50 <= kBudgetWarnShare * period_ms) return true;
+  std::fprintf(stderr,
+               "papilio check: warning: the flight takes %.0f%% of each tick here, more than %.0f%%: under load the "
+               "loop would overrun, and stop. Fix: fewer [flight] wing_triangles%s, or a longer [loop] period_s\n",
+               100.0 * p50 / period_ms, 100.0 * kBudgetWarnShare,
+               s.butterflies.empty() || static_cast<unsigned>(s.flock_threads) >= cores
+                   ? ""
+                   : fmt::format(", more [flock] worker_threads (up to {})", cores).c_str());
+  return false;
+}
+
+// Each bus's load: the frames the loop sends against what the bus sustains, and its bytes a tick.
+void print_bus_loads(const Settings& s) {
+  const double hz = 1.0 / s.period_s();
+  for (std::size_t b = 0; b < s.buses.size(); ++b) {
+    const BusSettings& bus = s.buses[b];
+    std::vector<int> channels, butterflies;
+    for (const control::JointSpec& j : s.joints) {
+      if (j.bus != static_cast<int>(b)) continue;
+      channels.push_back(j.channel);
+      if (std::find(butterflies.begin(), butterflies.end(), j.butterfly) == butterflies.end())
+        butterflies.push_back(j.butterfly);
+    }
+    const double most = bus.config->frame_rate_bound_hz();
+    const int bytes = bus.config->frame_bytes();
+    std::string carries = fmt::format("{} joint{}", channels.size(), channels.size() == 1 ? "" : "s");
+    if (!s.butterflies.empty() && !butterflies.empty())
+      carries += fmt::format(" of {}", butterflies.size() == 1
+                                           ? s.butterflies[static_cast<std::size_t>(butterflies.front())].name
+                                           : fmt::format("{} butterflies", butterflies.size()));
+    std::printf("  %-12s %s; %g frames/s of the %.0f it sustains (%.0f%%); %s%s\n", bus.name.c_str(), carries.c_str(),
+                hz, most, 100.0 * hz / most,
+                bytes > 0 ? fmt::format("{} bytes a tick ({:.1f} kB/s)", bytes, bytes * hz / 1e3).c_str()
+                          : "no wire (simulated)",
+                bus.critical ? "" : "; not critical: it may fail alone");
+  }
 }
 
 }  // namespace
@@ -85,6 +196,10 @@ bool print_check(const Settings& s) {
   std::printf("loop       period %g ms (%g Hz, %d model steps a tick)\n", s.period_s() * 1e3, 1.0 / s.period_s(),
               static_cast<int>(std::lround(s.period_s() / f.dt_s)));
   bool ok = true;
+  if (!s.butterflies.empty()) {
+    print_flock(s);
+    print_budget(s);  // a warning, not a failure: the same config may run on a faster board
+  }
   for (const BusSettings& b : s.buses) {
     // Each backend knows its rate (a Modbus bus's follows from its line rate and frame sizes) and
     // what to say of its link.
@@ -93,6 +208,10 @@ bool print_check(const Settings& s) {
                 max_hz);
     std::printf("           %s\n", std::string(b.backend->summary).c_str());
     for (const std::string& line : b.config->describe()) std::printf("           %s\n", line.c_str());
+  }
+  if (!s.joints.empty()) {
+    std::printf("buses      load a tick, at %g Hz:\n", 1.0 / s.period_s());
+    print_bus_loads(s);
   }
   // The live panel (docs/panel.md): where it listens, or that it is off.
   std::printf("panel      %s\n", panel::describe(s.panel).c_str());

@@ -25,6 +25,9 @@ class BusBackendConfig {
   virtual int channel_count() const = 0;
   /// The highest frame rate the bus sustains: the loop is never configured faster (the rate check).
   virtual double frame_rate_bound_hz() const = 0;
+  /// The bytes one frame takes on the wire, both ways (what `papilio check` shows as a bus's load
+  /// a tick); 0 where there is no wire (the sim).
+  virtual int frame_bytes() const { return 0; }
   /// Lines that `papilio check` prints under the bus's own line (the link, devices, how the rate
   /// follows from them); none by default.
   virtual std::vector<std::string> describe() const { return {}; }

@@ -43,6 +43,8 @@ struct BusConfig final : BusBackendConfig {
   int channel_count() const override { return channels; }
   /// frame_budget()'s rate.
   double frame_rate_bound_hz() const override;
+  /// frame_budget()'s bytes out and in.
+  int frame_bytes() const override;
 };
 
 /// What one frame costs on the link, and the update rate that follows.

@@ -123,6 +123,8 @@ struct BusConfig final : BusBackendConfig {
   int channel_count() const override { return total_channels(); }
   /// wire_budget()'s rate.
   double frame_rate_bound_hz() const override;
+  /// wire_budget()'s request and response bytes.
+  int frame_bytes() const override;
   /// The link and watchdog, each unit with its channels and profile, and how the rate follows.
   std::vector<std::string> describe() const override;
 };

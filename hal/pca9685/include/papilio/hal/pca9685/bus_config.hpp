@@ -35,6 +35,8 @@ struct BusConfig final : BusBackendConfig {
   int channel_count() const override { return channels; }
   /// pca9685::max_update_hz()'s rate.
   double frame_rate_bound_hz() const override;
+  /// The frame write's bytes (its register address and four per channel).
+  int frame_bytes() const override;
 };
 
 /// The transport for `config`'s link (through the port factories, so tests can fake them).
