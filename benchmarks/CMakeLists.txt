@@ -11,7 +11,8 @@ target_compile_definitions(control_bench PRIVATE PAPILIO_SOURCE_DIR="${PROJECT_S
 
 # Modbus TCP loopback: frames per second through ModbusServoBus next to a bare libmodbus loop.
 add_executable(modbus_bench modbus_bench.cpp)
-target_link_libraries(modbus_bench PRIVATE papilio_modbus papilio_modbus_emulator benchmark::benchmark)
+# Then the skew between six buses in one tick, through control::BusSkew (issue 18).
+target_link_libraries(modbus_bench PRIVATE papilio_control papilio_modbus papilio_modbus_emulator benchmark::benchmark)
 
 # The show-control inputs: a datagram's cost to decode and to handle, and a flood over loopback to a
 # real ShowReceiver (packets a second absorbed) against the loop's take() from its mailbox.
@@ -45,9 +46,10 @@ if(PAPILIO_BUILD_TESTS)
            --expect [[^  papilio\+fb +[0-9]+ frames/s +bare libmodbus +[0-9]+ frames/s +ratio [0-9.]+]]
            --expect [[^  interleaved, 2 rounds of 0.05 s each: papilio [0-9]+ frames/s, bare [0-9]+ frames/s, median ratio [0-9.]+$]]
            --expect [[^  interleaved, 2 rounds of 0.05 s each \(with feedback\): papilio [0-9]+ frames/s, bare [0-9]+ frames/s, median ratio [0-9.]+$]]
+           --expect [[^  skew between 6 buses in one tick, 100 Hz for 0.3 s: p99 [0-9]+ µs \(p50 [0-9]+ µs, p99 [0-9]+ µs, max [0-9]+ µs over [0-9]+ ticks; ]]
            --expect [[^  RTU at 115200 baud 8E1, same frame: [0-9]+ bytes a tick, [0-9.]+ ms, [0-9.]+ frames/s \(computed\)$]]
            -- ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:modbus_bench>
-           --benchmark_min_time=0.05 --rounds=2 --round_ms=50)
+           --benchmark_min_time=0.05 --rounds=2 --round_ms=50 --skew_ms=300)
   # cyclictest and papilio at SCHED_FIFO 80, 1 s each (needs root, as make bench does). Alone
   # (RUN_SERIAL): its real-time threads would pre-empt the timing-sensitive tests sharing a core.
   set(n [[[0-9]+(\.[0-9])?]])

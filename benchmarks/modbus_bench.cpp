@@ -9,8 +9,10 @@
 // measured in interleaved rounds and the median reported, which a busy neighbour disturbs less.
 // Each Google Benchmark run lasts 2 s unless --benchmark_min_time says otherwise (a loopback rate
 // needs that long to settle); --rounds=N (default 10, 0 for none) and --round_ms=M (default 300)
-// set the interleaved rounds. The smoke test (benchmarks/CMakeLists.txt) runs it briefly:
-//   build/bin/modbus_bench --benchmark_min_time=0.05 --rounds=2 --round_ms=50
+// set the interleaved rounds. Then the skew between six buses in one tick, p99 (issue 18): six
+// buses at 100 Hz for --skew_ms=M (default 5000, 0 for none). The smoke test
+// (benchmarks/CMakeLists.txt) runs it briefly:
+//   build/bin/modbus_bench --benchmark_min_time=0.05 --rounds=2 --round_ms=50 --skew_ms=300
 #include <benchmark/benchmark.h>
 #include <modbus/modbus.h>
 #include <pthread.h>
@@ -27,6 +29,8 @@
 #include <thread>
 #include <vector>
 
+#include "papilio/control/bus_skew.hpp"
+#include "papilio/hal/clock.hpp"
 #include "papilio/hal/modbus/modbus_servo_bus.hpp"
 #include "papilio/sim/modbus_emulator.hpp"
 
@@ -286,8 +290,79 @@ Interleaved interleave(bool feedback, int rounds, int round_ms) {
   return {median(ratios), median(bare), median(stack), {}};
 }
 
+// The skew between buses in one tick (issue 18): six ModbusServoBus, each with its own bus thread
+// and its own connection to one emulator (a board per unit id, a thread per connection), fed one
+// frame a tick at 100 Hz in real time as the control loop feeds them, through control::BusSkew.
+// Nothing is pinned: the threads go where the scheduler puts them, as in a run.
+struct Skew {
+  std::string summary, error;
+  std::int64_t p50_ns = 0, p99_ns = 0, max_ns = 0;
+};
+
+Skew six_bus_skew(int duration_ms) {
+  constexpr int kSkewBuses = 6, kSkewChannels = 4;
+  constexpr std::int64_t kPeriodNs = 10000000;
+  unpin();
+  papilio::sim::ModbusEmulatorOptions o;
+  o.port = 0;
+  for (int b = 0; b < kSkewBuses; ++b) {
+    mb::Driver d;
+    d.unit_id = b + 1;
+    d.channels = kSkewChannels;
+    o.boards.push_back(d);
+  }
+  o.log = [](const std::string&) {};
+  papilio::sim::ModbusEmulator emulator(o);
+  Skew out;
+  if (!emulator.start(out.error)) return out;
+  std::atomic<bool> stop{false};
+  std::thread serve([&] { emulator.run(stop); });
+  std::vector<std::unique_ptr<mb::ModbusServoBus>> buses;
+  for (int b = 0; b < kSkewBuses && out.error.empty(); ++b) {
+    mb::BusConfig c;
+    c.name = "skew" + std::to_string(b);
+    c.tcp.port = emulator.port();
+    c.watchdog_s = 5.0;
+    mb::Driver d;
+    d.unit_id = b + 1;
+    d.channels = kSkewChannels;
+    c.drivers.push_back(d);  // with feedback, as a run reads it
+    buses.push_back(std::make_unique<mb::ModbusServoBus>(c));
+    if (buses.back()->open() != papilio::hal::Status::ok) out.error = buses.back()->open_error();
+    else buses.back()->set_enabled(true);
+  }
+  if (out.error.empty()) {
+    papilio::control::BusSkew skew(kSkewBuses, 64);
+    auto wire_time_of = [&](std::size_t b, std::int64_t t) { return buses[b]->wire_time(t); };
+    papilio::hal::MonotonicClock clock;
+    papilio::hal::ServoFrame frame;
+    frame.count = kSkewChannels;
+    const std::int64_t ticks = std::max<std::int64_t>(1, duration_ms * 1000000LL / kPeriodNs);
+    const std::int64_t start = clock.now_ns() + kPeriodNs;
+    for (std::int64_t t = 0; t < ticks; ++t) {
+      clock.sleep_until(start + t * kPeriodNs);
+      frame.tick = t;
+      for (int ch = 0; ch < kSkewChannels; ++ch)
+        frame.pulse_us[static_cast<std::size_t>(ch)] = 1500.0 + static_cast<double>((t * 7 + ch) % 200);
+      for (auto& bus : buses) bus->write(frame);
+      skew.observe(t, wire_time_of);
+    }
+    clock.sleep_until(clock.now_ns() + 10 * kPeriodNs);
+    skew.observe(ticks - 1, wire_time_of);
+    out.summary = skew.summary();
+    out.p50_ns = skew.skew().percentile(0.5);
+    out.p99_ns = skew.skew().percentile(0.99);
+    out.max_ns = skew.skew().max();
+  }
+  for (auto& bus : buses) bus->close();
+  stop = true;
+  serve.join();
+  return out;
+}
+
 struct Options {
   int rounds = 10, round_ms = 300;
+  int skew_ms = 5000;    ///< --skew_ms: how long the six buses run for the skew (0: not at all)
   bool listing = false;  ///< --benchmark_list_tests: names only, no runs
 };
 
@@ -314,6 +389,11 @@ bool parse_flags(int& argc, char** argv, std::vector<char*>& args, Options& o) {
     } else if (a.rfind("--round_ms=", 0) == 0) {
       if (!number(a.substr(11), 1, 60000, o.round_ms)) {
         std::fprintf(stderr, "modbus_bench: %s: want milliseconds, 1 to 60000\n", argv[i]);
+        return false;
+      }
+    } else if (a.rfind("--skew_ms=", 0) == 0) {
+      if (!number(a.substr(10), 0, 600000, o.skew_ms)) {
+        std::fprintf(stderr, "modbus_bench: %s: want milliseconds, 0 to 600000\n", argv[i]);
         return false;
       }
     } else {
@@ -361,6 +441,16 @@ int main(int argc, char** argv) {
     std::printf("  interleaved, %d rounds of %g s each%s: papilio %.0f frames/s, bare %.0f frames/s, median ratio "
                 "%.3f\n",
                 opt.rounds, opt.round_ms * 1e-3, fb ? " (with feedback)" : "", i.papilio_hz, i.bare_hz, i.median_ratio);
+  }
+  if (opt.skew_ms > 0) {
+    const Skew k = six_bus_skew(opt.skew_ms);
+    if (!k.error.empty()) {
+      std::fprintf(stderr, "modbus_bench: six buses: %s\n", k.error.c_str());
+      code = 1;
+    } else {
+      std::printf("  skew between 6 buses in one tick, 100 Hz for %g s: p99 %.0f µs (%s)\n", opt.skew_ms * 1e-3,
+                  static_cast<double>(k.p99_ns) * 1e-3, k.summary.c_str());
+    }
   }
   const mb::WireBudget rtu = [] {
     mb::BusConfig c = bus_config(true);

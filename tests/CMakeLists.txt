@@ -27,7 +27,7 @@ gtest_discover_tests(flock_tests DISCOVERY_TIMEOUT 60)
 
 # Unit tests of the HAL's shared bus bookkeeping (failure tracking, rate-limited warnings) and of the
 # threaded-bus base (ThreadedServoBus) with a fake device.
-add_executable(hal_tests unit/hal/bus_bookkeeping_test.cpp unit/hal/threaded_servo_bus_test.cpp)
+add_executable(hal_tests unit/hal/bus_bookkeeping_test.cpp unit/hal/threaded_servo_bus_test.cpp unit/hal/wire_log_test.cpp)
 target_link_libraries(hal_tests PRIVATE papilio_hal GTest::gtest_main)
 gtest_discover_tests(hal_tests DISCOVERY_TIMEOUT 60)
 
@@ -55,6 +55,7 @@ gtest_discover_tests(e2e_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 
 # Unit and property tests of the control layer and the sim backends.
 add_executable(control_tests
+  unit/control/bus_skew_test.cpp
   unit/control/supervisor_test.cpp
   unit/control/limiter_test.cpp
   unit/control/joint_test.cpp
@@ -137,6 +138,13 @@ target_compile_definitions(modbus_tests PRIVATE
 add_dependencies(modbus_tests papilio)
 gtest_discover_tests(modbus_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
+# The skew between buses in real time: six Modbus TCP buses at 100 Hz for 2 s through
+# control::BusSkew (issue 18). Label native-timing: the asan and arm64 presets leave it out
+# (CMakePresets.json); the tsan preset runs it without its bound on the skew (the test says why).
+add_executable(bus_skew_tests integration/modbus/modbus_skew_test.cpp)
+target_link_libraries(bus_skew_tests PRIVATE papilio_control papilio_modbus papilio_modbus_emulator GTest::gtest_main)
+gtest_discover_tests(bus_skew_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60 LABELS native-timing)
+
 # The Pololu Maestro (protocol, device model, USB and serial backends): its own folder.
 add_subdirectory(unit/maestro)
 
@@ -179,7 +187,7 @@ add_subdirectory(soak)
 # `all`; their placeholder tests (NAME_NOT_BUILT) and the slow ones are filtered out by the tsan test
 # preset (CMakePresets.json), which says why.
 if(PAPILIO_TSAN)
-  set(papilio_tsan_programs hal_tests flock_tests modbus_tests maestro_tests pca9685_tests gpiod_tests gpio_run_tests
+  set(papilio_tsan_programs hal_tests flock_tests modbus_tests bus_skew_tests maestro_tests pca9685_tests gpiod_tests gpio_run_tests
                             control_tests app_tests service_tests e2e_tests soak_tests show_interop_tests
                             panel_tests)
   function(papilio_tsan_select dir)

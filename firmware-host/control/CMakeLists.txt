@@ -1,4 +1,5 @@
 add_library(papilio_control STATIC
+  src/bus_skew.cpp     # the skew between buses, per tick (issue 18)
   src/histogram.cpp
   src/joint.cpp
   src/limiter.cpp

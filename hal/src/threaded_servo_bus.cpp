@@ -46,6 +46,7 @@ Status ThreadedServoBus::open() {
   if (st != Status::ok) return st;
   feedback_.take(last_feedback_);  // the reading open_device() published, if any
   failures_.reset();
+  wire_.reset();
   window_ = DeliveryWindow{};
   worker_.start([this] { run(); });
   return Status::ok;
@@ -201,7 +202,11 @@ void ThreadedServoBus::run() {
         continue;
       }
     }
+    // The wire time (WIRE TIMES, in the header): the start of the cycle, noted once it delivered.
+    const std::uint64_t delivered = counters_.frames_ok.load(std::memory_order_relaxed);
+    const std::int64_t started = monotonic_ns();
     const bool again = cycle(frame, fresh, want);
+    if (fresh && counters_.frames_ok.load(std::memory_order_relaxed) != delivered) wire_.note(frame.tick, started);
     watch_delivery();
     if (!again) worker_.wait(seen);
   }

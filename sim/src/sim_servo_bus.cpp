@@ -43,6 +43,7 @@ hal::Status SimServoBus::fail() {
 
 hal::Status SimServoBus::open() {
   last_ns_ = clock_.now_ns();
+  wire_.reset();
   open_ = true;
   return dead_ ? hal::Status::timeout : hal::Status::ok;
 }
@@ -57,8 +58,10 @@ hal::Status SimServoBus::set_enabled(bool enabled) {
 
 hal::Status SimServoBus::write(const hal::ServoFrame& frame) {
   if (!open_) return hal::Status::not_open;
+  const std::int64_t started = hal::monotonic_ns();  // the "transaction" starts here, as a threaded bus's cycle
   advance();
   if (dead_) return fail();
+  wire_.note(frame.tick, started);
   // A pulse of 0 means "no pulse" (an unused channel): the servo keeps its last target.
   for (int c = 0; c < std::min(frame.count, params_.channels); ++c)
     if (frame.pulse_us[static_cast<std::size_t>(c)] > 0.0)

@@ -1,6 +1,7 @@
 // hal::ThreadedServoBus, the base of the Modbus, Maestro and PCA9685 buses, with a fake device:
-// the lifecycle, the reconnect back-off, a close() that cuts a back-off short, health(), and the
-// frames a slow device delivers of those the loop hands it, with the warning that says so.
+// the lifecycle, the reconnect back-off, a close() that cuts a back-off short, health(), the
+// frames a slow device delivers of those the loop hands it, with the warning that says so, and the
+// wire time of each frame delivered.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -262,6 +263,55 @@ TEST(ThreadedServoBus, ADeviceThatKeepsUpOrAWatchTurnedOffWarnsOfNothing) {
       EXPECT_GE(2 * bus.health().frames_ok, written) << "a device that keeps up gets the frames";
     }
   }
+}
+
+ServoFrame pulse_of_tick(double us, std::int64_t tick) {
+  ServoFrame f = pulse(us);
+  f.tick = tick;
+  return f;
+}
+
+// The wire times (WIRE TIMES in threaded_servo_bus.hpp): a delivered frame's tick is noted with the
+// time its cycle began; one replaced in the mailbox, or lost to a failure, is missed.
+TEST(ThreadedServoBus, EachDeliveredFrameNotesItsTickAndWhenItsCycleBegan) {
+  FakeBus bus(0.001, 0.004);
+  ASSERT_EQ(bus.open(), Status::ok);
+  EXPECT_EQ(bus.wire_time(0).state, WireTime::State::pending);
+  const std::int64_t before = monotonic_ns();
+  ASSERT_EQ(bus.write(pulse_of_tick(1500, 0)), Status::ok);
+  ASSERT_TRUE(eventually([&] { return bus.wire_time(0).state == WireTime::State::sent; }));
+  const std::int64_t after = monotonic_ns();
+  EXPECT_GE(bus.wire_time(0).ns, before);
+  EXPECT_LE(bus.wire_time(0).ns, after);
+
+  // A slow device: tick 1 is on the wire for 100 ms, meanwhile tick 2's frame is replaced by tick 3's.
+  bus.cycle_ms = 100;
+  ASSERT_EQ(bus.write(pulse_of_tick(1500, 1)), Status::ok);
+  ASSERT_TRUE(eventually([&] { return !bus.frame_pending(); }));  // taken: its cycle runs
+  ASSERT_EQ(bus.write(pulse_of_tick(1500, 2)), Status::ok);
+  ASSERT_EQ(bus.write(pulse_of_tick(1500, 3)), Status::ok);
+  ASSERT_TRUE(eventually([&] { return bus.wire_time(3).state == WireTime::State::sent; }));
+  EXPECT_EQ(bus.wire_time(2).state, WireTime::State::missed) << "replaced before it was sent";
+  EXPECT_EQ(bus.health().dropped_frames, 1u);
+  // The cycle of tick 3 began when tick 1's ended: the wire time is the start of its own cycle.
+  EXPECT_GE(bus.wire_time(3).ns - bus.wire_time(1).ns, 100 * kMs);
+
+  // A frame its device failed on is never noted; a frame with no tick neither.
+  bus.cycle_ms = 0;
+  ASSERT_EQ(bus.write(pulse_of_tick(0, 4)), Status::ok);  // the link goes down on it
+  ASSERT_TRUE(eventually([&] { return bus.health().reconnects == 1; }));
+  EXPECT_EQ(bus.wire_time(4).state, WireTime::State::pending);
+  ASSERT_EQ(bus.write(pulse(1500)), Status::ok);
+  ASSERT_TRUE(eventually([&] { return bus.health().frames_ok == 4; }));
+  EXPECT_EQ(bus.wire_time(4).state, WireTime::State::pending) << "a frame without a tick notes nothing";
+  ASSERT_EQ(bus.write(pulse_of_tick(1500, 5)), Status::ok);
+  ASSERT_TRUE(eventually([&] { return bus.wire_time(5).state == WireTime::State::sent; }));
+  EXPECT_EQ(bus.wire_time(4).state, WireTime::State::missed) << "lost to the failure";
+
+  // Opened again, the ticks start afresh.
+  bus.close();
+  ASSERT_EQ(bus.open(), Status::ok);
+  EXPECT_EQ(bus.wire_time(0).state, WireTime::State::pending);
 }
 
 TEST(ThreadedServoBus, DestroyingAnOpenBusJoinsItsThreadFirst) {

@@ -358,6 +358,30 @@ TEST(SimServoBus, ADeadBusTimesOutAndCountsHowLongItHasFailed) {
   EXPECT_EQ(r.bus.health().failing_for_ns, 30000000LL);
 }
 
+TEST(SimServoBus, AFrameReachesTheWireInWriteUnlessTheBusIsDead) {
+  BusRig r;
+  ASSERT_EQ(r.bus.open(), hal::Status::ok);
+  hal::ServoFrame f;
+  f.count = 1;
+  f.pulse_us[0] = 1500.0;
+  f.tick = 0;
+  const std::int64_t before = hal::monotonic_ns();
+  ASSERT_EQ(r.bus.write(f), hal::Status::ok);
+  const hal::WireTime w = r.bus.wire_time(0);
+  EXPECT_EQ(w.state, hal::WireTime::State::sent);
+  EXPECT_GE(w.ns, before) << "on hal::monotonic_ns()'s timeline, not the virtual clock's";
+  EXPECT_LE(w.ns, hal::monotonic_ns());
+  r.bus.set_dead(true);
+  f.tick = 1;
+  EXPECT_EQ(r.bus.write(f), hal::Status::timeout);
+  EXPECT_EQ(r.bus.wire_time(1).state, hal::WireTime::State::pending);
+  r.bus.set_dead(false);
+  f.tick = 2;
+  ASSERT_EQ(r.bus.write(f), hal::Status::ok);
+  EXPECT_EQ(r.bus.wire_time(1).state, hal::WireTime::State::missed) << "the dead bus never sent it";
+  EXPECT_EQ(r.bus.wire_time(2).state, hal::WireTime::State::sent);
+}
+
 TEST(SimServoBus, ADeadBusStillOpensAsTimeout) {
   BusRig r;
   r.bus.set_dead(true);

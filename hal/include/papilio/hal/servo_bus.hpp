@@ -17,6 +17,24 @@ inline constexpr int kMaxChannels = 32;
 struct ServoFrame {
   int count = 0;  ///< channels used, from 0
   std::array<double, kMaxChannels> pulse_us{};
+  /// The loop's tick this frame belongs to, counting up; -1 for none (the bench, tests). A bus notes
+  /// when the frame of a tick reached the wire (ServoBus::wire_time()), for the skew between buses.
+  std::int64_t tick = -1;
+};
+
+/// Whether, and when, the frame of one tick reached a bus's wire (ServoBus::wire_time()).
+struct WireTime {
+  enum class State : std::uint8_t {
+    not_reported,  ///< this bus keeps no wire times: leave it out of any comparison
+    pending,       ///< not on the wire yet: the bus has sent no frame of this tick or a later one
+    sent,          ///< on the wire at `ns`
+    missed,        ///< never will be: the bus sent a later tick's frame instead (this one was replaced by
+                   ///< a newer frame, or lost to a failure), or the tick is older than the bus remembers
+  };
+  State state = State::not_reported;
+  /// When `sent`: hal::monotonic_ns() just before the bus began the device transaction that carried
+  /// the frame (see ThreadedServoBus, "WIRE TIMES", for why the start).
+  std::int64_t ns = 0;
 };
 
 /// The latest feedback a device reported.
@@ -83,6 +101,13 @@ class ServoBus {
   /// Once health().stop_faults is above 0: the first such fault in words, naming the device, what
   /// it reported and the fix. Not in the tick (it formats text). Empty while there is none.
   virtual std::string stop_cause() const { return {}; }
+  /// On the loop's thread, wait-free and allocation-free (once a tick): whether and when the frame
+  /// of `tick` (ServoFrame::tick) reached the wire. A bus remembers its last WireLog::kKept sent
+  /// ticks. By default `not_reported` (a bus that keeps no wire times).
+  virtual WireTime wire_time(std::int64_t tick) const {
+    (void)tick;
+    return {};
+  }
   /// Before the loop: a bus that counts its frames warns (rate-limited) when, over `window_s`, it
   /// delivers less than `warn_fraction` of the frames the loop handed it. By default nothing.
   virtual void watch_rate(double warn_fraction, double window_s) {

@@ -40,6 +40,18 @@
 // that answers, only slowly: the failures of a window have warnings of their own, so a window with
 // failures is not judged). The loop makes the stop (control::LoopParams::bus_rate_stop_fraction).
 //
+// WIRE TIMES. For each frame it sends, the bus thread notes its tick (ServoFrame::tick) and the
+// time just before the cycle that carried it began (WireLog; the loop reads it through
+// wire_time()), so the loop can tell how far apart the buses put one tick on the wire. A frame
+// counts as sent when its cycle delivered it (frames_ok went up); one replaced in the mailbox, or
+// lost to a failure, is never noted, and the loop sees it `missed`. Why the START of the cycle: it
+// is where the bus thread's schedule (its wake-up, a previous transaction still on the wire) ends
+// and the device's own time begins, and it means the same on every backend: the base notes it
+// around cycle(), which no backend can place differently. The end of the transaction would add
+// each device's own duration (a PCA9685's one I2C write, a Modbus board's write then its feedback
+// reads, a slow serial link), a per-bus constant that `papilio check` reports as the bus's load.
+// A retry within a cycle puts the frame on the wire later than noted; retries are counted.
+//
 // Destruction: a derived bus's members die before the base's, and the thread's body calls the
 // derived bus's virtuals and uses its members, so EVERY DERIVED DESTRUCTOR CALLS close() (which
 // joins the thread). The base's destructor never calls close(): disconnect() would be a pure
@@ -54,6 +66,7 @@
 #include "papilio/hal/latest_mailbox.hpp"
 #include "papilio/hal/limited_warnings.hpp"
 #include "papilio/hal/servo_bus.hpp"
+#include "papilio/hal/wire_log.hpp"
 
 namespace spdlog {
 class logger;
@@ -83,6 +96,8 @@ class ThreadedServoBus : public ServoBus {
   Status read(ServoFeedback& feedback) override;
   /// The counters and how long the bus has been failing: wait-free (atomics).
   BusHealth health() const final;
+  /// When the frame of `tick` went on the wire (WIRE TIMES, at the top): wait-free.
+  WireTime wire_time(std::int64_t tick) const final { return wire_.lookup(tick); }
   /// The delivery warning's threshold and window (the loop's [safety] keys); before open(), or from
   /// any thread. A fraction of 0 turns it off. By default 0.8 over 1 s.
   void watch_rate(double warn_fraction, double window_s) final;
@@ -235,6 +250,7 @@ class ThreadedServoBus : public ServoBus {
   LimitedWarnings<WarningSlot> warnings_;    // bus thread, and open()
   LatestMailbox<StampedFeedback> feedback_;  // the bus thread publishes, read() takes
   StampedFeedback last_feedback_{};          // read()'s copy (the loop's)
+  WireLog wire_;                             // the bus thread notes, wire_time() looks up
 
   // Reconnect back-off (bus thread).
   std::int64_t next_connect_ns_ = 0;

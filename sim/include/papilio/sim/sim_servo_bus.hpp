@@ -7,6 +7,7 @@
 #include "papilio/hal/clock.hpp"
 #include "papilio/hal/digital_io.hpp"
 #include "papilio/hal/servo_bus.hpp"
+#include "papilio/hal/wire_log.hpp"
 #include "papilio/sim/servo_plant.hpp"
 
 namespace papilio::sim {
@@ -41,6 +42,9 @@ class SimServoBus final : public hal::ServoBus {
   hal::ServoCapabilities capabilities() const override;
   hal::BusHealth health() const override { return health_; }
   std::string name() const override { return "sim"; }
+  /// Its frames reach the "wire" inside write(), on the caller's thread: noted then, on
+  /// hal::monotonic_ns()'s timeline like every bus's (also in lockstep, whose clock is virtual).
+  hal::WireTime wire_time(std::int64_t tick) const override { return wire_.lookup(tick); }
 
   // Fault injection, for tests and `papilio run --sim-event`.
   /// Every call times out, as a bus with its cable pulled.
@@ -75,6 +79,7 @@ class SimServoBus final : public hal::ServoBus {
   bool dead_ = false;
   bool tripped_ = false;  ///< the watchdog switched the outputs off while the bus was dead
   hal::BusHealth health_{};
+  hal::WireLog wire_;
 };
 
 }  // namespace papilio::sim

@@ -1,0 +1,81 @@
+// hal::WireLog, the ring a bus notes its wire times in: what a lookup says of ticks sent, skipped,
+// to come and forgotten, and a reader that races the writer.
+#include "papilio/hal/wire_log.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <thread>
+
+namespace papilio::hal {
+namespace {
+
+using State = WireTime::State;
+
+TEST(WireLog, ATickSentIsFoundWithItsTimeAndOneSkippedIsMissed) {
+  WireLog log;
+  EXPECT_EQ(log.lookup(0).state, State::pending) << "nothing sent yet";
+  log.note(0, 1000);
+  log.note(2, 3000);  // tick 1's frame was replaced in the mailbox
+  EXPECT_EQ(log.lookup(0).state, State::sent);
+  EXPECT_EQ(log.lookup(0).ns, 1000);
+  EXPECT_EQ(log.lookup(1).state, State::missed);
+  EXPECT_EQ(log.lookup(2).ns, 3000);
+  EXPECT_EQ(log.lookup(3).state, State::pending);
+  EXPECT_EQ(log.lookup(-1).state, State::missed) << "no tick is never on the wire";
+}
+
+TEST(WireLog, TheSameTickSentAgainKeepsItsFirstTimeAndFramesWithoutATickAreNotNoted) {
+  WireLog log;
+  log.note(5, 100);
+  log.note(5, 900);
+  log.note(4, 950);   // ticks only count up
+  log.note(-1, 999);  // the bench's frames, which carry no tick
+  EXPECT_EQ(log.lookup(5).ns, 100);
+  EXPECT_EQ(log.lookup(4).state, State::missed);
+  EXPECT_EQ(log.lookup(6).state, State::pending);
+}
+
+TEST(WireLog, TicksOlderThanItKeepsAreForgottenAndResetStartsAgain) {
+  WireLog log;
+  for (std::int64_t t = 0; t < 3 * WireLog::kKept; ++t) log.note(t, t * 10);
+  const std::int64_t newest = 3 * WireLog::kKept - 1;
+  EXPECT_EQ(log.lookup(newest - WireLog::kKept + 1).ns, (newest - WireLog::kKept + 1) * 10) << "the oldest kept";
+  EXPECT_EQ(log.lookup(newest - WireLog::kKept).state, State::missed) << "its slot holds a later tick";
+  log.reset();  // a bus opened again: its ticks start from 0
+  EXPECT_EQ(log.lookup(0).state, State::pending);
+  log.note(0, 7);
+  EXPECT_EQ(log.lookup(0).ns, 7);
+}
+
+// The bus thread notes as fast as it can while the loop looks up the newest ticks and those about
+// to be overwritten: a lookup never returns a time that belongs to another tick (each tick's time
+// is tick * 3 here), however the two interleave.
+TEST(WireLog, AReaderRacingTheWriterNeverSeesATimeOfAnotherTick) {
+  WireLog log;
+  constexpr std::int64_t kTicks = 2000000;
+  std::atomic<bool> done{false};
+  std::thread writer([&] {
+    for (std::int64_t t = 0; t < kTicks; ++t) log.note(t, t * 3);
+    done = true;
+  });
+  std::int64_t found = 0, wrong = 0, lookups = 0;
+  while (!done.load() && lookups < 10 * kTicks) {
+    const std::int64_t newest = log.newest();
+    for (const std::int64_t back : {0L, 1L, WireLog::kKept - 2, WireLog::kKept - 1}) {
+      const WireTime w = log.lookup(newest - back);
+      ++lookups;
+      if (w.state != State::sent) continue;
+      ++found;
+      if (w.ns != (newest - back) * 3) ++wrong;
+    }
+  }
+  writer.join();
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GT(found, 0) << "the reader looked while the writer wrote";
+  EXPECT_EQ(log.newest(), kTicks - 1);
+  EXPECT_EQ(log.lookup(kTicks - 1).ns, (kTicks - 1) * 3);
+}
+
+}  // namespace
+}  // namespace papilio::hal
