@@ -293,16 +293,28 @@ Interleaved interleave(bool feedback, int rounds, int round_ms) {
 // The skew between buses in one tick (issue 18): six ModbusServoBus, each with its own bus thread
 // and its own connection to one emulator (a board per unit id, a thread per connection), fed one
 // frame a tick at 100 Hz in real time as the control loop feeds them, through control::BusSkew.
-// Nothing is pinned: the threads go where the scheduler puts them, as in a run.
+// Nothing is pinned: the threads go where the scheduler puts them, as in a run, at SCHED_FIFO 50
+// (run's default priority, which its bus threads inherit) where the system grants it.
 struct Skew {
   std::string summary, error;
-  std::int64_t p50_ns = 0, p99_ns = 0, max_ns = 0;
+  std::int64_t p99_ns = 0;
+  bool realtime = false;  ///< SCHED_FIFO was granted
 };
 
 Skew six_bus_skew(int duration_ms) {
   constexpr int kSkewBuses = 6, kSkewChannels = 4;
   constexpr std::int64_t kPeriodNs = 10000000;
   unpin();
+  sched_param fifo{};
+  fifo.sched_priority = 50;
+  const bool realtime = sched_setscheduler(0, SCHED_FIFO, &fifo) == 0;  // the threads started below inherit it
+  struct Restore {
+    bool on;
+    ~Restore() {
+      sched_param other{};
+      if (on) sched_setscheduler(0, SCHED_OTHER, &other);
+    }
+  } restore{realtime};
   papilio::sim::ModbusEmulatorOptions o;
   o.port = 0;
   for (int b = 0; b < kSkewBuses; ++b) {
@@ -314,6 +326,7 @@ Skew six_bus_skew(int duration_ms) {
   o.log = [](const std::string&) {};
   papilio::sim::ModbusEmulator emulator(o);
   Skew out;
+  out.realtime = realtime;
   if (!emulator.start(out.error)) return out;
   std::atomic<bool> stop{false};
   std::thread serve([&] { emulator.run(stop); });
@@ -350,9 +363,7 @@ Skew six_bus_skew(int duration_ms) {
     clock.sleep_until(clock.now_ns() + 10 * kPeriodNs);
     skew.observe(ticks - 1, wire_time_of);
     out.summary = skew.summary();
-    out.p50_ns = skew.skew().percentile(0.5);
     out.p99_ns = skew.skew().percentile(0.99);
-    out.max_ns = skew.skew().max();
   }
   for (auto& bus : buses) bus->close();
   stop = true;
@@ -448,8 +459,9 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "modbus_bench: six buses: %s\n", k.error.c_str());
       code = 1;
     } else {
-      std::printf("  skew between 6 buses in one tick, 100 Hz for %g s: p99 %.0f µs (%s)\n", opt.skew_ms * 1e-3,
-                  static_cast<double>(k.p99_ns) * 1e-3, k.summary.c_str());
+      std::printf("  skew between 6 buses in one tick, 100 Hz for %g s: p99 %.0f µs (%s)%s\n", opt.skew_ms * 1e-3,
+                  static_cast<double>(k.p99_ns) * 1e-3, k.summary.c_str(),
+                  k.realtime ? ", SCHED_FIFO 50" : ", no real-time priority (run as root for SCHED_FIFO)");
     }
   }
   const mb::WireBudget rtu = [] {

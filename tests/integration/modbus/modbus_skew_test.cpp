@@ -5,13 +5,20 @@
 // within one period of each other, and every wire time must come after the tick's frames were
 // handed over (a bus that stamped the wrong tick, or stamped before sending, breaks that).
 //
-// Real time on a shared machine: label native-timing (tests/CMakeLists.txt), so the asan and arm64
-// presets leave it out (CMakePresets.json says why). The tsan preset runs it for its threads; there
-// the bound on the skew is not asserted (the sanitizer's slowdown is what it would measure) and the
-// test says so in its output.
+// Real time, as `papilio run` runs: the test asks for SCHED_FIFO 50 (run's default priority) before it
+// starts the buses, whose threads inherit it, as a run's do (and the emulator's, standing in for
+// boards that do not share this machine's cores). Without it, on a shared machine, the scheduler's
+// wake-up latency for the other sessions' load alone reaches the period; where it is refused the
+// test says so and asserts the bound all the same. Label native-timing (tests/CMakeLists.txt), so the
+// asan and arm64 presets leave it out (CMakePresets.json says why). The tsan preset runs it for its
+// threads; there the bound on the skew is not asserted (the sanitizer's slowdown is what it would
+// measure) and the test says so in its output.
 #include <gtest/gtest.h>
+#include <sched.h>
 
 #include <array>
+#include <cerrno>
+#include <cstring>
 #include <atomic>
 #include <cstdio>
 #include <memory>
@@ -75,7 +82,29 @@ mb::BusConfig bus_config(int port, int bus) {
   return c;
 }
 
+// SCHED_FIFO for this thread and the threads it starts while it lives, as `papilio run` asks for
+// (run.cpp, ask_for_realtime); back to SCHED_OTHER at the end.
+class RealTime {
+ public:
+  RealTime() {
+    sched_param sp{};
+    sp.sched_priority = 50;
+    granted_ = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
+    if (!granted_) std::printf("no real-time priority (SCHED_FIFO 50: %s): timed as an ordinary thread\n", std::strerror(errno));
+  }
+  ~RealTime() {
+    sched_param sp{};
+    if (granted_) sched_setscheduler(0, SCHED_OTHER, &sp);
+  }
+  RealTime(const RealTime&) = delete;
+  RealTime& operator=(const RealTime&) = delete;
+
+ private:
+  bool granted_ = false;
+};
+
 TEST(BusSkewRealTime, SixModbusBusesAt100HzPutEachTickOnTheWireWithinOnePeriod) {
+  const RealTime realtime;
   Boards boards;
   ASSERT_TRUE(boards.error.empty()) << boards.error;
   std::vector<std::unique_ptr<mb::ModbusServoBus>> buses;
