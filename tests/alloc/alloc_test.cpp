@@ -29,6 +29,7 @@
 #include "papilio/app/hardware/hardware.hpp"
 #include "papilio/app/run/show_driver.hpp"
 #include "papilio/app/run/show_network.hpp"
+#include "papilio/control/bus_skew.hpp"
 #include "papilio/control/loop.hpp"
 #include "papilio/flight/flock.hpp"
 #include "papilio/flight/worker_pool.hpp"
@@ -201,6 +202,33 @@ struct World {
     return more;
   }
 };
+
+// The skew between buses (control::BusSkew, issue 18), as the loop will call it once a tick: six sim
+// buses, one of them dead for a while (its ticks expire, then are missed), allocates nothing.
+TEST(AllocationCounter, TheSkewBetweenBusesAllocatesNothingInTheTick) {
+  sim::VirtualClock clock;
+  sim::SimBusParams params;
+  params.channels = 4;
+  std::vector<std::unique_ptr<sim::SimServoBus>> buses;
+  for (int b = 0; b < 6; ++b) {
+    buses.push_back(std::make_unique<sim::SimServoBus>(clock, params, nullptr));
+    ASSERT_EQ(buses.back()->open(), hal::Status::ok);
+  }
+  control::BusSkew skew(buses.size(), 64);
+  hal::ServoFrame frame;
+  frame.count = 4;
+  Counting c;
+  for (std::int64_t t = 0; t < 1000; ++t) {
+    buses[3]->set_dead(t >= 200 && t < 400);
+    frame.tick = t;
+    for (auto& bus : buses) bus->write(frame);
+    skew.observe(t, [&](std::size_t b, std::int64_t tick) { return buses[b]->wire_time(tick); });
+    clock.advance(10000000);
+  }
+  EXPECT_EQ(c.stop(), 0);
+  EXPECT_EQ(skew.counts().measured, 800U);
+  EXPECT_EQ(skew.counts().expired + skew.counts().missed, 200U) << "the dead bus's ticks";
+}
 
 // A trivial observer, as telemetry would be: it only reads the sample.
 class Tally final : public control::TickObserver {

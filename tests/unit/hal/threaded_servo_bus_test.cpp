@@ -286,6 +286,7 @@ TEST(ThreadedServoBus, EachDeliveredFrameNotesItsTickAndWhenItsCycleBegan) {
 
   // A slow device: tick 1 is on the wire for 100 ms, meanwhile tick 2's frame is replaced by tick 3's.
   bus.cycle_ms = 100;
+  const std::int64_t written1 = monotonic_ns();
   ASSERT_EQ(bus.write(pulse_of_tick(1500, 1)), Status::ok);
   ASSERT_TRUE(eventually([&] { return !bus.frame_pending(); }));  // taken: its cycle runs
   ASSERT_EQ(bus.write(pulse_of_tick(1500, 2)), Status::ok);
@@ -295,6 +296,7 @@ TEST(ThreadedServoBus, EachDeliveredFrameNotesItsTickAndWhenItsCycleBegan) {
   EXPECT_EQ(bus.health().dropped_frames, 1u);
   // The cycle of tick 3 began when tick 1's ended: the wire time is the start of its own cycle.
   EXPECT_GE(bus.wire_time(3).ns - bus.wire_time(1).ns, 100 * kMs);
+  EXPECT_LT(bus.wire_time(1).ns - written1, 100 * kMs) << "the start of its 100 ms cycle, not the end";
 
   // A frame its device failed on is never noted; a frame with no tick neither.
   bus.cycle_ms = 0;

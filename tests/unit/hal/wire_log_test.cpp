@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <thread>
 
 namespace papilio::hal {
@@ -48,27 +49,35 @@ TEST(WireLog, TicksOlderThanItKeepsAreForgottenAndResetStartsAgain) {
   EXPECT_EQ(log.lookup(0).ns, 7);
 }
 
-// The bus thread notes as fast as it can while the loop looks up the newest ticks and those about
-// to be overwritten: a lookup never returns a time that belongs to another tick (each tick's time
-// is tick * 3 here), however the two interleave.
+// The bus thread notes while the loop looks up the newest ticks and those about to be overwritten:
+// a lookup never returns a time that belongs to another tick (each tick's time is tick * 3 here),
+// however the two interleave. Every 1,024 ticks the writer waits for the reader to have looked
+// again, so the two interleave even on one core.
 TEST(WireLog, AReaderRacingTheWriterNeverSeesATimeOfAnotherTick) {
   WireLog log;
-  constexpr std::int64_t kTicks = 2000000;
+  constexpr std::int64_t kTicks = 200000;
   std::atomic<bool> done{false};
+  std::atomic<std::int64_t> looks{0};
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);  // bounds both loops
   std::thread writer([&] {
-    for (std::int64_t t = 0; t < kTicks; ++t) log.note(t, t * 3);
+    for (std::int64_t t = 0; t < kTicks; ++t) {
+      log.note(t, t * 3);
+      if (t % 1024 != 0) continue;
+      const std::int64_t seen = looks.load();
+      while (looks.load() == seen && std::chrono::steady_clock::now() < give_up) std::this_thread::yield();
+    }
     done = true;
   });
-  std::int64_t found = 0, wrong = 0, lookups = 0;
-  while (!done.load() && lookups < 10 * kTicks) {
+  std::int64_t found = 0, wrong = 0;
+  while (!done.load() && std::chrono::steady_clock::now() < give_up) {
     const std::int64_t newest = log.newest();
     for (const std::int64_t back : {0L, 1L, WireLog::kKept - 2, WireLog::kKept - 1}) {
       const WireTime w = log.lookup(newest - back);
-      ++lookups;
       if (w.state != State::sent) continue;
       ++found;
       if (w.ns != (newest - back) * 3) ++wrong;
     }
+    if (looks.fetch_add(1) % 1024 == 0) std::this_thread::yield();  // the writer's turn, on a shared core
   }
   writer.join();
   EXPECT_EQ(wrong, 0);

@@ -35,10 +35,11 @@ class WireLog {
     if (tick < 0 || tick <= newest_.load(std::memory_order_relaxed)) return;
     Slot& s = slots_[static_cast<std::size_t>(tick % kKept)];
     const std::uint32_t seq = s.seq.load(std::memory_order_relaxed);
+    // The fields are stored with release, not after a fence (which ThreadSanitizer cannot follow):
+    // a reader that loads a new field (acquire) also sees the odd number stored before it.
     s.seq.store(seq + 1, std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_release);  // the odd number before the new fields
-    s.tick.store(tick, std::memory_order_relaxed);
-    s.ns.store(ns, std::memory_order_relaxed);
+    s.tick.store(tick, std::memory_order_release);
+    s.ns.store(ns, std::memory_order_release);
     s.seq.store(seq + 2, std::memory_order_release);
     newest_.store(tick, std::memory_order_release);  // after the slot: a reader that sees it sees the slot
   }
@@ -53,9 +54,8 @@ class WireLog {
     if (tick < 0 || newest - tick >= kKept) return {WireTime::State::missed, 0};
     const Slot& s = slots_[static_cast<std::size_t>(tick % kKept)];
     const std::uint32_t before = s.seq.load(std::memory_order_acquire);
-    const std::int64_t noted = s.tick.load(std::memory_order_relaxed);
-    const std::int64_t ns = s.ns.load(std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_acquire);  // the fields before the second look
+    const std::int64_t noted = s.tick.load(std::memory_order_acquire);  // acquire: the second look comes after
+    const std::int64_t ns = s.ns.load(std::memory_order_acquire);
     const std::uint32_t after = s.seq.load(std::memory_order_relaxed);
     // An odd or changed number: the slot is being reused for a later tick, so this one is forgotten.
     // A slot that holds another tick: this one was never noted (the bus skipped it).
