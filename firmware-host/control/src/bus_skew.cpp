@@ -21,7 +21,7 @@ BusSkew::BusSkew(std::size_t buses, std::size_t ticks_kept)
 void BusSkew::follow(std::int64_t tick) {
   if (tick < 0) return;
   const auto slot = static_cast<std::size_t>(tick % static_cast<std::int64_t>(ticks_.size()));
-  if (ticks_[slot] == tick) return;  // followed already (observe() twice in a tick)
+  if (ticks_[slot] == tick) return;          // followed already (observe() twice in a tick)
   if (ticks_[slot] >= 0) ++counts_.expired;  // `ticks_kept` ticks on, some bus has still not sent it
   ticks_[slot] = tick;
   std::fill_n(times_.begin() + static_cast<std::ptrdiff_t>(slot * buses_), buses_, hal::WireTime{});

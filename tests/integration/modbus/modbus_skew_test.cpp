@@ -17,10 +17,10 @@
 #include <sched.h>
 
 #include <array>
-#include <cerrno>
-#include <cstring>
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <thread>
@@ -90,7 +90,8 @@ class RealTime {
     sched_param sp{};
     sp.sched_priority = 50;
     granted_ = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
-    if (!granted_) std::printf("no real-time priority (SCHED_FIFO 50: %s): timed as an ordinary thread\n", std::strerror(errno));
+    if (!granted_)
+      std::printf("no real-time priority (SCHED_FIFO 50: %s): timed as an ordinary thread\n", std::strerror(errno));
   }
   ~RealTime() {
     sched_param sp{};

@@ -1,14 +1,12 @@
 // control::BusSkew with fake wire times: which ticks are measured and with what skew, which are not
 // comparable and why, and the counts, for buses that keep up, lag, skip ticks, fail, or are alone.
-#include "papilio/control/bus_skew.hpp"
-
 #include <gtest/gtest.h>
 
-#include <array>
 #include <cstdint>
 #include <map>
-#include <utility>
 #include <vector>
+
+#include "papilio/control/bus_skew.hpp"
 
 namespace papilio::control {
 namespace {

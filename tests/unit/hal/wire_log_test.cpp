@@ -1,12 +1,12 @@
 // hal::WireLog, the ring a bus notes its wire times in: what a lookup says of ticks sent, skipped,
 // to come and forgotten, and a reader that races the writer.
-#include "papilio/hal/wire_log.hpp"
-
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <chrono>
 #include <thread>
+
+#include "papilio/hal/wire_log.hpp"
 
 namespace papilio::hal {
 namespace {

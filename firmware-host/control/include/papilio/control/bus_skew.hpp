@@ -71,8 +71,8 @@ class BusSkew {
   void settle(std::size_t slot);   // settles the slot's tick if its buses' times allow
 
   std::size_t buses_;
-  std::vector<std::int64_t> ticks_;     // per slot: the tick followed there, -1 for none
-  std::vector<hal::WireTime> times_;    // per slot, per bus: what the bus said of the slot's tick
+  std::vector<std::int64_t> ticks_;   // per slot: the tick followed there, -1 for none
+  std::vector<hal::WireTime> times_;  // per slot, per bus: what the bus said of the slot's tick
   LatencyHistogram skew_;
   Counts counts_;
 };
