@@ -179,8 +179,8 @@ add_subdirectory(unit/bench)
 add_subdirectory(soak)
 
 # ThreadSanitizer (PAPILIO_TSAN, the tsan preset) builds only the test programs whose tests start
-# threads: the bus threads (hal_tests: BusWorker, ThreadedServoBus, WireLog; modbus_tests; bus_skew_tests; maestro_tests;
-# pca9685_tests), the GPIO reader (gpiod_tests, gpio_run_tests), the lock-free queue and the loop in
+# threads: the bus threads (hal_tests: BusWorker, ThreadedServoBus, WireLog; modbus_tests;
+# bus_skew_tests; maestro_tests; pca9685_tests), the GPIO reader (gpiod_tests, gpio_run_tests), the lock-free queue and the loop in
 # real time (control_tests), the trace writer's thread (app_tests), telemetry, trace and the service (service_tests, and the papilio runs
 # of e2e_tests and soak_tests, whose papilio is built with TSan too), the show receiver's thread (the
 # papilio runs of show_interop_tests). The others are left out of
