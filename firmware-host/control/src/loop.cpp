@@ -74,6 +74,7 @@ ControlLoop::ControlLoop(Sculpture sculpture, LoopParams params, LimiterParams l
   feedback_.assign(s_.buses.size(), hal::ServoFeedback{});
   feedback_ok_.assign(s_.buses.size(), false);
   delivery_.assign(s_.buses.size(), DeliveryWindow{});
+  bus_skew_ = BusSkew(s_.buses.size(), 64);  // a tick still unsent by some bus 64 ticks on expires
   for (const JointSpec& j : s_.joints) {
     hal::ServoFrame& f = frames_.at(static_cast<std::size_t>(j.bus));
     f.count = std::max(f.count, j.channel + 1);
@@ -366,7 +367,10 @@ void ControlLoop::write_buses() {
     if (std::isfinite(us)) out = std::clamp(us, kMinPulseUs, kMaxPulseUs);
     else if (!(out >= kMinPulseUs && out <= kMaxPulseUs)) out = s_.calibration[j].center_us;
   }
-  for (std::size_t b = 0; b < s_.buses.size(); ++b) s_.buses[b]->write(frames_[b]);
+  for (std::size_t b = 0; b < s_.buses.size(); ++b) {
+    frames_[b].tick = sample_.tick;  // so each bus can say when this tick's frame reached the wire
+    s_.buses[b]->write(frames_[b]);
+  }
 }
 
 void ControlLoop::read_feedback() {
@@ -522,6 +526,11 @@ bool ControlLoop::tick(std::int64_t lateness_ns) {
   write_buses();
   sample_.write_ns = hal::monotonic_ns();
   read_feedback();
+  // A bus that is out (not critical, failing) puts nothing on the wire: its ticks are not the
+  // others' skew.
+  bus_skew_.observe(sample_.tick, [this](std::size_t b, std::int64_t t) {
+    return b < 32 && (buses_out_ & (1U << b)) != 0 ? hal::WireTime{} : s_.buses[b]->wire_time(t);
+  });
   fill_sample();
   io_.show(sample_.state, supervisor_.reason(), sample_.t_s);
   ++sample_.tick;

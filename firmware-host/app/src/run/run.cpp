@@ -282,6 +282,8 @@ void print_summary(const Settings& s, const control::ControlLoop& loop, const Te
   std::printf("  loop       %lld ticks, %lld overruns, e-stops %d; tick work p50 %s p99 %s max %s µs; %s\n",
               static_cast<long long>(sample.tick), static_cast<long long>(loop.overruns()), loop.supervisor().estops(),
               us(w.percentile(0.5)).c_str(), us(w.percentile(0.99)).c_str(), us(w.max()).c_str(), late.c_str());
+  // How far apart the buses put one tick's frames on the wire (docs/flock.md, "Many buses").
+  if (world.bus_count() > 1) std::printf("  bus skew   %s\n", loop.bus_skew().summary().c_str());
   for (std::size_t b = 0; b < world.bus_count(); ++b) {
     const hal::BusHealth h = world.bus(b).health();
     // Of the frames the loop sent, how many the bus delivered (where it counts them).

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "papilio/control/bus_skew.hpp"
 #include "papilio/control/histogram.hpp"
 #include "papilio/control/joint.hpp"
 #include "papilio/control/limiter.hpp"
@@ -231,6 +232,8 @@ class ControlLoop {
   const SafetyIo& safety_io() const { return io_; }
   /// Butterfly b's motion limiter (its joints' envelope; b 0 without a flock).
   const MotionLimiter& limiter(int b = 0) const { return fliers_.at(static_cast<std::size_t>(b))->limiter; }
+  /// The skew between buses, per tick: how far apart the buses put one tick's frames on the wire.
+  const BusSkew& bus_skew() const { return bus_skew_; }
   /// Butterflies the loop flies (1 without a flock).
   int butterflies() const { return static_cast<int>(fliers_.size()); }
   /// Buses that are out now, not critical, while the rest fly on (bit b: bus b; buses past 31 are
@@ -358,6 +361,7 @@ class ControlLoop {
   std::vector<std::unique_ptr<Flier>> fliers_;  // one per butterfly (a Performer points at its limiter)
   std::vector<ButterflyView> butterfly_views_;  // the sample's flock
   std::uint32_t buses_out_ = 0;
+  BusSkew bus_skew_{0, 1};  // sized in the constructor
   SafetySupervisor supervisor_;
   std::vector<JointGuard> guards_;
   long pulse_clips_ = 0;
