@@ -113,13 +113,13 @@ bool print_budget(const Settings& s) {
               "%g ms: %.0f%%\n",
               cores, cores == 1 ? "" : "s", p50, p99, period_ms, 100.0 * p50 / period_ms);
   if (p50 <= kBudgetWarnShare * period_ms) return true;
-  std::fprintf(stderr,
-               "papilio check: warning: the flight takes %.0f%% of each tick here, more than %.0f%%: under load the "
-               "loop would overrun, and stop. Fix: fewer [flight] wing_triangles%s, or a longer [loop] period_s\n",
-               100.0 * p50 / period_ms, 100.0 * kBudgetWarnShare,
-               s.butterflies.empty() || static_cast<unsigned>(s.flock_threads) >= cores
-                   ? ""
-                   : fmt::format(", more [flock] worker_threads (up to {})", cores).c_str());
+  fmt::print(stderr,
+             "papilio check: warning: the flight takes {:.0f}% of each tick here, more than {:.0f}%: under load the "
+             "loop would overrun, and stop. Fix: fewer [flight] wing_triangles{}, or a longer [loop] period_s\n",
+             100.0 * p50 / period_ms, 100.0 * kBudgetWarnShare,
+             s.butterflies.empty() || static_cast<unsigned>(s.flock_threads) >= cores
+                 ? ""
+                 : fmt::format(", more [flock] worker_threads (up to {})", cores));
   return false;
 }
 
