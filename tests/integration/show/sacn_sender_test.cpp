@@ -11,12 +11,14 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <array>
 #include <chrono>
 #include <thread>
 #include <vector>
 
 #include "../../support/slow_builds.hpp"
 #include "../../support/udp.hpp"
+#include "papilio/app/run/show_network.hpp"
 #include "papilio/show/sacn_sender.hpp"
 #include "papilio/show/show_inputs.hpp"
 
@@ -146,6 +148,55 @@ TEST(SacnSender, EachFrameIsADataPacketAButterflyThenASyncPacket) {
   EXPECT_EQ(c.sync, 2u);          // one a frame; none after the terminations
   EXPECT_EQ(c.discovery, 1u);
   EXPECT_EQ(c.errors, 0u);
+}
+
+// A conductor that flies a flock publishes each butterfly's joints on its own universe, from the
+// first, in the butterfly's own joint order: three butterflies of 2, 3 and 1 joints on 40, 41, 42.
+TEST(Conductor, PublishesEachButterflyOfAFlockOnItsOwnUniverse) {
+  const std::uint16_t port = papilio::testing::free_udp_port();
+  Listener rx(port);
+  e131::Cid cid{};
+  cid.fill(0x5a);
+  show::SacnSender tx(unicast_to(port), cid);
+  std::vector<papilio::control::JointSpec> joints;
+  for (const int b : {0, 1, 0, 1, 2, 1}) {  // interleaved in the config, as a user may write them
+    papilio::control::JointSpec j;
+    j.butterfly = b;
+    j.min_deg = -90.0;
+    j.max_deg = 90.0;
+    joints.push_back(j);
+  }
+  papilio::app::Conductor conductor(tx, joints, 3);
+  tx.start();
+  papilio::control::TickSample x;
+  x.joints = 6;
+  x.tick = 7;
+  const std::array<double, 6> cmd{-90.0, 45.0, 90.0, -45.0, 0.0, 30.0};
+  for (std::size_t j = 0; j < cmd.size(); ++j) x.cmd_deg[j] = cmd[j];
+  conductor.on_tick(x);
+  // Per universe, the joints of its butterfly, in config order.
+  const std::vector<std::vector<std::size_t>> expect{{0, 2}, {1, 3, 5}, {4}};
+  for (std::size_t b = 0; b < 3; ++b) {
+    show::Patch p;
+    p.enabled = true;
+    p.universe = static_cast<std::uint16_t>(40 + b);
+    p.address = 11;
+    p.personality = show::Personality::direct;
+    p.joints = static_cast<int>(expect[b].size());
+    show::ShowInputs node(p, show::Patch{});
+    const Bytes d = rx.next();
+    const e131::Packet k = e131::decode(d);
+    ASSERT_TRUE(k.ok()) << e131::to_string(k.error);
+    ASSERT_EQ(k.kind, e131::Kind::data);
+    EXPECT_EQ(k.data.universe, 40 + b);
+    EXPECT_EQ(k.data.sequence, 7);
+    EXPECT_EQ(k.data.slots.size(), 10u + 6u) << "slots for the butterfly with the most joints";
+    node.on_e131(d, INADDR_LOOPBACK, 0.0);
+    for (std::size_t k2 = 0; k2 < expect[b].size(); ++k2)
+      EXPECT_EQ(node.direct().levels.value[k2], show::direct_value(cmd[expect[b][k2]], -90.0, 90.0))
+          << "butterfly " << b << ", joint " << k2;
+  }
+  tx.stop();
 }
 
 TEST(SacnSender, DatagramsTheNetworkRefusesAreCountedAsSendErrorsNotAsSent) {

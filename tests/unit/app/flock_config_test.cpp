@@ -24,11 +24,10 @@ using papilio::testing::TempDir;
 const std::string kRoom =
     "[target]\nmode = \"path\"\npath_points_m = [[2, 0, 1.5], [0, 2, 1.5], [-2, 0, 1.5], [0, -2, 1.5]]\n"
     "[[bus]]\nname = \"servos\"\ntype = \"sim\"\n";
-const std::string kTwo = kRoom +
-                         "[[butterfly]]\nname = \"a\"\nstart_along_m = 0.0\n"
-                         "[[butterfly]]\nname = \"b\"\nstart_along_m = 3.0\nwing_triangles = 64\nseed = 7\n"
-                         "[[joint]]\nbutterfly = \"a\"\nname = \"flap\"\nangle = \"gamma\"\nchannel = 0\n"
-                         "[[joint]]\nbutterfly = \"b\"\nname = \"flap\"\nangle = \"gamma\"\nchannel = 1\n";
+const std::string kTwo = kRoom + "[[butterfly]]\nname = \"a\"\nstart_along_m = 0.0\n"
+                                 "[[butterfly]]\nname = \"b\"\nstart_along_m = 3.0\nwing_triangles = 64\nseed = 7\n"
+                                 "[[joint]]\nbutterfly = \"a\"\nname = \"flap\"\nangle = \"gamma\"\nchannel = 0\n"
+                                 "[[joint]]\nbutterfly = \"b\"\nname = \"flap\"\nangle = \"gamma\"\nchannel = 1\n";
 
 Settings load(const std::string& text) {
   TempDir dir;
@@ -95,11 +94,10 @@ TEST(FlockConfig, TheExampleInstallationLoads) {
 }
 
 TEST(FlockConfig, PlacesLeadersAndLanes) {
-  const std::string text = kRoom +
-                           "[[butterfly]]\nname = \"a\"\n"
-                           "[[butterfly]]\nname = \"b\"\nleader = \"a\"\nbehind_m = 0.8\nstart_along_m = 5.0\n"
-                           "[[butterfly]]\nname = \"c\"\npath_offset_m = [0, 0, 0.5]\n"
-                           "[[joint]]\nbutterfly = \"a\"\nname = \"flap\"\nangle = \"gamma\"\nchannel = 0\n";
+  const std::string text = kRoom + "[[butterfly]]\nname = \"a\"\n"
+                                   "[[butterfly]]\nname = \"b\"\nleader = \"a\"\nbehind_m = 0.8\nstart_along_m = 5.0\n"
+                                   "[[butterfly]]\nname = \"c\"\npath_offset_m = [0, 0, 0.5]\n"
+                                   "[[joint]]\nbutterfly = \"a\"\nname = \"flap\"\nangle = \"gamma\"\nchannel = 0\n";
   const Settings s = load(text);
   ASSERT_EQ(s.butterflies.size(), 3u);
   EXPECT_EQ(s.butterflies[1].place.leader, 0);
@@ -121,7 +119,8 @@ TEST(FlockConfig, ErrorsNameTheLineTheKeyAndTheFix) {
   const std::vector<Case> cases = {
       {kRoom + "[[butterfly]]\nname = \"a\"\n[[butterfly]]\nname = \"b\"\nstart_along_m = 3\n" + j0, "butterfly",
        "Fix: name the butterfly this joint moves", "[[joint]]"},
-      {kRoom + "[[butterfly]]\nname = \"a\"\n[[joint]]\nbutterfly = \"z\"\nname = \"f\"\nangle = \"gamma\"\nchannel = 0\n",
+      {kRoom +
+           "[[butterfly]]\nname = \"a\"\n[[joint]]\nbutterfly = \"z\"\nname = \"f\"\nangle = \"gamma\"\nchannel = 0\n",
        "butterfly", "is not a [[butterfly]] name", "butterfly = \"z\""},
       {kRoom + "[[joint]]\nbutterfly = \"a\"\nname = \"f\"\nangle = \"gamma\"\nchannel = 0\n", "butterfly",
        "the config has no [[butterfly]] table", "butterfly = \"a\""},

@@ -14,6 +14,8 @@
 #include "papilio/app/files/read_file.hpp"
 #include "papilio/configfile/parse.hpp"
 #include "papilio/control/safety_io.hpp"
+#include "papilio/show/e131.hpp"
+#include "papilio/show/sacn_sender.hpp"
 
 namespace papilio::app {
 
@@ -579,7 +581,29 @@ Settings parse_settings(std::string_view text, const std::string& path, const ha
                       fmt::format("is joint {}, more than one papilio drives ({}). Fix: drive the rest from a second "
                                   "papilio, as a direct node of this one's [sacn_out] (docs/show-control.md)",
                                   s.joints.size(), control::kMaxJoints));
-  show::fit_direct(s.show, static_cast<int>(s.joints.size()), path);
+  // The direct personality carries one butterfly a universe: a conductor's butterfly with the most
+  // joints sets its slots, and a node is one butterfly.
+  std::vector<int> per_butterfly(static_cast<std::size_t>(s.butterfly_count()), 0);
+  for (const control::JointSpec& j : s.joints) ++per_butterfly[static_cast<std::size_t>(j.butterfly)];
+  show::fit_direct(s.show, *std::max_element(per_butterfly.begin(), per_butterfly.end()), path);
+  if (!s.butterflies.empty()) {
+    for (auto [in, section] : {std::pair{&s.show.sacn, "sacn"}, std::pair{&s.show.artnet, "artnet"}})
+      if (in->patch.enabled && in->patch.personality == show::Personality::direct)
+        throw ConfigError(path, in->line, std::string(section) + ".personality",
+                          fmt::format("is \"direct\", which drives one butterfly's joints, but this config flies a "
+                                      "flock of {}. Fix: give each board of the flock a config of its own butterfly "
+                                      "(docs/show-control.md), or personality = \"control\"",
+                                      s.butterflies.size()));
+    const auto& o = s.show.sacn_out;
+    if (o.enabled && (s.butterfly_count() > show::ConductorFrame::kMaxButterflies ||
+                      o.universe + s.butterfly_count() - 1 > show::e131::kUniverseMax))
+      throw ConfigError(path, o.line, "sacn_out.universe",
+                        fmt::format("{} with a universe a butterfly makes {} .. {}, past what one conductor sends ({} "
+                                    "universes, up to {}). Fix: a lower universe, or split the flock over two "
+                                    "conductors",
+                                    o.universe, o.universe, o.universe + s.butterfly_count() - 1,
+                                    show::ConductorFrame::kMaxButterflies, show::e131::kUniverseMax));
+  }
   // An empty file (a power cut's zero-length copy, say) would give a service that drives nothing
   // for ever, and is never restarted: a config must drive at least one joint.
   if (s.joints.empty())

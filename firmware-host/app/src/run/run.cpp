@@ -500,7 +500,7 @@ int run_flight(const Settings& settings_in, const RunOptions& opt) {
     }
   }
   std::optional<Conductor> conductor;
-  if (sacn_sender) conductor.emplace(*sacn_sender, settings.joints);
+  if (sacn_sender) conductor.emplace(*sacn_sender, settings.joints, settings.butterfly_count());
   // The loop never asks a bus for more frames than it can take (papilio check shows the rates); the
   // config passed this check, --period-ms may not.
   try {

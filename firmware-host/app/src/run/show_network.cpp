@@ -73,20 +73,28 @@ hal::Clock& DirectJoints::phase_locked(hal::Clock& base, double period_s) {
   return *clock_;
 }
 
-Conductor::Conductor(show::SacnSender& sender, const std::vector<control::JointSpec>& joints) : sender_(sender) {
-  for (const control::JointSpec& j : joints) {
-    min_deg_.push_back(j.min_deg);
-    max_deg_.push_back(j.max_deg);
+Conductor::Conductor(show::SacnSender& sender, const std::vector<control::JointSpec>& joints, int butterflies)
+    : sender_(sender) {
+  joints_of_.resize(static_cast<std::size_t>(std::clamp(butterflies, 1, show::ConductorFrame::kMaxButterflies)));
+  for (std::size_t j = 0; j < joints.size(); ++j) {
+    min_deg_.push_back(joints[j].min_deg);
+    max_deg_.push_back(joints[j].max_deg);
+    const auto b = static_cast<std::size_t>(joints[j].butterfly);
+    if (b < joints_of_.size() && joints_of_[b].size() < static_cast<std::size_t>(show::kMaxDirectJoints))
+      joints_of_[b].push_back(j);
   }
-  frame_.butterflies = 1;  // today one butterfly a run; a flock fills more, on the next universes
-  frame_.joints = static_cast<int>(std::min<std::size_t>(joints.size(), show::kMaxDirectJoints));
+  // A flock's butterflies on consecutive universes, each with as many slots as the one with the
+  // most joints (a butterfly with fewer leaves its last slots at zero, which no node of it reads).
+  frame_.butterflies = static_cast<int>(joints_of_.size());
+  for (const auto& own : joints_of_) frame_.joints = std::max(frame_.joints, static_cast<int>(own.size()));
 }
 
 void Conductor::on_tick(const control::TickSample& sample) {
-  for (int j = 0; j < frame_.joints; ++j) {
-    const auto k = static_cast<std::size_t>(j);
-    frame_.value[0][k] = show::direct_value(sample.cmd_deg[k], min_deg_[k], max_deg_[k]);
-  }
+  for (std::size_t b = 0; b < joints_of_.size(); ++b)
+    for (std::size_t k = 0; k < joints_of_[b].size(); ++k) {
+      const std::size_t j = joints_of_[b][k];
+      frame_.value[b][k] = show::direct_value(sample.cmd_deg[j], min_deg_[j], max_deg_[j]);
+    }
   frame_.sequence = static_cast<std::uint8_t>(sample.tick & 0xff);
   sender_.publish(frame_);
 }

@@ -24,7 +24,7 @@ namespace papilio::show {
 /// One tick's joints for every butterfly the conductor publishes, as direct-personality values.
 struct ConductorFrame {
   /// Universes one conductor sends a tick (one butterfly each); the flock's count is bounded by it.
-  static constexpr int kMaxButterflies = 16;
+  static constexpr int kMaxButterflies = 64;
   int butterflies = 0;
   int joints = 0;  ///< per butterfly
   std::array<std::array<std::uint16_t, kMaxDirectJoints>, kMaxButterflies> value{};

@@ -62,12 +62,16 @@ class DirectJoints final : public control::JointSource, public control::TickObse
 /// sACN sender as butterfly 0's direct frame, its sequence the tick's number mod 256.
 class Conductor final : public control::TickObserver {
  public:
-  Conductor(show::SacnSender& sender, const std::vector<control::JointSpec>& joints);
+  /// Publishes every butterfly's joints (JointSpec::butterfly; `butterflies` of them), each on its
+  /// own universe, in its config order.
+  Conductor(show::SacnSender& sender, const std::vector<control::JointSpec>& joints, int butterflies = 1);
   void on_tick(const control::TickSample& sample) override;
 
  private:
   show::SacnSender& sender_;
   std::vector<double> min_deg_, max_deg_;
+  /// Per butterfly, its joints' indices among all the sculpture's (at most kMaxDirectJoints each).
+  std::vector<std::vector<std::size_t>> joints_of_;
   show::ConductorFrame frame_{};
 };
 
