@@ -122,6 +122,8 @@ int run_main(int argc, char** argv) {
   plot->add_option("--cycles", plot_opt.cycles, "Flapping cycles in the angle panel")
       ->check(papilio::app::finite_number(0.5, 50.0));
   plot->add_option("--title", plot_opt.title, "Title of the picture");
+  plot->add_option("--butterfly", plot_opt.butterfly,
+                   "Of a flock's trace: whose angles and servos to draw (default: the first butterfly)");
   std::string plot_config;
   plot->add_option("--config,-c", plot_config,
                    "The config the trace was flown with: draws its path (mode = \"path\") under the track")
@@ -135,6 +137,9 @@ int run_main(int argc, char** argv) {
       motion->add_option("--config,-c", config,
                          "The sculpture's config: groups the joints by angle and gives the phases to compare");
   motion->add_flag("--json", motion_json, "Print the report as one JSON object");
+  std::string motion_butterfly;
+  motion->add_option("--butterfly", motion_butterfly,
+                     "Of a flock's trace: this butterfly's whole report (default: a line per butterfly)");
 
   int command_exit = -1;  // set by subcommands that register themselves
   papilio::app::register_emulate(app, command_exit);
@@ -216,7 +221,8 @@ int run_main(int argc, char** argv) {
     }
     try {
       const auto report =
-          papilio::app::analyse_motion(papilio::app::read_motion_trace_file(motion_in), mc ? &*mc : nullptr);
+          papilio::app::analyse_motion(papilio::app::read_motion_trace_file(motion_in, motion_butterfly),
+                                       mc ? &*mc : nullptr);
       const std::string text = motion_json ? papilio::app::motion_json(report) : papilio::app::motion_table(report);
       std::fputs(text.c_str(), stdout);
       return 0;

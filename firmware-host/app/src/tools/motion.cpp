@@ -364,11 +364,11 @@ std::optional<flight::Angle> angle_by_name(std::string_view joint) {
   return std::nullopt;
 }
 
-MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
+MotionTrace read_motion_trace(std::istream& in, const std::string& path, const std::string& butterfly) {
   TraceCsvReader rd(in, path, "motion");
   rd.require({"t_s", "speed_mps", "pos_x_m", "pos_y_m", "pos_z_m"});
-  MotionTrace tr;
-  tr.path = path;
+  if (!butterfly.empty()) rd.only_butterfly(butterfly);
+  const bool whole_flock = rd.flock() && butterfly.empty();
   const int c_t = rd.select("t_s"), c_speed = rd.select("speed_mps");
   const int c_x = rd.select("pos_x_m"), c_y = rd.select("pos_y_m"), c_z = rd.select("pos_z_m");
   const int c_state = rd.select("state", TraceValues::text);
@@ -376,21 +376,32 @@ MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
   const int c_tempo = rd.select("limit_tempo_scale"), c_amp = rd.select("limit_amp_scale");
   const int c_phase = rd.select("flap_phase_deg"), c_clips = rd.select("guard_clips");
   const int c_glide = rd.select("gliding");
+  std::vector<std::string> joint_names;
   std::vector<std::pair<int, int>> joint_slots;  // cmd, fb (-1 when absent)
   for (const auto& name : rd.names()) {
     if (!ends_with(name, kCmd)) continue;
     const std::string joint = name.substr(0, name.size() - kCmd.size());
-    if (std::any_of(tr.joints.begin(), tr.joints.end(), [&](const MotionJoint& j) { return j.name == joint; }))
-      continue;
-    tr.joints.push_back({joint, {}, {}});
-    joint_slots.emplace_back(rd.select(name), rd.select(joint + kFb, TraceValues::finite_or_empty));
+    if (std::find(joint_names.begin(), joint_names.end(), joint) != joint_names.end()) continue;
+    joint_names.push_back(joint);
+    // In a flock's trace a butterfly without the joint leaves its cells empty.
+    joint_slots.emplace_back(rd.select(name, TraceValues::finite_or_absent),
+                             rd.select(joint + kFb, TraceValues::finite_or_empty));
   }
-  if (tr.joints.empty())
+  if (joint_names.empty())
     throw std::runtime_error(fmt::format("motion: trace '{}' has no <joint>_cmd_deg column. Fix: give a trace of "
                                          "a sculpture with joints (papilio run --trace)",
                                          path));
-  tr.has_state = c_state >= 0;
+  std::vector<MotionTrace> traces;  // one, or a flock's
   while (rd.next()) {
+    const auto b = whole_flock ? static_cast<std::size_t>(rd.butterfly_index()) : 0;
+    if (traces.size() <= b) traces.resize(b + 1);
+    MotionTrace& tr = traces[b];
+    if (tr.path.empty()) {
+      tr.path = path;
+      tr.has_state = c_state >= 0;
+      tr.butterfly = std::string(rd.butterfly());
+      for (const auto& j : joint_names) tr.joints.push_back({j, {}, {}});
+    }
     const double t = rd.value(c_t);
     if (!tr.t.empty() && !(t > tr.t.back()))
       throw std::runtime_error(fmt::format("motion: {}:{}: t_s {} does not rise past the row before's {}. Fix: "
@@ -426,18 +437,30 @@ MotionTrace read_motion_trace(std::istream& in, const std::string& path) {
       tr.joints[j].fb.push_back(joint_slots[j].second >= 0 ? rd.value(joint_slots[j].second) : kNaN);
     }
   }
-  // A stroke takes at least 20 ticks, so a row every tick moves the phase by 18° at most; a trace
-  // thinned so far that a row moves it by more than 150° cannot be unwrapped for sure, and its
-  // phases are measured in time instead.
-  for (std::size_t i = 1; i < tr.flap_phase.size(); ++i)
-    if (tr.running[i] && tr.running[i - 1] && std::abs(tr.flap_phase[i] - tr.flap_phase[i - 1]) > 150.0 * kPi / 180.0) {
-      tr.flap_phase.clear();
-      break;
-    }
-  return tr;
+  for (MotionTrace& tr : traces) {
+    // A joint the butterfly lacks: empty in every row (the reader holds a butterfly to all or none).
+    std::erase_if(tr.joints, [](const MotionJoint& j) { return !j.cmd.empty() && std::isnan(j.cmd.front()); });
+    // A stroke takes at least 20 ticks, so a row every tick moves the phase by 18° at most; a trace
+    // thinned so far that a row moves it by more than 150° cannot be unwrapped for sure, and its
+    // phases are measured in time instead.
+    for (std::size_t i = 1; i < tr.flap_phase.size(); ++i)
+      if (tr.running[i] && tr.running[i - 1] &&
+          std::abs(tr.flap_phase[i] - tr.flap_phase[i - 1]) > 150.0 * kPi / 180.0) {
+        tr.flap_phase.clear();
+        break;
+      }
+  }
+  if (!whole_flock && !traces.empty()) return std::move(traces.front());
+  MotionTrace out;  // no rows, or a flock's
+  out.path = path;
+  out.has_state = c_state >= 0;
+  if (traces.empty())
+    for (const auto& j : joint_names) out.joints.push_back({j, {}, {}});
+  out.flock = std::move(traces);
+  return out;
 }
 
-MotionTrace read_motion_trace_file(const std::string& path) {
+MotionTrace read_motion_trace_file(const std::string& path, const std::string& butterfly) {
   std::error_code ec;
   if (fs::is_directory(path, ec))
     throw std::runtime_error(fmt::format("motion: cannot read trace '{}': it is a directory. Fix: name the trace "
@@ -450,19 +473,42 @@ MotionTrace read_motion_trace_file(const std::string& path) {
                                          "run --trace",
                                          path, err != 0 ? std::strerror(err) : "open failed"));
   }
-  return read_motion_trace(in, path);
+  return read_motion_trace(in, path, butterfly);
 }
 
-MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
+namespace {
+
+/// Every cycle's figures of a flock's butterflies together: the flock's spreads.
+struct CyclePool {
+  std::vector<double> freq, stroke, speed, change;
+};
+
+/// "trace 'f.csv'", or of a flock's butterfly "trace 'f.csv' (butterfly b01)": for messages.
+std::string trace_name(const MotionTrace& tr) {
+  return tr.butterfly.empty() ? fmt::format("trace '{}'", tr.path)
+                              : fmt::format("trace '{}' (butterfly {})", tr.path, tr.butterfly);
+}
+
+/// Whether the config's joint `spec` is the trace's joint `joint` (of butterfly `butterfly`, when
+/// a flock's: the config calls it "<butterfly>.<joint>").
+bool is_joint(const control::JointSpec& spec, const std::string& butterfly, const std::string& joint) {
+  if (butterfly.empty()) return spec.name == joint;
+  return spec.short_name() == joint && spec.name.size() == butterfly.size() + 1 + joint.size() &&
+         spec.name.compare(0, butterfly.size(), butterfly) == 0 && spec.name[butterfly.size()] == '.';
+}
+
+/// One butterfly's report; its cycles' figures are added to `pool` when given.
+MotionReport analyse_one(const MotionTrace& tr, const MotionConfig* config, CyclePool* pool) {
   MotionReport rep;
   rep.path = tr.path;
+  rep.butterfly = tr.butterfly;
   rep.rows = static_cast<long>(tr.t.size());
   rep.has_state = tr.has_state;
   rep.grouping = config ? fmt::format("the angles of config {}", config->path) : "joint names";
   if (tr.t.size() < 8)
-    throw std::runtime_error(fmt::format("motion: trace '{}' has {} rows; need a flight of several cycles. Fix: "
+    throw std::runtime_error(fmt::format("motion: {} has {} rows; need a flight of several cycles. Fix: "
                                          "fly longer (papilio run --duration)",
-                                         tr.path, tr.t.size()));
+                                         trace_name(tr), tr.t.size()));
   rep.duration_s = tr.t.back() - tr.t.front();
 
   // The trace's period: the median spacing of running rows.
@@ -470,9 +516,9 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   for (std::size_t i = 1; i < tr.t.size(); ++i)
     if (tr.running[i] && tr.running[i - 1]) steps.push_back(tr.t[i] - tr.t[i - 1]);
   if (steps.size() < 8)
-    throw std::runtime_error(fmt::format("motion: trace '{}' has {} running rows; need a flight of several cycles. "
+    throw std::runtime_error(fmt::format("motion: {} has {} running rows; need a flight of several cycles. "
                                          "Fix: fly longer, and check the run reached the running state",
-                                         tr.path, steps.size()));
+                                         trace_name(tr), steps.size()));
   const double dt = percentile(steps, 0.5);
   rep.dt_s = dt;
   const auto segs = running_segments(tr, dt);
@@ -496,7 +542,7 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   for (std::size_t j = 0; j < tr.joints.size(); ++j) {
     if (config) {
       for (const auto& spec : config->joints) {
-        if (spec.name != tr.joints[j].name) continue;
+        if (!is_joint(spec, tr.butterfly, tr.joints[j].name)) continue;
         grp[j] = {spec.source, spec.sign, true};
       }
     } else {
@@ -507,12 +553,12 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   for (std::size_t j = 0; j < tr.joints.size() && ref == tr.joints.size(); ++j)
     if (grp[j].angle == flight::Angle::gamma) ref = j;
   if (ref == tr.joints.size())
-    throw std::runtime_error(fmt::format(
-        "motion: trace '{}' has no flap joint ({}). Fix: name the config whose [[joint]] tables have angle = "
-        "\"gamma\" (--config), or name flap joints with \"flap\"",
-        tr.path,
-        config ? fmt::format("no joint of {} with angle = \"gamma\" is in it", config->path)
-               : std::string("no <joint>_cmd_deg column has \"flap\" in its name")));
+    throw std::runtime_error(
+        fmt::format("motion: {} has no flap joint ({}). Fix: name the config whose [[joint]] tables have angle = "
+                    "\"gamma\" (--config), or name flap joints with \"flap\"",
+                    trace_name(tr),
+                    config ? fmt::format("no joint of {} with angle = \"gamma\" is in it", config->path)
+                           : std::string("no <joint>_cmd_deg column has \"flap\" in its name")));
   rep.reference = tr.joints[ref].name;
   const auto& xr = tr.joints[ref].cmd;
   const double ref_sign = grp[ref].sign;
@@ -535,11 +581,11 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   }
   rep.cycles = static_cast<long>(cycles.size());
   if (rep.cycles < kMinCycles)
-    throw std::runtime_error(fmt::format("motion: trace '{}': the flap {} makes {} whole cycle{} while running; need "
+    throw std::runtime_error(fmt::format("motion: {}: the flap {} makes {} whole cycle{} while running; need "
                                          "at least {}. Fix: fly longer (papilio run --duration), with the flap "
                                          "moving (a stroke over {:.1f}°)",
-                                         tr.path, rep.reference, rep.cycles, rep.cycles == 1 ? "" : "s", kMinCycles,
-                                         ref_delta));
+                                         trace_name(tr), rep.reference, rep.cycles, rep.cycles == 1 ? "" : "s",
+                                         kMinCycles, ref_delta));
 
   std::vector<double> freq, stroke, speed, change;
   for (std::size_t k = 0; k < cycles.size(); ++k) {
@@ -556,6 +602,12 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
       const double before = cycles[k - 1].t1 - cycles[k - 1].t0;
       change.push_back(std::abs(period - before) / before);
     }
+  }
+  if (pool) {
+    pool->freq.insert(pool->freq.end(), freq.begin(), freq.end());
+    pool->stroke.insert(pool->stroke.end(), stroke.begin(), stroke.end());
+    pool->speed.insert(pool->speed.end(), speed.begin(), speed.end());
+    pool->change.insert(pool->change.end(), change.begin(), change.end());
   }
   rep.frequency_hz = spread(freq);
   rep.stroke_deg = spread(stroke);
@@ -695,6 +747,111 @@ MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
   return rep;
 }
 
+/// Keeps the worse of `w` and (v, who): the larger when `larger`, else the smaller; NaN never wins.
+void keep_worst(FlockWorst& w, double v, const std::string& who, bool larger) {
+  if (std::isnan(v)) return;
+  if (w.butterfly.empty() || (larger ? v > w.value : v < w.value)) w = {v, who};
+}
+
+/// The larger of two figures where NaN is "none".
+double max_of(double a, double b) { return std::isnan(a) ? b : std::isnan(b) ? a : std::max(a, b); }
+
+/// A flock's report: each butterfly's, and the flock's figures (MotionReport::flock).
+MotionReport analyse_flock(const MotionTrace& tr, const MotionConfig* config) {
+  MotionReport rep;
+  rep.path = tr.path;
+  rep.has_state = tr.has_state;
+  rep.grouping = config ? fmt::format("the angles of config {}", config->path) : "joint names";
+  CyclePool pool;
+  std::string first_error;
+  const MotionReport* first = nullptr;
+  double tempo_sum = 0, amp_sum = 0;
+  long tempo_n = 0, amp_n = 0;
+  for (const MotionTrace& b : tr.flock) {
+    rep.rows += static_cast<long>(b.t.size());
+    try {
+      rep.flock.push_back(analyse_one(b, config, &pool));
+    } catch (const std::runtime_error& e) {
+      MotionReport failed;
+      failed.path = b.path;
+      failed.butterfly = b.butterfly;
+      failed.error = e.what();
+      if (first_error.empty()) first_error = failed.error;
+      rep.flock.push_back(std::move(failed));
+    }
+  }
+  rep.flap_phase_error_max_deg = rep.other_phase_error_max_deg = kNaN;
+  rep.jerk_p99_dps3 = rep.steady_jerk_dps3 = rep.jerk_ratio = kNaN;
+  rep.tempo_min = rep.amp_min = kNaN;
+  rep.phase_in_flap_phase = true;
+  for (const MotionReport& r : rep.flock) {
+    if (!r.error.empty()) continue;
+    if (!first) first = &r;
+    const std::string& who = r.butterfly;
+    rep.duration_s = std::max(rep.duration_s, r.duration_s);
+    rep.running_s = std::max(rep.running_s, r.running_s);
+    if (r.reference != first->reference) rep.reference = "each butterfly's flap";
+    if (std::isnan(rep.jerk_ratio) || r.jerk_ratio > rep.jerk_ratio) {
+      rep.jerk_p99_dps3 = r.jerk_p99_dps3;
+      rep.steady_jerk_dps3 = r.steady_jerk_dps3;
+      rep.jerk_ratio = r.jerk_ratio;
+    }
+    rep.hesitations += r.hesitations;
+    rep.flap_phase_error_max_deg = max_of(rep.flap_phase_error_max_deg, r.flap_phase_error_max_deg);
+    rep.other_phase_error_max_deg = max_of(rep.other_phase_error_max_deg, r.other_phase_error_max_deg);
+    rep.phase_in_flap_phase = rep.phase_in_flap_phase && r.phase_in_flap_phase;
+    if (!std::isnan(r.tempo_mean)) {
+      tempo_sum += r.tempo_mean;
+      ++tempo_n;
+    }
+    if (!std::isnan(r.amp_mean)) {
+      amp_sum += r.amp_mean;
+      ++amp_n;
+    }
+    rep.tempo_min = std::isnan(rep.tempo_min) ? r.tempo_min : std::min(rep.tempo_min, r.tempo_min);
+    rep.amp_min = std::isnan(rep.amp_min) ? r.amp_min : std::min(rep.amp_min, r.amp_min);
+    if (r.glides >= 0) {
+      rep.glides = std::max(0L, rep.glides) + r.glides;
+      rep.glide_s += r.glide_s;
+    }
+    auto& w = rep.worst;
+    keep_worst(w.cycles, static_cast<double>(r.cycles), who, false);
+    keep_worst(w.stroke_p50_deg, r.stroke_deg.p50, who, false);
+    keep_worst(w.spearman, r.frequency_vs_speed.spearman, who, false);
+    keep_worst(w.period_change_p95, r.period_change_p95, who, true);
+    keep_worst(w.jerk_ratio, r.jerk_ratio, who, true);
+    keep_worst(w.hesitations, static_cast<double>(r.hesitations), who, true);
+    keep_worst(w.phase_error_deg, max_of(r.flap_phase_error_max_deg, r.other_phase_error_max_deg), who, true);
+    if (r.laps) keep_worst(w.laps, r.laps->laps, who, false);
+  }
+  if (!first) throw std::runtime_error(first_error);  // no butterfly measured: the first one's reason
+  if (rep.worst.hesitations.value == 0.0) rep.worst.hesitations.butterfly.clear();  // none hesitates: no worst
+  if (rep.reference.empty()) rep.reference = first->reference;
+  rep.dt_s = first->dt_s;
+  // The loop's own counts, the same in every butterfly's rows.
+  rep.guard_clips_running = first->guard_clips_running;
+  rep.guard_clips_total = first->guard_clips_total;
+  rep.cycles = static_cast<long>(pool.freq.size());
+  rep.frequency_hz = spread(pool.freq);
+  rep.stroke_deg = spread(pool.stroke);
+  rep.frequency_vs_speed = correlate(pool.freq, pool.speed);
+  rep.stroke_vs_speed = correlate(pool.stroke, pool.speed);
+  std::vector<double> c = pool.change;
+  rep.period_change_p50 = percentile(c, 0.5);
+  rep.period_change_p95 = percentile(c, 0.95);
+  rep.period_change_max = c.empty() ? kNaN : c.back();
+  rep.hesitations_per_min = rep.running_s > 0 ? static_cast<double>(rep.hesitations) / (rep.running_s / 60.0) : kNaN;
+  rep.tempo_mean = tempo_n > 0 ? tempo_sum / static_cast<double>(tempo_n) : kNaN;
+  rep.amp_mean = amp_n > 0 ? amp_sum / static_cast<double>(amp_n) : kNaN;
+  return rep;
+}
+
+}  // namespace
+
+MotionReport analyse_motion(const MotionTrace& tr, const MotionConfig* config) {
+  return tr.flock.empty() ? analyse_one(tr, config, nullptr) : analyse_flock(tr, config);
+}
+
 namespace {
 
 /// A figure for the table: "n/a" for NaN.
@@ -738,12 +895,78 @@ std::string json_corr(const Correlation& c) {
 
 }  // namespace
 
+namespace {
+
+/// A flock's report: one line per butterfly with the figures of a butterfly's report that matter
+/// most, then the flock's worst and its figures over every cycle.
+std::string flock_table(const MotionReport& r) {
+  std::string o;
+  auto out = std::back_inserter(o);
+  fmt::format_to(out,
+                 "motion: {}, a flock of {} butterflies, {} rows, {:.1f} s ({:.1f} s running{}), every {:.3g} ms; "
+                 "joints grouped by {}\n",
+                 r.path, r.flock.size(), r.rows, r.duration_s, r.running_s,
+                 r.has_state ? "" : ": no state column, every row counted", r.dt_s * 1e3, r.grouping);
+  std::size_t w = 9;  // the name column: "butterfly", or the longest name
+  for (const auto& b : r.flock) w = std::max(w, b.butterfly.size());
+  fmt::format_to(out, "  {:<{}} {:>6} {:>17} {:>7} {:>9} {:>8} {:>7} {:>6} {:>8} {:>5}\n", "butterfly", w, "cycles",
+                 "flap Hz p5/50/95", "stroke", "f~speed", "period", "jerk", "hesit", "phase", "laps");
+  fmt::format_to(out, "  {:<{}} {:>6} {:>17} {:>7} {:>9} {:>8} {:>7} {:>6} {:>8} {:>5}\n", "", w, "", "", "p50 (°)",
+                 "Spearman", "Δ p95", "ratio", "", "worst°", "");
+  auto line = [&](std::string_view name, const std::string& cycles, const std::string& freq, double stroke,
+                  double spearman, double change, double jerk, const std::string& hesitations, double phase,
+                  const std::string& laps) {
+    fmt::format_to(out, "  {:<{}} {:>6} {:>17} {:>7} {:>9} {:>7}% {:>7} {:>6} {:>8} {:>5}\n", name, w, cycles, freq,
+                   num(stroke, 1), signed_num(spearman, 3), num(100 * change, 2),
+                   std::isnan(jerk) ? "n/a" : fmt::format("x{:.2f}", jerk), hesitations, num(phase, 3), laps);
+  };
+  for (const auto& b : r.flock) {
+    if (!b.error.empty()) {
+      std::string why = b.error;
+      if (why.rfind("motion: ", 0) == 0) why.erase(0, 8);
+      fmt::format_to(out, "  {:<{}} n/a: {}\n", b.butterfly, w, why);
+      continue;
+    }
+    line(b.butterfly, std::to_string(b.cycles),
+         fmt::format("{}/{}/{}", num(b.frequency_hz.p5, 2), num(b.frequency_hz.p50, 2), num(b.frequency_hz.p95, 2)),
+         b.stroke_deg.p50, b.frequency_vs_speed.spearman, b.period_change_p95, b.jerk_ratio,
+         std::to_string(b.hesitations), max_of(b.flap_phase_error_max_deg, b.other_phase_error_max_deg),
+         b.laps ? std::to_string(b.laps->laps) : "n/a");
+  }
+  const auto& k = r.worst;
+  line("worst", num(k.cycles.value, 0), "", k.stroke_p50_deg.value, k.spearman.value, k.period_change_p95.value,
+       k.jerk_ratio.value, num(k.hesitations.value, 0), k.phase_error_deg.value, num(k.laps.value, 0));
+  line("flock", std::to_string(r.cycles),
+       fmt::format("{}/{}/{}", num(r.frequency_hz.p5, 2), num(r.frequency_hz.p50, 2), num(r.frequency_hz.p95, 2)),
+       r.stroke_deg.p50, r.frequency_vs_speed.spearman, r.period_change_p95, r.jerk_ratio,
+       std::to_string(r.hesitations), max_of(r.flap_phase_error_max_deg, r.other_phase_error_max_deg), "");
+  auto who = [](const FlockWorst& f) { return f.butterfly.empty() ? std::string("-") : f.butterfly; };
+  fmt::format_to(out,
+                 "  worst of     fewest cycles {}, smallest stroke {}, weakest f~speed {}, period {}, jerk {}, "
+                 "hesitations {}, phase {}, fewest laps {}\n",
+                 who(k.cycles), who(k.stroke_p50_deg), who(k.spearman), who(k.period_change_p95), who(k.jerk_ratio),
+                 who(k.hesitations), who(k.phase_error_deg), who(k.laps));
+  fmt::format_to(out, "  flock        its figures over every butterfly's cycles together; jerk the worst's\n");
+  if (r.guard_clips_total >= 0)
+    fmt::format_to(out, "  guard        {} clips while running, {} in all (the loop's, every butterfly's)\n",
+                   r.guard_clips_running, r.guard_clips_total);
+  fmt::format_to(out, "  limiter      tempo x{} (min x{}), amplitude x{} (min x{}) while running, over the flock\n",
+                 num(r.tempo_mean, 3), num(r.tempo_min, 3), num(r.amp_mean, 3), num(r.amp_min, 3));
+  fmt::format_to(out, "  one butterfly's whole report: papilio motion {} --butterfly {}\n", r.path,
+                 r.flock.empty() ? std::string("NAME") : r.flock.front().butterfly);
+  return o;
+}
+
+}  // namespace
+
 std::string motion_table(const MotionReport& r) {
+  if (!r.flock.empty()) return flock_table(r);
   std::string o;
   auto out = std::back_inserter(o);
   fmt::format_to(out, "motion: {}, {} rows, {:.1f} s ({:.1f} s running{}), every {:.3g} ms; joints grouped by {}\n",
-                 r.path, r.rows, r.duration_s, r.running_s, r.has_state ? "" : ": no state column, every row counted",
-                 r.dt_s * 1e3, r.grouping);
+                 r.butterfly.empty() ? r.path : fmt::format("{}, butterfly {}", r.path, r.butterfly), r.rows,
+                 r.duration_s, r.running_s, r.has_state ? "" : ": no state column, every row counted", r.dt_s * 1e3,
+                 r.grouping);
   fmt::format_to(out, "  flap        {} cycles of {} (top to top of its command)\n", r.cycles, r.reference);
   fmt::format_to(out, "  frequency   p5 / p50 / p95  {} / {} / {} Hz\n", num(r.frequency_hz.p5, 2),
                  num(r.frequency_hz.p50, 2), num(r.frequency_hz.p95, 2));
@@ -800,10 +1023,14 @@ std::string motion_table(const MotionReport& r) {
   return o;
 }
 
-std::string motion_json(const MotionReport& r) {
+namespace {
+
+/// The report's fields as JSON, without the braces round them.
+std::string json_fields(const MotionReport& r) {
   std::string o;
   auto out = std::back_inserter(o);
-  fmt::format_to(out, "{{\"trace\": {}, \"grouping\": {}, \"rows\": {}, \"duration_s\": {}, \"running_s\": {}, ",
+  if (!r.butterfly.empty()) fmt::format_to(out, "\"butterfly\": {}, ", json_string(r.butterfly));
+  fmt::format_to(out, "\"trace\": {}, \"grouping\": {}, \"rows\": {}, \"duration_s\": {}, \"running_s\": {}, ",
                  json_string(r.path), json_string(r.grouping), r.rows, json_number(r.duration_s),
                  json_number(r.running_s));
   fmt::format_to(out, "\"dt_s\": {}, \"has_state\": {}, \"reference\": {}, \"cycles\": {}, ", json_number(r.dt_s),
@@ -859,7 +1086,39 @@ std::string motion_json(const MotionReport& r) {
                      json_number(j.phase_error_mean_deg), json_number(j.phase_error_max_abs_deg));
     }
   }
-  o += "]}\n";
+  o += "]";
+  return o;
+}
+
+std::string json_worst(const FlockWorst& w) {
+  return fmt::format("{{\"value\": {}, \"butterfly\": {}}}", json_number(w.value),
+                     w.butterfly.empty() ? "null" : json_string(w.butterfly));
+}
+
+}  // namespace
+
+std::string motion_json(const MotionReport& r) {
+  std::string o = fmt::format("{{{}", json_fields(r));
+  if (!r.flock.empty()) {
+    auto out = std::back_inserter(o);
+    const auto& k = r.worst;
+    fmt::format_to(out,
+                   ", \"worst\": {{\"cycles\": {}, \"stroke_p50_deg\": {}, \"frequency_vs_speed_spearman\": {}, "
+                   "\"period_change_p95\": {}, \"jerk_ratio\": {}, \"hesitations\": {}, \"phase_error_deg\": {}, "
+                   "\"laps\": {}}}",
+                   json_worst(k.cycles), json_worst(k.stroke_p50_deg), json_worst(k.spearman),
+                   json_worst(k.period_change_p95), json_worst(k.jerk_ratio), json_worst(k.hesitations),
+                   json_worst(k.phase_error_deg), json_worst(k.laps));
+    o += ", \"flock\": [";
+    for (std::size_t i = 0; i < r.flock.size(); ++i) {
+      const auto& b = r.flock[i];
+      if (i) o += ", ";
+      if (b.error.empty()) fmt::format_to(out, "{{{}}}", json_fields(b));
+      else fmt::format_to(out, "{{\"butterfly\": {}, \"error\": {}}}", json_string(b.butterfly), json_string(b.error));
+    }
+    o += "]";
+  }
+  o += "}\n";
   return o;
 }
 

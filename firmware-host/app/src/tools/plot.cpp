@@ -14,6 +14,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <numbers>
 #include <optional>
 #include <stdexcept>
 #include <string_view>
@@ -100,6 +101,7 @@ struct ScaleBucket {
 /// The trace's servo side (docs/motion.md): what the plot's servo and limiter panels draw.
 struct ServoTrace {
   std::vector<std::string> joints;     // from the <joint>_cmd_deg columns, in header order
+  std::vector<char> present;           // by joint: has a command (a flock's butterfly may lack it)
   std::deque<ServoSample> tail;        // the last kMaxServoSamples rows
   bool has_scales = false;             // limit_tempo_scale and limit_amp_scale
   std::vector<ScaleBucket> scales;     // the whole trace, at most kMaxScaleBuckets
@@ -107,14 +109,25 @@ struct ServoTrace {
   std::size_t scale_rows_in_last = 0;  // rows in the last bucket so far
 };
 
+/// One butterfly's flight, decimated: its positions, first and last always included.
+struct Flight {
+  std::string butterfly;  // empty in a one-butterfly trace
+  std::vector<P3> path;
+  std::size_t stride = 1;  // keep every stride-th row
+  std::size_t rows = 0;
+  P3 last{};
+  bool last_kept = false;
+};
+
 struct Trace {
-  long rows = 0;
+  long rows = 0;  // of the butterfly drawn (every row of a one-butterfly trace)
   double t_first = 0.0;
   double t_last = 0.0;
   double max_speed = 0.0;
-  std::vector<P3> path;       // decimated positions, first and last always included
-  std::vector<P3> keypoints;  // distinct targets in first-seen order
-  long target_moves = 0;      // rows whose target differs from the row before's
+  std::vector<Flight> flights;  // one, or a flock's in its order
+  std::string shown;            // a flock's: the butterfly whose angles and servos are drawn
+  std::vector<P3> keypoints;    // distinct targets in first-seen order
+  long target_moves = 0;        // rows whose target differs from the row before's
   std::optional<P3> last_target;
   std::deque<AngleSample> tail;  // the last kMaxTailSamples rows of angles
   ServoTrace servo;
@@ -143,7 +156,8 @@ ServoColumns select_servo_columns(TraceCsvReader& rd) {
   constexpr std::string_view kCmd = "_cmd_deg";
   for (const auto& name : rd.names()) {
     if (name.size() <= kCmd.size() || name.compare(name.size() - kCmd.size(), kCmd.size(), kCmd) != 0) continue;
-    const int slot = rd.select(name);
+    // A flock's butterfly without the joint leaves its cells empty.
+    const int slot = rd.select(name, TraceValues::finite_or_absent);
     if (std::find(c.cmd.begin(), c.cmd.end(), slot) != c.cmd.end()) continue;  // a repeated column
     c.cmd.push_back(slot);
     c.fb.push_back(rd.select(name.substr(0, name.size() - kCmd.size()) + "_fb_deg", TraceValues::finite_or_empty));
@@ -164,10 +178,12 @@ void keep_servo_row(const TraceCsvReader& rd, const ServoColumns& c, double t, S
           std::find(st.joints.begin(), st.joints.end(), name.substr(0, name.size() - kCmd.size())) == st.joints.end())
         st.joints.push_back(name.substr(0, name.size() - kCmd.size()));
     }
+    st.present.assign(st.joints.size(), 0);
   }
   if (!c.cmd.empty()) {
     ServoSample s{t, c.state < 0 || rd.text(c.state) == "running", {}, {}};
     for (std::size_t j = 0; j < c.cmd.size(); ++j) {
+      if (!std::isnan(rd.value(c.cmd[j]))) st.present[j] = 1;
       s.cmd.push_back(rd.value(c.cmd[j]));
       s.fb.push_back(c.fb[j] >= 0 ? rd.value(c.fb[j]) : std::numeric_limits<double>::quiet_NaN());
     }
@@ -208,10 +224,27 @@ void keep_servo_row(const TraceCsvReader& rd, const ServoColumns& c, double t, S
   ++st.scale_rows_in_last;
 }
 
-// `csv_path` names the trace in messages.
-Trace read_trace(std::istream& in, const std::string& csv_path) {
+/// Keeps `pos` in the flight's decimated path, at most `most` points (halved when full).
+void keep_position(Flight& f, const P3& pos, std::size_t most) {
+  f.last = pos;
+  f.last_kept = false;
+  if (f.rows++ % f.stride != 0) return;
+  f.path.push_back(pos);
+  f.last_kept = true;
+  if (f.path.size() >= most) {  // halve: keep rows at multiples of 2·stride
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < f.path.size(); i += 2) f.path[n++] = f.path[i];
+    f.path.resize(n);
+    f.stride *= 2;
+    f.last_kept = false;
+  }
+}
+
+// `csv_path` names the trace in messages; `butterfly`, of a flock's, whose angles and servos to keep.
+Trace read_trace(std::istream& in, const std::string& csv_path, const std::string& butterfly) {
   TraceCsvReader rd(in, csv_path, "plot");
   rd.require(std::vector<std::string>(kColNames.begin(), kColNames.end()));
+  if (!butterfly.empty()) rd.expect_butterfly(butterfly);
   std::array<int, kColCount> slot{};
   for (int c = 0; c < kColCount; ++c) {
     // A target may be NaN ("no target now"); every other value must be a finite number.
@@ -221,51 +254,49 @@ Trace read_trace(std::istream& in, const std::string& csv_path) {
   ServoColumns servo_cols = select_servo_columns(rd);
 
   Trace tr;
-  std::size_t stride = 1;  // path decimation: keep every stride-th row
-  P3 last_pos{};
-  bool last_pos_kept = false;
   std::array<double, kColCount> v{};
   while (rd.next()) {
     for (int c = 0; c < kColCount; ++c) v[c] = rd.value(slot[c]);
 
-    if (tr.rows == 0) tr.t_first = v[kT];
-    tr.t_last = v[kT];
-    tr.max_speed = std::max(tr.max_speed, v[kSpeed]);
-
-    const P3 pos{v[kPosX], v[kPosY], v[kPosZ]};
-    last_pos = pos;
-    last_pos_kept = false;
-    if (static_cast<std::size_t>(tr.rows) % stride == 0) {
-      tr.path.push_back(pos);
-      last_pos_kept = true;
-      if (tr.path.size() >= kMaxPathPoints) {  // halve: keep rows at multiples of 2·stride
-        std::size_t n = 0;
-        for (std::size_t i = 0; i < tr.path.size(); i += 2) tr.path[n++] = tr.path[i];
-        tr.path.resize(n);
-        stride *= 2;
-        last_pos_kept = false;
-      }
-    }
+    // Every butterfly's flight; a flock's share of the points, so the picture stays small.
+    const auto b = static_cast<std::size_t>(rd.butterfly_index());
+    if (tr.flights.size() <= b) tr.flights.resize(b + 1);
+    Flight& flight = tr.flights[b];
+    if (flight.rows == 0) flight.butterfly = std::string(rd.butterfly());
+    const std::size_t most =
+        rd.flock() ? std::max<std::size_t>(400, 2 * kMaxPathPoints / std::max<std::size_t>(1, rd.butterflies().size()))
+                   : kMaxPathPoints;
+    keep_position(flight, P3{v[kPosX], v[kPosY], v[kPosZ]}, most);
 
     const P3 target{v[kTargetX], v[kTargetY], v[kTargetZ]};
-    if (tr.last_target && !same_point(*tr.last_target, target)) ++tr.target_moves;
-    tr.last_target = target;
     if (!std::isnan(target[0]) && !std::isnan(target[1]) && !std::isnan(target[2]) &&
         tr.keypoints.size() < kMaxKeypoints && (tr.keypoints.empty() || !same_point(tr.keypoints.back(), target)) &&
         std::none_of(tr.keypoints.begin(), tr.keypoints.end(), [&](const P3& k) { return same_point(k, target); })) {
       tr.keypoints.push_back(target);
     }
 
+    // The rest is the butterfly drawn's: the first, or the one named.
+    if (rd.flock()) {
+      if (tr.shown.empty()) tr.shown = butterfly.empty() ? std::string(rd.butterfly()) : butterfly;
+      if (rd.butterfly() != tr.shown) continue;
+    }
+    if (tr.rows == 0) tr.t_first = v[kT];
+    tr.t_last = v[kT];
+    tr.max_speed = std::max(tr.max_speed, v[kSpeed]);
+    if (tr.last_target && !same_point(*tr.last_target, target)) ++tr.target_moves;
+    tr.last_target = target;
     tr.tail.push_back({v[kT], {v[kBeta], v[kGamma], v[kZeta], v[kPsi], v[kPhi]}});
     if (tr.tail.size() > kMaxTailSamples) tr.tail.pop_front();
     keep_servo_row(rd, servo_cols, v[kT], tr.servo);
     ++tr.rows;
   }
   if (tr.rows < 2) {
-    throw std::runtime_error(fmt::format("plot: trace '{}' has {} data row{}; need at least 2", csv_path, tr.rows,
-                                         tr.rows == 1 ? "" : "s"));
+    throw std::runtime_error(fmt::format("plot: trace '{}'{} has {} data row{}; need at least 2", csv_path,
+                                         tr.shown.empty() ? std::string() : fmt::format(" (butterfly {})", tr.shown),
+                                         tr.rows, tr.rows == 1 ? "" : "s"));
   }
-  if (!last_pos_kept) tr.path.push_back(last_pos);
+  for (Flight& f : tr.flights)
+    if (!f.last_kept) f.path.push_back(f.last);
   return tr;
 }
 
@@ -569,6 +600,7 @@ void draw_angles(Svg& svg, const Trace& tr, const Window& w, const Rect& panel) 
   } else {
     title = fmt::format("Maneuvering angles, last {:.2f} s (t = {:.3f}–{:.3f} s): no flapping", span, w.t0, w.t1);
   }
+  if (!tr.shown.empty()) title = fmt::format("{}: {}", tr.shown, title);
   panel_title(svg, r.x, panel.y + 16, title);
   draw_axes(svg, r, x_axis, y_axis);
 
@@ -621,6 +653,44 @@ std::string view_polyline(const Points& pts, const Scale& sx, const Scale& sy, i
   return d;
 }
 
+/// A colour for each of n butterflies, told apart however many they are: hues a golden angle
+/// apart (so neighbours in the flock's order are far apart on the wheel), at three lightnesses
+/// in turn, of equal chroma in OKLCH (a perceptual space: no hue stands out or fades), dark enough
+/// to read on white.
+std::vector<std::string> flock_palette(std::size_t n) {
+  constexpr std::array<double, 3> kLightness = {0.52, 0.66, 0.40};
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double h = (35.0 + 137.50776405 * static_cast<double>(i)) * std::numbers::pi / 180.0;
+    const double L = kLightness[i % kLightness.size()];
+    std::array<double, 3> rgb{};
+    for (double c = 0.15;; c -= 0.01) {  // the most chroma in the sRGB gamut
+      const double a = c * std::cos(h), b = c * std::sin(h);
+      const double l = std::pow(L + 0.3963377774 * a + 0.2158037573 * b, 3);
+      const double m = std::pow(L - 0.1055613458 * a - 0.0638541728 * b, 3);
+      const double s = std::pow(L - 0.0894841775 * a - 1.2914855480 * b, 3);
+      rgb = {4.0767416621 * l - 3.3077115913 * m + 0.2309699292 * s,
+             -1.2684380046 * l + 2.6097574011 * m - 0.3413193965 * s,
+             -0.0041960863 * l - 0.7034186147 * m + 1.7076147010 * s};
+      if (c <= 0.0 || std::all_of(rgb.begin(), rgb.end(), [](double x) { return x >= 0.0 && x <= 1.0; })) break;
+    }
+    std::array<int, 3> byte{};
+    for (int k = 0; k < 3; ++k) {
+      const double x = std::clamp(rgb[k], 0.0, 1.0);
+      const double g = x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1.0 / 2.4) - 0.055;  // sRGB's curve
+      byte[k] = static_cast<int>(std::lround(255.0 * g));
+    }
+    std::string hex = fmt::format("#{:02X}{:02X}{:02X}", byte[0], byte[1], byte[2]);
+    // Rounding to bytes could make two of a large flock the same: nudge the later one.
+    while (std::find(out.begin(), out.end(), hex) != out.end()) {
+      byte[2] = (byte[2] + 7) % 256;
+      hex = fmt::format("#{:02X}{:02X}{:02X}", byte[0], byte[1], byte[2]);
+    }
+    out.push_back(std::move(hex));
+  }
+  return out;
+}
+
 // The path the butterfly was told to follow, under its track: a wide pale band (about the distance
 // that counts as on the path) with the curve's centre line, and its anchors numbered.
 void draw_guide(Svg& svg, const PlotOptions& o, const Scale& sx, const Scale& sy, int vk) {
@@ -643,6 +713,7 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel, const Pl
   const Rect r{panel.x + 72, panel.y + 30, panel.w - 72 - 16, panel.h - 30 - 52};
   const int vk = view == View::kTop ? 1 : 2;  // vertical data axis: y or z
   const std::string_view id = view == View::kTop ? "top-view" : "side-view";
+  const bool flock = !tr.shown.empty();
 
   // Data bounds over the trajectory and the keypoints, padded; then equal aspect in the plot area.
   double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
@@ -652,7 +723,8 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel, const Pl
     y0 = std::min(y0, p[vk]);
     y1 = std::max(y1, p[vk]);
   };
-  for (const auto& p : tr.path) grow(p);
+  for (const Flight& f : tr.flights)
+    for (const auto& p : f.path) grow(p);
   for (const auto& p : tr.keypoints) grow(p);
   for (const auto& p : o.guide) grow(p);
   const double extent = std::max({x1 - x0, y1 - y0, 0.2});
@@ -674,18 +746,22 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel, const Pl
   svg.add("<g id=\"{}\">\n<defs>", id);
   clip_rect(svg, fmt::format("clip-{}", id), r);
   svg.add("</defs>\n");
-  panel_title(svg, r.x, panel.y + 16, view == View::kTop ? "Top view (x–y)" : "Side view (x–z)");
+  panel_title(svg, r.x, panel.y + 16,
+              fmt::format("{}{}", view == View::kTop ? "Top view (x–y)" : "Side view (x–z)",
+                          flock ? fmt::format(", {} butterflies", tr.flights.size()) : std::string()));
 
   // Marker legend, right-aligned on the title line.
   {
     const double ty = panel.y + 16;
     double lx = r.x + r.w - 215;
     svg.add("<g class=\"marker-legend\" font-size=\"12\" fill=\"{}\">\n", kInk);
-    svg.add("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"5\" fill=\"#2ca02c\" stroke=\"white\"/>\n", lx, ty - 4);
+    // A flock's markers are in each butterfly's colour: the legend's in grey.
+    svg.add("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"5\" fill=\"{}\" stroke=\"white\"/>\n", lx, ty - 4,
+            flock ? "#888888" : "#2ca02c");
     svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">start</text>\n", lx + 9, ty);
     lx += 55;
-    svg.add("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"10\" fill=\"#d62728\" stroke=\"white\"/>\n", lx - 5,
-            ty - 9);
+    svg.add("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"10\" fill=\"{}\" stroke=\"white\"/>\n", lx - 5,
+            ty - 9, flock ? "#888888" : "#d62728");
     svg.add("<text x=\"{:.1f}\" y=\"{:.1f}\">end</text>\n", lx + 9, ty);
     lx += 48;
     svg.add("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"7\" fill=\"white\" stroke=\"{}\" stroke-width=\"1.2\"/>\n", lx,
@@ -707,11 +783,23 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel, const Pl
             sy(0.0) - 5);
   }
   draw_guide(svg, o, sx, sy, vk);
-  const std::string d = view_polyline(tr.path, sx, sy, vk);
-  svg.add("<path class=\"trajectory\" fill=\"none\" stroke=\"#3b6ea8\" stroke-width=\"1.4\" "
-          "stroke-linejoin=\"round\" "
-          "stroke-linecap=\"round\" stroke-opacity=\"0.9\" d=\"{}\"/>\n",
-          d);
+  const auto colours = flock_palette(tr.flights.size());
+  for (std::size_t i = 0; i < tr.flights.size(); ++i) {
+    const std::string d = view_polyline(tr.flights[i].path, sx, sy, vk);
+    if (!flock) {
+      svg.add("<path class=\"trajectory\" fill=\"none\" stroke=\"#3b6ea8\" stroke-width=\"1.4\" "
+              "stroke-linejoin=\"round\" "
+              "stroke-linecap=\"round\" stroke-opacity=\"0.9\" d=\"{}\"/>\n",
+              d);
+      continue;
+    }
+    // One colour a butterfly; the one whose angles and servos are drawn a little bolder.
+    const bool shown = tr.flights[i].butterfly == tr.shown;
+    svg.add("<path class=\"trajectory flock-path\" data-butterfly=\"{}\" fill=\"none\" stroke=\"{}\" "
+            "stroke-width=\"{}\" stroke-linejoin=\"round\" stroke-linecap=\"round\" stroke-opacity=\"0.9\" "
+            "d=\"{}\"/>\n",
+            esc(tr.flights[i].butterfly), colours[i], shown ? "2.2" : "1.2", d);
+  }
   // With a guide the targets ride its curve: its anchors are numbered instead.
   for (std::size_t k = 0; o.guide.empty() && !tr.target_rides_a_path() && k < tr.keypoints.size(); ++k) {
     const double px = sx(tr.keypoints[k][0]), py = sy(tr.keypoints[k][vk]);
@@ -722,15 +810,21 @@ void draw_view(Svg& svg, const Trace& tr, View view, const Rect& panel, const Pl
             "text-anchor=\"middle\" fill=\"{3}\">{4}</text></g>\n",
             px, py, py + 4, kInk, k + 1);
   }
-  const P3& a = tr.path.front();
-  const P3& b = tr.path.back();
-  svg.add("<circle class=\"start\" cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"6\" fill=\"#2ca02c\" stroke=\"white\" "
-          "stroke-width=\"1.5\"/>\n",
-          sx(a[0]), sy(a[vk]));
-  svg.add("<rect class=\"end\" x=\"{:.1f}\" y=\"{:.1f}\" width=\"11\" height=\"11\" fill=\"#d62728\" "
-          "stroke=\"white\" "
-          "stroke-width=\"1.5\"/>\n",
-          sx(b[0]) - 5.5, sy(b[vk]) - 5.5);
+  for (std::size_t i = 0; i < tr.flights.size(); ++i) {
+    // A flock's starts and ends in each butterfly's colour, smaller: 24 of them must not hide the paths.
+    const P3& a = tr.flights[i].path.front();
+    const P3& b = tr.flights[i].path.back();
+    const std::string_view start_fill = flock ? std::string_view(colours[i]) : "#2ca02c";
+    const std::string_view end_fill = flock ? std::string_view(colours[i]) : "#d62728";
+    const double rs = flock ? 4.0 : 6.0, re = flock ? 7.0 : 11.0;
+    svg.add("<circle class=\"start\" cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"{}\" fill=\"{}\" stroke=\"white\" "
+            "stroke-width=\"1.5\"/>\n",
+            sx(a[0]), sy(a[vk]), rs, start_fill);
+    svg.add("<rect class=\"end\" x=\"{:.1f}\" y=\"{:.1f}\" width=\"{}\" height=\"{}\" fill=\"{}\" "
+            "stroke=\"white\" "
+            "stroke-width=\"1.5\"/>\n",
+            sx(b[0]) - re / 2, sy(b[vk]) - re / 2, re, re, end_fill);
+  }
   svg.add("</g>\n</g>\n");
 }
 
@@ -750,6 +844,7 @@ std::vector<ServoGroup> servo_groups(const ServoTrace& st) {
                                {"servo-thorax-abdomen", "Thorax and abdomen", {}},
                                {"servo-other", "Other joints", {}}};
   for (std::size_t j = 0; j < st.joints.size(); ++j) {
+    if (j < st.present.size() && !st.present[j]) continue;  // a joint the butterfly drawn lacks
     const auto a = angle_by_name(st.joints[j]);
     const std::size_t k = !a                                                        ? 3
                           : *a == flight::Angle::gamma                              ? 0
@@ -782,7 +877,7 @@ std::pair<double, double> servo_window(const ServoTrace& st) {
   return {start, end > start ? end : start + 1e-3};
 }
 
-void draw_servo_group(Svg& svg, const ServoTrace& st, const ServoGroup& g, const Rect& panel) {
+void draw_servo_group(Svg& svg, const ServoTrace& st, const ServoGroup& g, const Rect& panel, std::string_view who) {
   const Rect r{panel.x + 72, panel.y + 30, panel.w - 72 - 190, panel.h - 30 - 52};
   const auto [t0, t1] = servo_window(st);
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
@@ -811,7 +906,8 @@ void draw_servo_group(Svg& svg, const ServoTrace& st, const ServoGroup& g, const
   clip_rect(svg, fmt::format("clip-{}", g.id), r);
   svg.add("</defs>\n");
   panel_title(svg, r.x, panel.y + 16,
-              fmt::format("{}: servo command (solid) and feedback (dashed), t = {:.2f}–{:.2f} s", g.title, t0, t1));
+              fmt::format("{}{}: servo command (solid) and feedback (dashed), t = {:.2f}–{:.2f} s", who, g.title, t0,
+                          t1));
   draw_axes(svg, r, make_axis(sx, nice_ticks(0.0, t1 - t0, r.w / 90.0), fmt::format("time since t = {:.3f} s (s)", t0)),
             make_axis(sy, ticks_with_step(lo, hi, y_step), "joint (°)"));
   svg.add("<g clip-path=\"url(#clip-{})\" fill=\"none\" stroke-linejoin=\"round\">\n", g.id);
@@ -851,7 +947,7 @@ void draw_servo_group(Svg& svg, const ServoTrace& st, const ServoGroup& g, const
   svg.add("</g>\n</g>\n");
 }
 
-void draw_limiter(Svg& svg, const ServoTrace& st, const Rect& panel) {
+void draw_limiter(Svg& svg, const ServoTrace& st, const Rect& panel, std::string_view who) {
   const Rect r{panel.x + 72, panel.y + 30, panel.w - 72 - 190, panel.h - 30 - 52};
   const double t0 = st.scales.front().t;
   const double t1 = std::max(st.scales.back().t, t0 + 1e-3);
@@ -863,7 +959,8 @@ void draw_limiter(Svg& svg, const ServoTrace& st, const Rect& panel) {
   svg.add("<g id=\"limiter\">\n<defs>");
   clip_rect(svg, "clip-limiter", r);
   svg.add("</defs>\n");
-  panel_title(svg, r.x, panel.y + 16, "Motion limiter: tempo and amplitude scales (range per stretch of time)");
+  panel_title(svg, r.x, panel.y + 16,
+              fmt::format("{}Motion limiter: tempo and amplitude scales (range per stretch of time)", who));
   draw_axes(svg, r, make_axis(sx, nice_ticks(t0, t1, r.w / 90.0), "time (s)"),
             make_axis(sy, nice_ticks(0.0, hi, std::max(3.0, r.h / 40.0)), "scale"));
   svg.add("<g clip-path=\"url(#clip-limiter)\">\n");
@@ -899,25 +996,57 @@ void draw_limiter(Svg& svg, const ServoTrace& st, const Rect& panel) {
 }
 
 /// The servo panels, one above the other in `area`.
-void draw_servo_panels(Svg& svg, const ServoTrace& st, const Rect& area) {
+void draw_servo_panels(Svg& svg, const ServoTrace& st, const Rect& area, std::string_view who) {
   const int n = servo_panel_count(st);
   if (n == 0) return;
   const double h = area.h / n;
   double y = area.y;
   if (!st.tail.empty()) {
     for (const auto& g : servo_groups(st)) {
-      draw_servo_group(svg, st, g, Rect{area.x, y, area.w, h});
+      draw_servo_group(svg, st, g, Rect{area.x, y, area.w, h}, who);
       y += h;
     }
   }
-  if (st.has_scales) draw_limiter(svg, st, Rect{area.x, y, area.w, h});
+  if (st.has_scales) draw_limiter(svg, st, Rect{area.x, y, area.w, h}, who);
+}
+
+constexpr double kFlockEntryW = 110.0, kFlockRowH = 20.0;
+
+/// The height of the flock's legend at width W (0 without a flock).
+double flock_legend_height(const Trace& tr, double W) {
+  if (tr.shown.empty()) return 0.0;
+  const auto per_row = std::max<std::size_t>(1, static_cast<std::size_t>((W - 144.0) / kFlockEntryW));
+  const std::size_t rows = (tr.flights.size() + per_row - 1) / per_row;
+  return 34.0 + kFlockRowH * static_cast<double>(rows);
+}
+
+/// The flock's legend, below the views: each butterfly's colour and name, in the flock's order.
+void draw_flock_legend(Svg& svg, const Trace& tr, const Rect& area) {
+  if (tr.shown.empty()) return;
+  const auto colours = flock_palette(tr.flights.size());
+  const double x0 = area.x + 72;
+  const auto per_row = std::max<std::size_t>(1, static_cast<std::size_t>((area.w - 144.0) / kFlockEntryW));
+  svg.add("<g id=\"flock-legend\" font-size=\"12\" fill=\"{}\">\n", kInk);
+  panel_title(svg, x0, area.y + 16,
+              fmt::format("The flock: {} butterflies, one colour each (the bold one, {}, is drawn above and below)",
+                          tr.flights.size(), tr.shown));
+  for (std::size_t i = 0; i < tr.flights.size(); ++i) {
+    const double x = x0 + kFlockEntryW * static_cast<double>(i % per_row);
+    const double y = area.y + 34 + kFlockRowH * static_cast<double>(i / per_row);
+    svg.add("<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" stroke-width=\"{}\"/>\n", x,
+            y - 4, x + 22, y - 4, colours[i], tr.flights[i].butterfly == tr.shown ? "4" : "2.5");
+    svg.add("<text class=\"flock-entry\" data-butterfly=\"{0}\" x=\"{1:.1f}\" y=\"{2:.1f}\">{0}</text>\n",
+            esc(tr.flights[i].butterfly), x + 28, y);
+  }
+  svg.add("</g>\n");
 }
 
 std::string render(const Trace& tr, const Window& w, const std::string& title, const PlotOptions& o) {
   // The layout is drawn in user units at least 1200 × 900 (the default size) and the viewBox scales
   // it to the requested pixels, so a smaller picture is the same figure, only smaller.
   const int servo_panels = servo_panel_count(tr.servo);
-  const double base_h = 900.0 + kServoPanelHeight * servo_panels;
+  const double legend_base_h = flock_legend_height(tr, std::max(1200.0, static_cast<double>(o.width_px)));
+  const double base_h = 900.0 + kServoPanelHeight * servo_panels + legend_base_h;
   const int height_px = o.height_px > 0 ? o.height_px : static_cast<int>(base_h);
   const double zoom = std::min(o.width_px / 1200.0, height_px / base_h);
   const double W = std::round(o.width_px / zoom), H = std::round(height_px / zoom);
@@ -936,8 +1065,12 @@ std::string render(const Trace& tr, const Window& w, const std::string& title, c
   const double duration = tr.t_last - tr.t_first;
   const double dt_ms = 1e3 * duration / static_cast<double>(tr.rows - 1);
   svg.add("<text class=\"subtitle\" x=\"{:.1f}\" y=\"52\" font-size=\"13\" text-anchor=\"middle\" fill=\"#555\">"
-          "{} rows, {:.2f} s at Δt = {:.3g} ms; max speed {:.2f} m/s; {}</text>\n",
-          W / 2, tr.rows, duration, dt_ms, tr.max_speed,
+          "{}{} rows, {:.2f} s at Δt = {:.3g} ms; max speed {:.2f} m/s; {}</text>\n",
+          W / 2,
+          tr.shown.empty()
+              ? std::string()
+              : fmt::format("a flock of {} butterflies; angles and servos of {}: ", tr.flights.size(), tr.shown),
+          tr.rows, duration, dt_ms, tr.max_speed,
           !o.guide.empty() ? fmt::format("a path through {} points", o.guide_marks.size())
           : tr.target_rides_a_path()
               ? std::string("a target riding a path (--config draws it)")
@@ -945,12 +1078,15 @@ std::string render(const Trace& tr, const Window& w, const std::string& title, c
 
   const double top = 64;
   const double servo_h = H * (kServoPanelHeight * servo_panels) / base_h;
-  const double avail = H - top - servo_h;
+  const double legend_h = H * legend_base_h / base_h;
+  const double avail = H - top - servo_h - legend_h;
   const double top_h = std::round(0.44 * avail);
   draw_angles(svg, tr, w, Rect{0, top, W, top_h});
   draw_view(svg, tr, View::kTop, Rect{0, top + top_h, W / 2, avail - top_h}, o);
   draw_view(svg, tr, View::kSide, Rect{W / 2, top + top_h, W / 2, avail - top_h}, o);
-  draw_servo_panels(svg, tr.servo, Rect{0, top + avail, W, servo_h});
+  draw_flock_legend(svg, tr, Rect{0, top + avail, W, legend_h});
+  draw_servo_panels(svg, tr.servo, Rect{0, top + avail + legend_h, W, servo_h},
+                    tr.shown.empty() ? std::string() : tr.shown + ": ");
   svg.add("</svg>\n");
   return std::move(svg.str());
 }
@@ -971,7 +1107,7 @@ void check_options(const PlotOptions& opts) {
 
 std::string plot_svg(std::istream& csv, const std::string& csv_path, const PlotOptions& opts) {
   check_options(opts);
-  const Trace tr = read_trace(csv, csv_path);
+  const Trace tr = read_trace(csv, csv_path, opts.butterfly);
   const Window w = find_window(tr, opts.cycles);
   const std::string title = opts.title.empty() ? fs::path(csv_path).filename().string() : opts.title;
   return render(tr, w, title, opts);

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <limits>
@@ -58,6 +59,98 @@ TraceCsvReader::TraceCsvReader(std::istream& in, std::string path, std::string t
     if (comma == std::string_view::npos) break;
     pos = comma + 1;
   }
+  // A flock's trace: whose each row is, and its tick's time, are read from every row.
+  if (has("butterfly")) {
+    butterfly_slot_ = select("butterfly", TraceValues::text);
+    t_slot_ = select("t_s");
+  }
+}
+
+void TraceCsvReader::expect_butterfly(std::string name) {
+  if (!flock())
+    throw std::runtime_error(fmt::format("{}: trace '{}' is one butterfly's (it has no butterfly column), so there is "
+                                         "no butterfly '{}' to pick. Fix: leave out --butterfly",
+                                         tool_, path_, name));
+  only_ = std::move(name);
+}
+
+std::string TraceCsvReader::flock_list() const {
+  std::string list;
+  for (std::size_t i = 0; i < order_.size(); ++i) {
+    if (i == 3 && order_.size() > 5) {
+      list += fmt::format(", ..., {}", order_.back());
+      break;
+    }
+    list += fmt::format("{}{}", i ? ", " : "", order_[i]);
+  }
+  return fmt::format("{} ({} butterfl{})", list, order_.size(), order_.size() == 1 ? "y" : "ies");
+}
+
+void TraceCsvReader::check_flock_row() {
+  const std::string_view name = text(butterfly_slot_);
+  auto fail = [&](const std::string& what) {
+    throw std::runtime_error(fmt::format("{}: {}:{}: {}. Fix: give one run's trace as papilio run --trace wrote it",
+                                         tool_, path_, line_no_, what));
+  };
+  if (name.empty()) fail("no butterfly named in column 'butterfly'");
+  const double t = t_slot_ >= 0 ? value(t_slot_) : 0.0;
+  const auto known = std::find(order_.begin(), order_.end(), name);
+  bool new_tick = false;
+  int index = 0;
+  if (!order_whole_) {
+    // The first tick: the flock's order is what it gives, up to the first butterfly's next row.
+    if (order_.empty() || known == order_.end()) {
+      if (!order_.empty() && t != tick_t_)
+        fail(fmt::format("t_s {} of butterfly '{}' differs from its tick's {} (line {}): a tick's rows share t_s", t,
+                         name, tick_t_, tick_line_));
+      new_tick = order_.empty();
+      order_.emplace_back(name);
+      index = static_cast<int>(order_.size()) - 1;
+    } else if (known == order_.begin()) {
+      order_whole_ = true;
+      new_tick = true;
+    } else {
+      fail(fmt::format("butterfly '{}' has a second row in the first tick before '{}' has its next: a tick's rows "
+                       "come in the flock's order, one each",
+                       name, order_.front()));
+    }
+  } else {
+    index = (butterfly_index_ + 1) % static_cast<int>(order_.size());
+    if (name != order_[static_cast<std::size_t>(index)])
+      fail(fmt::format("the row of butterfly '{}' where '{}' was due: a tick's rows come in the flock's order, {}",
+                       name, order_[static_cast<std::size_t>(index)], flock_list()));
+    new_tick = index == 0;
+    if (!new_tick && t != tick_t_)
+      fail(fmt::format("t_s {} of butterfly '{}' differs from its tick's {} (line {}): a tick's rows share t_s", t,
+                       name, tick_t_, tick_line_));
+  }
+  if (new_tick) {
+    if (rows_seen_ > 0 && !(t > tick_t_))
+      fail(fmt::format("t_s {} does not rise past the tick before's {}", t, tick_t_));
+    tick_t_ = t;
+    tick_line_ = line_no_;
+  }
+  butterfly_index_ = index;
+  ++rows_seen_;
+  // A joint the butterfly lacks is empty in all of its rows; one it has, in none.
+  const auto b = static_cast<std::size_t>(index);
+  if (given_.size() <= b) {
+    given_.resize(b + 1);
+    given_line_.resize(b + 1, 0);
+  }
+  auto& given = given_[b];
+  if (given.empty()) given_line_[b] = line_no_;
+  given.resize(selected_.size(), 0);
+  for (std::size_t slot = 0; slot < selected_.size(); ++slot) {
+    if (selected_[slot].values != TraceValues::finite_or_absent) continue;
+    const char now = std::isnan(values_[slot]) ? 2 : 1;
+    if (given[slot] == 0) given[slot] = now;
+    if (given[slot] != now)
+      fail(fmt::format("column '{}' of butterfly '{}' is {} here but {} on its first row (line {}): a butterfly "
+                       "gives a joint's value in every row or, lacking the joint, in none",
+                       selected_[slot].name, name, now == 2 ? "empty" : "given", now == 2 ? "given" : "empty",
+                       given_line_[b]));
+  }
 }
 
 bool TraceCsvReader::has(std::string_view name) const {
@@ -110,7 +203,10 @@ bool TraceCsvReader::next() {
         const std::string_view text = unquote(row.substr(pos, comma == std::string_view::npos ? comma : comma - pos));
         texts_[static_cast<std::size_t>(slot)] = text;
         double v = std::numeric_limits<double>::quiet_NaN();
-        if (col.values != TraceValues::text && !(col.values == TraceValues::finite_or_empty && text.empty())) {
+        // An empty field: "no feedback", or in a flock's trace a joint the butterfly lacks.
+        const bool may_be_empty = col.values == TraceValues::finite_or_empty ||
+                                  (col.values == TraceValues::finite_or_absent && butterfly_slot_ >= 0);
+        if (col.values != TraceValues::text && !(may_be_empty && text.empty())) {
           const auto num = parse_number(text);
           const bool ok =
               num && (std::isfinite(*num) || (col.values == TraceValues::finite_or_nan && std::isnan(*num)));
@@ -137,10 +233,19 @@ bool TraceCsvReader::next() {
         }
       }
     }
+    if (flock()) {
+      check_flock_row();
+      if (!only_.empty() && butterfly() == only_) ++only_rows_;
+      else if (only_rows_of_it_) continue;
+    }
     ++rows_;
     return true;
   }
   if (in_.bad()) throw std::runtime_error(fmt::format("{}: error reading trace '{}'", tool_, path_));
+  if (!only_.empty() && only_rows_ == 0)
+    throw std::runtime_error(fmt::format("{}: trace '{}' has no butterfly '{}': its flock is {}. Fix: name one of "
+                                         "them (--butterfly)",
+                                         tool_, path_, only_, order_.empty() ? std::string("empty") : flock_list()));
   return false;
 }
 

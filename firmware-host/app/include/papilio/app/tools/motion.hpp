@@ -1,8 +1,11 @@
 #pragma once
 // `papilio motion`: what the servos performed, measured from a trace's commands (docs/motion.md).
 // The trace is read whole and checked; the analysis is pure (tests feed it synthetic traces), and
-// the report is a table for people or JSON for machines.
+// the report is a table for people or JSON for machines. A flock's trace (one row per butterfly a
+// tick) is measured butterfly by butterfly: a compact table of them and the flock's worst, or one
+// butterfly's whole report (docs/motion.md, "A flock").
 #include <istream>
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -35,15 +38,22 @@ struct MotionTrace {
   std::vector<double> flap_phase;
   std::vector<double> guard_clips;  ///< the loop's clips so far; empty without guard_clips
   std::vector<char> gliding;        ///< the model glides, wings held; empty without gliding
-  std::vector<MotionJoint> joints;  ///< every <joint>_cmd_deg of the header, in its order
+  /// every <joint>_cmd_deg of the header, in its order; of a flock's butterfly, those it has
+  std::vector<MotionJoint> joints;
+  std::string butterfly;  ///< whose rows these are, of a flock's trace; empty: a one-butterfly trace
+  /// A flock's trace read whole: every butterfly's own trace, in the flock's order (the series
+  /// above are then empty). Empty for a one-butterfly trace, and for one butterfly of a flock.
+  std::vector<MotionTrace> flock;
 };
 
 /// Reads a whole trace: t_s (rising), speed_mps, pos_{x,y,z}_m and every <joint>_cmd_deg, and
-/// when present state, keypoint, the limiter's scales and <joint>_fb_deg. Throws
-/// std::runtime_error naming the file, line and column (and the fix) for anything missing or bad.
-MotionTrace read_motion_trace(std::istream& in, const std::string& path);
+/// when present state, keypoint, the limiter's scales and <joint>_fb_deg. A flock's trace gives
+/// every butterfly's (MotionTrace::flock), or with `butterfly` that butterfly's alone. Throws
+/// std::runtime_error naming the file, line and column (and the fix) for anything missing or bad,
+/// and for a `butterfly` the trace does not have.
+MotionTrace read_motion_trace(std::istream& in, const std::string& path, const std::string& butterfly = {});
 /// The same, of the file at `path`.
-MotionTrace read_motion_trace_file(const std::string& path);
+MotionTrace read_motion_trace_file(const std::string& path, const std::string& butterfly = {});
 
 /// The maneuvering angle a joint follows, guessed from its name when there is no config: "flap"
 /// γ, "feather" ζ, "sweep" ψ, "thorax" or "pitch" β, "abdomen" φ; nullopt otherwise.
@@ -91,6 +101,24 @@ struct LapMotion {
   double deviation_p50_m = 0, deviation_mean_m = 0, deviation_min_m = 0, deviation_max_m = 0;
 };
 
+/// A figure's worst value over a flock, and whose it is.
+struct FlockWorst {
+  double value = std::numeric_limits<double>::quiet_NaN();  ///< NaN: no butterfly has the figure
+  std::string butterfly;                                    ///< empty with NaN
+};
+
+/// The worst of a flock's butterflies, figure by figure (docs/motion.md, "A flock").
+struct FlockWorstFigures {
+  FlockWorst cycles;             ///< fewest
+  FlockWorst stroke_p50_deg;     ///< smallest
+  FlockWorst spearman;           ///< frequency against speed: the weakest
+  FlockWorst period_change_p95;  ///< largest
+  FlockWorst jerk_ratio;         ///< largest
+  FlockWorst hesitations;        ///< most
+  FlockWorst phase_error_deg;    ///< largest, flaps and other joints
+  FlockWorst laps;               ///< fewest (NaN without a keypoint column)
+};
+
 /// Everything `papilio motion` prints.
 struct MotionReport {
   std::string path;
@@ -116,15 +144,25 @@ struct MotionReport {
   long glides = -1;                  ///< glides begun while running (-1: no gliding column)
   double glide_s = 0;                ///< ... and their running time
   std::vector<JointMotion> joints;
+  std::string butterfly;  ///< whose report, of a flock's trace; empty: a one-butterfly trace's
+  std::string error;      ///< a flock's butterfly that could not be measured: why (no figures)
+  /// A flock's trace: each butterfly's report, in the flock's order. The figures above are then
+  /// the flock's: cycles, frequency, stroke, correlations and period change over every butterfly's
+  /// cycles together; jerk the worst butterfly's; hesitations and glides summed; phase errors the
+  /// worst; the limiter's means averaged and minima the lowest; no laps nor joints.
+  std::vector<MotionReport> flock;
+  FlockWorstFigures worst;  ///< a flock's only
 };
 
 /// Measures the trace. `config`, when given, groups the joints and supplies the phases to compare
 /// with; without it joints are grouped by name and compared only within their group. Throws
 /// std::runtime_error (naming the file and the fix) when there is no flap joint, too few running
-/// cycles of it, or too few running samples.
+/// cycles of it, or too few running samples; of a flock, when no butterfly can be measured (one
+/// that cannot has its MotionReport::error).
 MotionReport analyse_motion(const MotionTrace& trace, const MotionConfig* config = nullptr);
 
-/// The report as a table, like papilio run's summary.
+/// The report as a table, like papilio run's summary; a flock's, one line per butterfly and the
+/// flock's worst.
 std::string motion_table(const MotionReport& report);
 /// The report as one JSON object (NaN written as null).
 std::string motion_json(const MotionReport& report);

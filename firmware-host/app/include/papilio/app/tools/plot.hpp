@@ -33,6 +33,9 @@ struct PlotOptions {
   int width_px = 1200;  ///< at least 600
   int height_px = 0;    ///< at least 450; 0: 900, and 230 more for each servo panel
   std::string title;    ///< empty: the CSV file's name
+  /// Of a flock's trace: the butterfly whose angles and servos are drawn; empty: the first. (Every
+  /// butterfly's flight is drawn in the top and side views.)
+  std::string butterfly;
   /// A path drawn under the flown track in the top and side views, as a polyline (x, y, z in m);
   /// empty: none. guide_marks are its anchors, numbered in place of the trace's targets.
   std::vector<std::array<double, 3>> guide;
