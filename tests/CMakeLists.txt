@@ -34,6 +34,7 @@ gtest_discover_tests(hal_tests DISCOVERY_TIMEOUT 60)
 # Unit tests of the app layer: config, the trace writer, plot, motion.
 add_executable(app_tests
   unit/app/config_test.cpp
+  unit/app/flock_tools_test.cpp
   unit/app/init_test.cpp
   unit/app/motion_test.cpp
   unit/app/plot_test.cpp

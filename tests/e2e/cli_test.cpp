@@ -291,6 +291,68 @@ TEST(Cli, MotionReportsWhatARunsServosPerformed) {
   EXPECT_NE(bad.err.find("Fix:"), std::string::npos) << bad.err;
 }
 
+// A flock end to end (docs/motion.md, "A flock"): three butterflies of config/flock-24.toml's room,
+// the second with its two flaps only. The run's own summary measures the flock; papilio motion
+// gives a line per butterfly, or one butterfly's whole report; the plot draws each in its colour.
+TEST(Cli, AFlocksTraceIsMeasuredPerButterflyAndDrawnOneColourEach) {
+  TempDir dir;
+  // The room of flock-24.toml (its [flight], [target], [flock], ...) up to its buses, with one bus.
+  const std::string room = read_file(std::string(PAPILIO_SOURCE_DIR) + "/config/flock-24.toml");
+  std::string config = room.substr(0, room.find("[[bus]]"));
+  config.erase(0, config.find("\n[flight]") + 1);  // its calibration file is flock-24's
+  config += "[[bus]]\nname = \"board1\"\ntype = \"sim\"\nchannels = 16\n";
+  int channel = 0;
+  for (int b = 1; b <= 3; ++b) {
+    config += fmt::format("\n[[butterfly]]\nname = \"b0{}\"\nstart_along_m = {:.1f}\n", b, 2.6 * (b - 1));
+    for (const char* j : {"left_flap", "right_flap", "thorax"}) {
+      if (b == 2 && std::string_view(j) == "thorax") continue;
+      const std::string_view jv(j);
+      config += fmt::format("\n[[joint]]\nbutterfly = \"b0{}\"\nname = \"{}\"\nangle = \"{}\"\nside = \"{}\"\nbus = "
+                            "\"board1\"\nchannel = {}\nmin_deg = -90\nmax_deg = 90\n",
+                            b, j, jv == "thorax" ? "beta" : "gamma",
+                            jv == "thorax" ? "center" : (jv == "left_flap" ? "left" : "right"), channel++);
+    }
+  }
+  const auto cfg = dir / "flock-3.toml";
+  write(cfg, config);
+  const auto trace = (dir / "f.csv").string();
+  const auto r = papilio({"run", "--config", cfg.string(), "--fast", "--duration", "15", "--trace", trace, "--plot",
+                          (dir / "f.svg").string()},
+                         dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  EXPECT_NE(r.out.find("  motion     flap "), std::string::npos) << r.out;  // measured, not "n/a: ..."
+
+  const auto table = papilio({"motion", trace, "--config", cfg.string()}, dir);
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_NE(table.out.find("a flock of 3 butterflies"), std::string::npos) << table.out;
+  for (const char* row : {"\n  b01 ", "\n  b02 ", "\n  b03 ", "\n  worst ", "\n  flock "})
+    EXPECT_NE(table.out.find(row), std::string::npos) << row << " in\n" << table.out;
+  EXPECT_EQ(table.out.find("n/a:"), std::string::npos) << "every butterfly measured:\n" << table.out;
+
+  const auto one = papilio({"motion", trace, "--butterfly", "b02"}, dir);
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  EXPECT_NE(one.out.find(", butterfly b02, "), std::string::npos) << one.out;
+  EXPECT_NE(one.out.find("cycles of left_flap"), std::string::npos) << one.out;
+  EXPECT_NE(one.out.find("    right_flap "), std::string::npos) << one.out;
+  EXPECT_EQ(one.out.find("    thorax "), std::string::npos) << "b02 has no thorax:\n" << one.out;
+  const auto nobody = papilio({"motion", trace, "--butterfly", "b09"}, dir);
+  EXPECT_EQ(nobody.exit_code, 1);
+  EXPECT_NE(nobody.err.find("no butterfly 'b09': its flock is b01, b02, b03 (3 butterflies). Fix:"), std::string::npos)
+      << nobody.err;
+
+  const auto count_paths = [](const std::string& svg) {
+    std::size_t n = 0;
+    for (std::size_t at = svg.find("flock-path"); at != std::string::npos; at = svg.find("flock-path", at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count_paths(read_file(dir / "f.svg")), 6u);  // three butterflies, in two views
+  const auto p = papilio({"plot", trace, "--out", (dir / "b3.svg").string(), "--butterfly", "b03"}, dir);
+  ASSERT_EQ(p.exit_code, 0) << p.err;
+  const std::string b3 = read_file(dir / "b3.svg");
+  EXPECT_EQ(count_paths(b3), 6u);
+  EXPECT_NE(b3.find("b03: Maneuvering angles"), std::string::npos);
+}
+
 // Path mode end to end: check describes the curve, run's summary says how it was followed, and the
 // plot draws the curve under the track (from the run, or from plot --config).
 TEST(Cli, PathModeIsCheckedRunSummarisedAndPlottedUnderTheTrack) {
