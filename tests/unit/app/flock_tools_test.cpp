@@ -143,7 +143,8 @@ TEST(FlockTrace, TheReaderSaysWhoseEachRowIsInTheFlocksOrderAndReadsALackingJoin
   }
   EXPECT_EQ(rd.butterflies(), (std::vector<std::string>{"b1", "b2", "b3"}));
   ASSERT_EQ(whose.size(), 3u * 801u);
-  EXPECT_EQ(std::vector<std::string>(whose.begin(), whose.begin() + 4), (std::vector<std::string>{"b1", "b2", "b3", "b1"}));
+  EXPECT_EQ(std::vector<std::string>(whose.begin(), whose.begin() + 4),
+            (std::vector<std::string>{"b1", "b2", "b3", "b1"}));
   EXPECT_EQ(thorax_empty, 801);
   EXPECT_EQ(thorax_given, 2 * 801);
 

@@ -1031,8 +1031,9 @@ void draw_flock_legend(Svg& svg, const Trace& tr, const Rect& area) {
               fmt::format("The flock: {} butterflies, one colour each (the bold one, {}, is drawn above and below)",
                           tr.flights.size(), tr.shown));
   for (std::size_t i = 0; i < tr.flights.size(); ++i) {
-    const double x = x0 + kFlockEntryW * static_cast<double>(i % per_row);
-    const double y = area.y + 34 + kFlockRowH * static_cast<double>(i / per_row);
+    const std::size_t row = i / per_row, column = i % per_row;  // the legend's grid, row by row
+    const double x = x0 + kFlockEntryW * static_cast<double>(column);
+    const double y = area.y + 34 + kFlockRowH * static_cast<double>(row);
     svg.add("<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" stroke-width=\"{}\"/>\n", x,
             y - 4, x + 22, y - 4, colours[i], tr.flights[i].butterfly == tr.shown ? "4" : "2.5");
     svg.add("<text class=\"flock-entry\" data-butterfly=\"{0}\" x=\"{1:.1f}\" y=\"{2:.1f}\">{0}</text>\n",

@@ -125,7 +125,7 @@ void TraceCsvReader::check_flock_row() {
                        name, tick_t_, tick_line_));
   }
   if (new_tick) {
-    if (rows_seen_ > 0 && !(t > tick_t_))
+    if (rows_seen_ > 0 && t_slot_ >= 0 && !(t > tick_t_))
       fail(fmt::format("t_s {} does not rise past the tick before's {}", t, tick_t_));
     tick_t_ = t;
     tick_line_ = line_no_;
