@@ -203,6 +203,12 @@ TEST(FlockTrace, AFlocksRowsOutOfOrderOrOutOfStepOrAJointThatComesAndGoesAreRefu
                       "(line 2)"),
             std::string::npos)
       << gone;
+  // A first tick that never ends: every row another butterfly's.
+  std::string endless = "t_s,butterfly\n";
+  for (std::size_t b = 0; b <= TraceCsvReader::kMostButterflies; ++b) endless += fmt::format("0.01,x{}\n", b);
+  EXPECT_NE(read_all(endless).find(fmt::format("f.csv:{}: the first tick has more than 4096 rows",
+                                               TraceCsvReader::kMostButterflies + 2)),
+            std::string::npos);
   // A butterfly the trace lacks; a one-butterfly trace has none to pick.
   const auto missing = error_of([&] {
     std::ifstream in(path);

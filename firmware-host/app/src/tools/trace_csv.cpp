@@ -103,6 +103,9 @@ void TraceCsvReader::check_flock_row() {
       if (!order_.empty() && t != tick_t_)
         fail(fmt::format("t_s {} of butterfly '{}' differs from its tick's {} (line {}): a tick's rows share t_s", t,
                          name, tick_t_, tick_line_));
+      // A first tick that never ends is no flock's (and would cost a search of it every row).
+      if (order_.size() >= kMostButterflies)
+        fail(fmt::format("the first tick has more than {} rows, each of another butterfly", kMostButterflies));
       new_tick = order_.empty();
       order_.emplace_back(name);
       index = static_cast<int>(order_.size()) - 1;

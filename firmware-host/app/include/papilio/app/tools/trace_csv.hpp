@@ -8,6 +8,7 @@
 // the same way, row by row; the reader also checks that a tick's rows come in the flock's order
 // and share t_s, says whose each row is (butterfly()), and can return one butterfly's rows only
 // (only_butterfly()).
+#include <cstddef>
 #include <istream>
 #include <string>
 #include <string_view>
@@ -30,6 +31,9 @@ enum class TraceValues {
 /// them), so a long trace costs what the caller keeps of it.
 class TraceCsvReader {
  public:
+  /// The most butterflies a flock's trace may have: far more than one host flies (docs/flock.md).
+  static constexpr std::size_t kMostButterflies = 4096;
+
   /// Reads the header: the first non-blank line, a UTF-8 byte-order mark dropped. `path` names the
   /// trace in messages, which start with `tool` ("plot", "motion"). Throws std::runtime_error when
   /// there is no header.
