@@ -954,7 +954,17 @@ std::string flock_table(const MotionReport& r) {
                  num(r.tempo_mean, 3), num(r.tempo_min, 3), num(r.amp_mean, 3), num(r.amp_min, 3));
   fmt::format_to(out, "  one butterfly's whole report: papilio motion {} --butterfly {}\n", r.path,
                  r.flock.empty() ? std::string("NAME") : r.flock.front().butterfly);
-  return o;
+  // The columns' padding leaves blanks at the ends of some lines: none is wanted.
+  std::string trimmed;
+  for (std::size_t at = 0; at < o.size();) {
+    const std::size_t eol = o.find('\n', at);
+    std::string_view l(o.data() + at, eol - at);
+    while (!l.empty() && l.back() == ' ') l.remove_suffix(1);
+    trimmed.append(l);
+    trimmed += '\n';
+    at = eol + 1;
+  }
+  return trimmed;
 }
 
 }  // namespace
