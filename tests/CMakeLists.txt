@@ -35,6 +35,7 @@ gtest_discover_tests(hal_tests DISCOVERY_TIMEOUT 60)
 add_executable(app_tests
   unit/app/config_test.cpp
   unit/app/flock_config_test.cpp
+  unit/app/flock_tools_test.cpp
   unit/app/init_test.cpp
   unit/app/motion_test.cpp
   unit/app/plot_test.cpp
