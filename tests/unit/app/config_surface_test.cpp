@@ -221,9 +221,19 @@ TEST(ConfigSurface, TheRangesDocsConfigMdPromisesAreTheOnesEnforced) {
       if (r.file == config && (r.kind == KeyRead::Kind::number || r.kind == KeyRead::Kind::integer))
         enforced[{r.section.substr(0, r.section.find(' ')), r.key}] = {r.min, r.max};
   }
-  const auto to_double = [](std::string t) {
-    for (std::size_t at; (at = t.find("\u2212")) != std::string::npos;) t.replace(at, 3, "-");  // U+2212 minus
-    return std::stod(t);
+  // U+2212 (the docs' minus) to '-', char by char: std::string::replace here trips GCC 12's false
+  // -Wstringop-overflow in some unity-build groupings.
+  const auto to_double = [](const std::string& t) {
+    std::string ascii;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      if (t.compare(i, 3, "\u2212") == 0) {
+        ascii += '-';
+        i += 2;
+      } else {
+        ascii += t[i];
+      }
+    }
+    return std::stod(ascii);
   };
   std::istringstream doc(read_file(std::string(PAPILIO_SOURCE_DIR) + "/docs/config.md"));
   std::string line, section;
