@@ -172,12 +172,16 @@ struct WideMotion {
   __m256 ax, ay, az, ox, oy, oz, s, half_rho;
 };
 
-__attribute__((target("avx2"))) inline Block paper_block(const float* cx, const float* cy, const float* area,
-                                                         const WideMotion& m) {
+// Eight triangles: their centroids' x and y and their areas.
+struct Triangles {
+  __m256 cx, cy, area;
+};
+
+__attribute__((target("avx2"))) inline Block paper_block(const Triangles& t, const WideMotion& m) {
   const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
   const __m256 sign_mask = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(0x80000000u)));
-  const __m256 px = _mm256_loadu_ps(cx);
-  const __m256 py = _mm256_mul_ps(m.s, _mm256_loadu_ps(cy));
+  const __m256 px = t.cx;
+  const __m256 py = _mm256_mul_ps(m.s, t.cy);
   const __m256 vx = _mm256_add_ps(m.ax, _mm256_mul_ps(m.oz, py));
   const __m256 vy = _mm256_sub_ps(m.ay, _mm256_mul_ps(m.oz, px));
   const __m256 vz = _mm256_add_ps(_mm256_sub_ps(m.az, _mm256_mul_ps(m.ox, py)), _mm256_mul_ps(m.oy, px));
@@ -209,7 +213,7 @@ __attribute__((target("avx2"))) inline Block paper_block(const float* cx, const 
   cd = _mm256_add_ps(_mm256_mul_ps(cd, a), _mm256_set1_ps(float(kCd1)));
   cd = _mm256_add_ps(_mm256_mul_ps(cd, a), _mm256_set1_ps(float(kCd0)));
 
-  const __m256 q = _mm256_mul_ps(m.half_rho, _mm256_loadu_ps(area));
+  const __m256 q = _mm256_mul_ps(m.half_rho, t.area);
   const __m256 kd = _mm256_mul_ps(_mm256_mul_ps(q, cd), speed);
   const __m256 has_lift = _mm256_and_ps(_mm256_cmp_ps(h, _mm256_set1_ps(1e-6f), _CMP_GT_OQ), _mm256_set1_ps(1.0f));
   const __m256 kl = _mm256_div_ps(_mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(has_lift, q), cl), speed),
@@ -236,43 +240,69 @@ __attribute__((target("avx2"))) inline void add_high(Sums& s, const Block& b) {
   s.z = _mm_add_ps(s.z, _mm256_extractf128_ps(b.z, 1));
 }
 
-__attribute__((target("avx2"))) Vec3 wing_force_paper_avx2(const WingMesh& wing, const WingMotion& m, double rho) {
-  const WideMotion w{_mm256_set1_ps(m.air.x()),   _mm256_set1_ps(m.air.y()),
-                     _mm256_set1_ps(m.air.z()),   _mm256_set1_ps(m.omega.x()),
-                     _mm256_set1_ps(m.omega.y()), _mm256_set1_ps(m.omega.z()),
-                     _mm256_set1_ps(m.span_sign), _mm256_set1_ps(static_cast<float>(0.5 * rho))};
+__attribute__((target("avx2"))) WideMotion wide_motion(const WingMotion& m, double rho) {
+  return {_mm256_set1_ps(m.air.x()),   _mm256_set1_ps(m.air.y()),
+          _mm256_set1_ps(m.air.z()),   _mm256_set1_ps(m.omega.x()),
+          _mm256_set1_ps(m.omega.y()), _mm256_set1_ps(m.omega.z()),
+          _mm256_set1_ps(m.span_sign), _mm256_set1_ps(static_cast<float>(0.5 * rho))};
+}
+
+// The paper's kernel on kWings wings of one mesh at once (a left wing and its mirror image): each
+// block of triangles is loaded once, and the wings' chains of operations, independent of each
+// other, run interleaved (one wing's is mostly latency: two square roots and two divisions a
+// block). Every wing gets exactly the operations, and the additions, that it would get alone.
+template <int kWings>
+__attribute__((target("avx2"))) void wing_forces_paper_avx2(const WingMesh& wing,
+                                                            const WingMotion* const (&motion)[kWings], double rho,
+                                                            Vec3 (&out)[kWings]) {
+  WideMotion w[kWings];
+  Sums sums[kWings];
+  for (int k = 0; k < kWings; ++k) {
+    w[k] = wide_motion(*motion[k], rho);
+    sums[k] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+  }
   const float* cx = wing.cx.data();
   const float* cy = wing.cy.data();
   const float* area = wing.area.data();
   const int n = static_cast<int>(wing.cx.size());
-  Sums sums{_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
   int i = 0;
   for (; i + 8 <= n; i += 8) {
-    const Block b = paper_block(cx + i, cy + i, area + i, w);
-    add_low(sums, b);
-    add_high(sums, b);
+    const Triangles t{_mm256_loadu_ps(cx + i), _mm256_loadu_ps(cy + i), _mm256_loadu_ps(area + i)};
+    for (int k = 0; k < kWings; ++k) {
+      const Block b = paper_block(t, w[k]);
+      add_low(sums[k], b);
+      add_high(sums[k], b);
+    }
   }
-  alignas(32) float lanes[3][4];
   const int rest = n - i;
-  alignas(32) float tail[3][8];
+  alignas(32) float tail[kWings][3][8];
   if (rest > 0) {
-    // The last few, padded to a block; only the real ones are added.
-    alignas(32) float bx[8] = {}, by[8] = {}, ba[8] = {};
-    for (int k = 0; k < rest; ++k) bx[k] = cx[i + k], by[k] = cy[i + k], ba[k] = area[i + k];
-    const Block b = paper_block(bx, by, ba, w);
-    if (rest >= 4) add_low(sums, b);
-    _mm256_store_ps(tail[0], b.x);
-    _mm256_store_ps(tail[1], b.y);
-    _mm256_store_ps(tail[2], b.z);
+    // The last few, a block padded with zeros: a masked load reads only the real ones (a block
+    // copied to the stack one float at a time and loaded back at once would stall on the stores),
+    // and only the real ones are added.
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(rest), lane);
+    const Triangles t{_mm256_maskload_ps(cx + i, mask), _mm256_maskload_ps(cy + i, mask),
+                      _mm256_maskload_ps(area + i, mask)};
+    for (int k = 0; k < kWings; ++k) {
+      const Block b = paper_block(t, w[k]);
+      if (rest >= 4) add_low(sums[k], b);
+      _mm256_store_ps(tail[k][0], b.x);
+      _mm256_store_ps(tail[k][1], b.y);
+      _mm256_store_ps(tail[k][2], b.z);
+    }
   }
-  _mm_store_ps(lanes[0], sums.x);
-  _mm_store_ps(lanes[1], sums.y);
-  _mm_store_ps(lanes[2], sums.z);
-  for (int k = rest >= 4 ? 4 : 0; k < rest; ++k)
-    for (int c = 0; c < 3; ++c) lanes[c][0] = tail[c][k] + lanes[c][0];
-  float f[3];
-  for (int c = 0; c < 3; ++c) f[c] = (((0.0f + lanes[c][0]) + lanes[c][1]) + lanes[c][2]) + lanes[c][3];
-  return Vec3(f[0], f[1], f[2]);
+  for (int k = 0; k < kWings; ++k) {
+    alignas(32) float lanes[3][4];
+    _mm_store_ps(lanes[0], sums[k].x);
+    _mm_store_ps(lanes[1], sums[k].y);
+    _mm_store_ps(lanes[2], sums[k].z);
+    for (int t = rest >= 4 ? 4 : 0; t < rest; ++t)
+      for (int c = 0; c < 3; ++c) lanes[c][0] = tail[k][c][t] + lanes[c][0];
+    float f[3];
+    for (int c = 0; c < 3; ++c) f[c] = (((0.0f + lanes[c][0]) + lanes[c][1]) + lanes[c][2]) + lanes[c][3];
+    out[k] = Vec3(f[0], f[1], f[2]);
+  }
 }
 
 bool cpu_has_avx2() {
@@ -298,9 +328,27 @@ bool wing_force_is_wide() {
 
 Vec3 wing_force(const WingMesh& wing, const WingMotion& m, LiftModel model, double rho) {
 #ifdef PAPILIO_WIDE_AERO
-  if (model == LiftModel::paper && cpu_has_avx2()) return wing_force_paper_avx2(wing, m, rho);
+  if (model == LiftModel::paper && cpu_has_avx2()) {
+    const WingMotion* const motion[1] = {&m};
+    Vec3 f[1];
+    wing_forces_paper_avx2<1>(wing, motion, rho, f);
+    return f[0];
+  }
 #endif
   return wing_force_portable(wing, m, model, rho);
+}
+
+std::array<Vec3, 2> wing_force_pair(const WingMesh& wing, const WingMotion& a, const WingMotion& b, LiftModel model,
+                                    double rho) {
+#ifdef PAPILIO_WIDE_AERO
+  if (model == LiftModel::paper && cpu_has_avx2()) {
+    const WingMotion* const motion[2] = {&a, &b};
+    Vec3 f[2];
+    wing_forces_paper_avx2<2>(wing, motion, rho, f);
+    return {f[0], f[1]};
+  }
+#endif
+  return {wing_force_portable(wing, a, model, rho), wing_force_portable(wing, b, model, rho)};
 }
 
 }  // namespace papilio::flight

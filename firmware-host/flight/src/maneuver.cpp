@@ -77,6 +77,18 @@ Maneuver::Maneuver(const ManeuverParams& params) : params_(params) {
   params_.window_cycles = std::clamp(params_.window_cycles, 1, kMaxWindow);
   for (int i = 0; i < kAngleCount; ++i) source_[i] = accumulator_of(params_, static_cast<Angle>(i));
   for (int i = 0; i < kAngleCount; ++i) {
+    const AngleParams& p = params_.angle[i];
+    shape_[i] = {deg2rad(p.amp_pp_deg * 0.5), deg2rad(p.phase_deg), deg2rad(p.mean_deg), i};
+    // Angles on one accumulator with the same phase offset have the same argument, bit for bit:
+    // the first of them computes its cosine and sine for all (the default pose has five angles
+    // on one accumulator and three distinct offsets).
+    for (int j = 0; j < i; ++j)
+      if (source_[j] == source_[i] && shape_[j].phase_rad == shape_[i].phase_rad) {
+        shape_[i].trig_from = j;
+        break;
+      }
+  }
+  for (int i = 0; i < kAngleCount; ++i) {
     acc_[i].freq_max_hz = params_.angle[i].freq_max_hz;
     // The first step re-evaluates at once, so start-up ramps from rest without waiting a cycle.
     acc_[i].since_update_s = params_.max_update_interval_s;
@@ -97,8 +109,8 @@ void Maneuver::set_gliding(bool on) {
   for (Accumulator& acc : acc_) acc.since_update_s = params_.max_update_interval_s;
 }
 
-double Maneuver::blend_rate(const Accumulator& acc) const {
-  const double by_cycle = acc.freq.value() / std::max(params_.blend_cycle_fraction, 1e-6);
+double Maneuver::blend_rate(double freq_hz) const {
+  const double by_cycle = freq_hz / std::max(params_.blend_cycle_fraction, 1e-6);
   const double by_time = 1.0 / std::max(params_.blend_max_s, 1e-6);
   return std::max(by_cycle, by_time);
 }
@@ -144,10 +156,10 @@ void Maneuver::step(double dt, double speed_norm, double tempo) {
     acc.since_update_s += dt;
     if (acc.since_update_s >= params_.max_update_interval_s) update_parameters(acc, speed_norm, tempo);
 
-    const double rate = blend_rate(acc);
+    const double f0 = acc.freq.value();
+    const double rate = blend_rate(f0);
     const double dprog = rate * dt;
     const bool blending = acc.freq.progress < 1.0 || acc.level.progress < 1.0;
-    const double f0 = acc.freq.value();
     acc.freq.progress = std::min(1.0, acc.freq.progress + dprog);
     acc.level.progress = std::min(1.0, acc.level.progress + dprog);
     level_rate[i] = blending ? acc.level.slope() * rate : 0.0;
@@ -161,15 +173,27 @@ void Maneuver::step(double dt, double speed_norm, double tempo) {
       update_parameters(acc, speed_norm, tempo);
     }
   }
+  // Per accumulator, what its angles read: the blended level and frequency, each evaluated once
+  // (a blend's value is an exp and a log).
+  std::array<double, kAngleCount> level{}, freq{};
   for (int i = 0; i < kAngleCount; ++i) {
-    const Accumulator& acc = acc_[source_[i]];
-    const AngleParams& p = params_.angle[i];
-    const double half_amp = deg2rad(p.amp_pp_deg * 0.5);
-    const double arg = acc.phase + deg2rad(p.phase_deg);
-    const double level = acc.level.value();
-    angles_.v[i] = half_amp * level * std::cos(arg) + deg2rad(p.mean_deg);
-    rates_.v[i] =
-        half_amp * (level_rate[source_[i]] * std::cos(arg) - level * std::sin(arg) * kTwoPi * acc.freq.value());
+    level[i] = acc_[i].level.value();
+    freq[i] = acc_[i].freq.value();
+  }
+  std::array<double, kAngleCount> cosine{}, sine{};
+  for (int i = 0; i < kAngleCount; ++i) {
+    const int src = source_[i];
+    const Shape& sh = shape_[i];
+    if (sh.trig_from == i) {
+      const double arg = acc_[src].phase + sh.phase_rad;
+      cosine[i] = std::cos(arg);
+      sine[i] = std::sin(arg);
+    } else {
+      cosine[i] = cosine[sh.trig_from];
+      sine[i] = sine[sh.trig_from];
+    }
+    angles_.v[i] = sh.half_amp_rad * level[src] * cosine[i] + sh.mean_rad;
+    rates_.v[i] = sh.half_amp_rad * (level_rate[src] * cosine[i] - level[src] * sine[i] * kTwoPi * freq[src]);
   }
 }
 

@@ -63,6 +63,18 @@ double next_uniform(std::uint64_t& state) {
   return static_cast<double>(z >> 11) * 0x1.0p-53;
 }
 
+// std::remainder(x, kTwoPi): x wrapped to [-π, π]. A heading and its error come within a turn of
+// that range, where the answer is x itself or x ∓ 2π, exactly (a remainder is always
+// representable, so the one subtraction does not round); anything else takes the library's
+// general path. The same bits as std::remainder, without its cost on every step.
+double wrap_angle(double x) {
+  const double a = std::abs(x);
+  if (a <= kPi) return x;  // x / 2π in [-1/2, 1/2]: the quotient rounds to 0 (a tie to the even 0)
+  // Under 3π it rounds to ±1: ±(|x| - 2π), whose zero keeps x's sign as the library's does.
+  if (a < 9.0) return x > 0.0 ? a - kTwoPi : -(a - kTwoPi);
+  return std::remainder(x, kTwoPi);
+}
+
 // The rotation of a left wing relative to the body, and its angular velocity (body frame):
 // sweep ψ about z, then flap γ about x, then feather ζ about the span (y).
 struct WingPose {
@@ -93,30 +105,40 @@ Vec3 FlightModel::aerodynamic_force(const Mat3& body, const Vec3& body_omega) co
   const WingPose fore_r{mirror * fore_l.rotation * mirror, -(mirror * fore_l.omega)};
   const WingPose hind_r{mirror * hind_l.rotation * mirror, -(mirror * hind_l.omega)};
 
-  struct Item {
-    const WingMesh* mesh;
+  // Each wing and its mirror image share a mesh, and their forces are computed in one pass over it.
+  struct Side {
     const WingPose* pose;
     Vec3 root;
     float sign;
   };
+  struct Pair {
+    const WingMesh* mesh;
+    Side side[2];
+  };
   const Wings& w = *wings_;
-  const Item items[4] = {
-      {&w.fore, &fore_l, w.fore_root, 1.0f},
-      {&w.fore, &fore_r, mirror * w.fore_root, -1.0f},
-      {&w.hind, &hind_l, w.hind_root, 1.0f},
-      {&w.hind, &hind_r, mirror * w.hind_root, -1.0f},
+  const Pair pairs[2] = {
+      {&w.fore, {{&fore_l, w.fore_root, 1.0f}, {&fore_r, mirror * w.fore_root, -1.0f}}},
+      {&w.hind, {{&hind_l, w.hind_root, 1.0f}, {&hind_r, mirror * w.hind_root, -1.0f}}},
   };
   Vec3 total = Vec3::Zero();
-  for (const Item& it : items) {
-    const Mat3 world_from_wing = body * it.pose->rotation;
-    const Vec3 root_world = body * it.root;
-    const Vec3 root_velocity = state_.velocity_mps + body_omega.cross(root_world);
-    const Vec3 omega_world = body_omega + body * it.pose->omega;
-    WingMotion motion;
-    motion.air = (world_from_wing.transpose() * (params_.wind_mps - root_velocity)).cast<float>();
-    motion.omega = (world_from_wing.transpose() * omega_world).cast<float>();
-    motion.span_sign = it.sign;
-    total += world_from_wing * wing_force(*it.mesh, motion, params_.lift_model, params_.air_density_kgpm3);
+  for (const Pair& pair : pairs) {
+    Mat3 world_from_wing[2];
+    WingMotion motion[2];
+    for (int k = 0; k < 2; ++k) {
+      const Side& it = pair.side[k];
+      world_from_wing[k] = body * it.pose->rotation;
+      const Vec3 root_world = body * it.root;
+      const Vec3 root_velocity = state_.velocity_mps + body_omega.cross(root_world);
+      const Vec3 omega_world = body_omega + body * it.pose->omega;
+      motion[k].air = (world_from_wing[k].transpose() * (params_.wind_mps - root_velocity)).cast<float>();
+      motion[k].omega = (world_from_wing[k].transpose() * omega_world).cast<float>();
+      motion[k].span_sign = it.sign;
+    }
+    const std::array<Vec3, 2> f =
+        wing_force_pair(*pair.mesh, motion[0], motion[1], params_.lift_model, params_.air_density_kgpm3);
+    // Left, then right: the order the four wings have always been summed in.
+    total += world_from_wing[0] * f[0];
+    total += world_from_wing[1] * f[1];
   }
   return total;
 }
@@ -217,12 +239,12 @@ void FlightModel::advance(const FlockInput* flock) {
   const double vx = state_.velocity_mps.x(), vy = state_.velocity_mps.y();
   state_.yaw_rate_radps = 0.0;
   if (std::hypot(vx, vy) > params_.heading_min_speed_mps) {
-    const double error = std::remainder(std::atan2(vy, vx) - state_.heading_rad, kTwoPi);
+    const double error = wrap_angle(std::atan2(vy, vx) - state_.heading_rad);
     const double max_rate = deg2rad(params_.max_yaw_rate_dps);
     // error / τ for small errors, tending to the limit for large ones, with no corner between.
     const double tau = std::max(params_.heading_time_constant_s, dt);
     state_.yaw_rate_radps = max_rate > 0.0 ? max_rate * std::tanh(error / (tau * max_rate)) : 0.0;
-    state_.heading_rad = std::remainder(state_.heading_rad + state_.yaw_rate_radps * dt, kTwoPi);
+    state_.heading_rad = wrap_angle(state_.heading_rad + state_.yaw_rate_radps * dt);
   }
 
   path_.update(state_.position_m);

@@ -1,6 +1,7 @@
 // Unit tests of the quasi-steady aerodynamics (docs/model.md §3; §5 items 4 and 7).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -364,6 +365,41 @@ TEST(AeroKernel, TheWideKernelGivesThePortableBits) {
     }
   }
   EXPECT_GT(cases, 3000);
+}
+
+// The model computes a wing and its mirror image in one pass over their mesh (wing_force_pair):
+// each must get the bits it gets alone, for both lift models, on wings with every remainder of 8.
+TEST(AeroKernel, APairOfWingsGivesTheBitsOfEachAlone) {
+  std::mt19937 rng(19);
+  std::uniform_real_distribution<float> air(-3.0f, 3.0f), spin(-120.0f, 120.0f);
+  std::vector<WingMesh> meshes;
+  for (const int t : {4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30, 32, 34, 64, 2096}) {
+    const Wings w = build_wings(Species::monarch, t, 26e-4);
+    meshes.push_back(w.fore);
+    meshes.push_back(w.hind);
+  }
+  int cases = 0;
+  for (const WingMesh& mesh : meshes) {
+    for (int k = 0; k < 20; ++k) {
+      WingMotion a, b;
+      a.air = Eigen::Vector3f(air(rng), air(rng), air(rng));
+      a.omega = Eigen::Vector3f(spin(rng), spin(rng), spin(rng));
+      b.air = k == 0 ? a.air : Eigen::Vector3f(air(rng), air(rng), air(rng));
+      b.omega = k == 0 ? a.omega : Eigen::Vector3f(spin(rng), spin(rng), spin(rng));
+      b.span_sign = -1.0f;
+      for (const LiftModel model : {LiftModel::paper, LiftModel::dickinson}) {
+        const std::array<Vec3, 2> pair = wing_force_pair(mesh, a, b, model, 1.225);
+        const Vec3 alone[2] = {wing_force(mesh, a, model, 1.225), wing_force(mesh, b, model, 1.225)};
+        for (int w = 0; w < 2; ++w) {
+          ASSERT_EQ(std::memcmp(pair[static_cast<std::size_t>(w)].data(), alone[w].data(), sizeof(double) * 3), 0)
+              << mesh.size() << " triangles, case " << k << ", wing " << w;
+        }
+        EXPECT_NE(pair[0], pair[1]) << "the two wings' motions differ, and so must their forces";
+        ++cases;
+      }
+    }
+  }
+  EXPECT_EQ(cases, 36 * 20 * 2);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // Quasi-steady aerodynamic force on wing triangles (docs/model.md §3, after Ellington 1984).
 #include <Eigen/Core>
 
+#include <array>
 #include <optional>
 #include <string_view>
 
@@ -45,6 +46,10 @@ struct WingMotion {
 /// allocates nothing. On an x86-64 CPU with AVX2 the paper's model runs eight triangles at a time,
 /// with the same bits as wing_force_portable() (docs/model.md §3).
 Vec3 wing_force(const WingMesh& wing, const WingMotion& motion, LiftModel model, double rho);
+/// wing_force on two wings of one mesh, a left wing and its mirror image: the same bits as two
+/// calls, in less time (on AVX2 the mesh is read once and the two wings' sums run side by side).
+std::array<Vec3, 2> wing_force_pair(const WingMesh& wing, const WingMotion& a, const WingMotion& b, LiftModel model,
+                                    double rho);
 /// The portable kernel, as the compiler vectorises it for the target's baseline: what wing_force
 /// runs everywhere else, and the bits its wide kernel must give.
 Vec3 wing_force_portable(const WingMesh& wing, const WingMotion& motion, LiftModel model, double rho);

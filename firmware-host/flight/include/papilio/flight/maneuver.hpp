@@ -127,11 +127,23 @@ class Maneuver {
   };
 
   void update_parameters(Accumulator& acc, double speed_norm, double tempo) const;
-  double blend_rate(const Accumulator& acc) const;
+  /// How fast a blend runs (progress per second) at the accumulator's blended frequency now.
+  double blend_rate(double freq_hz) const;
+
+  // One angle's constants, in radians, from its AngleParams once: its cosine's half amplitude,
+  // phase offset and mean, and the angle whose cosine and sine it shares (itself, or the first
+  // with the same accumulator and offset).
+  struct Shape {
+    double half_amp_rad = 0.0;
+    double phase_rad = 0.0;
+    double mean_rad = 0.0;
+    int trig_from = 0;
+  };
 
   ManeuverParams params_;
   std::array<Accumulator, kAngleCount> acc_{};  // indexed by the angle that owns it
   std::array<int, kAngleCount> source_{};       // accumulator index per angle
+  std::array<Shape, kAngleCount> shape_{};
   AngleSet angles_{};
   AngleSet rates_{};
   bool gliding_ = false;
