@@ -87,22 +87,29 @@ double ImprovedNoise::value_and_gradient(const Cell& cell, Vec3& gradient) const
   const int B = perm_[X + 1] + Y, BA = perm_[B] + Z, BB = perm_[B + 1] + Z;
   const int h[8] = {perm_[AA],     perm_[BA],     perm_[AB],     perm_[BB],
                     perm_[AA + 1], perm_[BA + 1], perm_[AB + 1], perm_[BB + 1]};
-  // Corner c = (i, j, k) with i = bit 0, j = bit 1, k = bit 2.
-  Vec3 g[8];
-  double n[8];
+  // Corner c = (i, j, k) with i = bit 0, j = bit 1, k = bit 2. Written per axis in plain doubles
+  // (each Eigen expression of a Vec3 here is the same operations, one axis at a time, which is
+  // what keeps the bits): the compiler keeps them in registers.
+  double gx[8], gy[8], gz[8], n[8];
   for (int c = 0; c < 8; ++c) {
     const double* gv = kGrad[h[c] & 15];
-    g[c] = Vec3(gv[0], gv[1], gv[2]);
-    n[c] = g[c].dot(Vec3(x - (c & 1), y - ((c >> 1) & 1), z - ((c >> 2) & 1)));
+    gx[c] = gv[0];
+    gy[c] = gv[1];
+    gz[c] = gv[2];
+    // g · (offset to the corner). Every gradient has two components ±1 and one 0, so the three
+    // products are exact and at most two are not zero: their sum is the same in any order.
+    n[c] = gx[c] * (x - (c & 1)) + gy[c] * (y - ((c >> 1) & 1)) + gz[c] * (z - ((c >> 2) & 1));
   }
   // Trilinear blend written as a polynomial in (u, v, w), which makes the gradient exact.
   const auto [k0, k1, k2, k3, k4, k5, k6, k7] = trilinear(n);
-  const auto gk = trilinear(g);
+  const double uv = u * v, vw = v * w, wu = w * u, uvw = u * v * w;
+  const auto blend = [&](const double(&g)[8]) {
+    const auto gk = trilinear(g);
+    return gk[0] + u * gk[1] + v * gk[2] + w * gk[3] + uv * gk[4] + vw * gk[5] + wu * gk[6] + uvw * gk[7];
+  };
   gradient =
-      gk[0] + u * gk[1] + v * gk[2] + w * gk[3] + u * v * gk[4] + v * w * gk[5] + w * u * gk[6] + u * v * w * gk[7];
-  gradient.x() += du * (k1 + k4 * v + k6 * w + k7 * v * w);
-  gradient.y() += dv * (k2 + k5 * w + k4 * u + k7 * w * u);
-  gradient.z() += dw * (k3 + k6 * u + k5 * v + k7 * u * v);
+      Vec3(blend(gx) + du * (k1 + k4 * v + k6 * w + k7 * v * w), blend(gy) + dv * (k2 + k5 * w + k4 * u + k7 * w * u),
+           blend(gz) + dw * (k3 + k6 * u + k5 * v + k7 * u * v));
   return k0 + k1 * u + k2 * v + k3 * w + k4 * u * v + k5 * v * w + k6 * w * u + k7 * u * v * w;
 }
 
