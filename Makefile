@@ -99,6 +99,7 @@ test: lint test-release test-asan test-tsan test-arm64
 
 bench: build
 	build/bin/flight_bench
+	build/bin/flock_bench --benchmark_repetitions=3
 	build/bin/control_bench
 	build/bin/modbus_bench
 	benchmarks/latency_vs_cyclictest.sh 10 build/bin/papilio

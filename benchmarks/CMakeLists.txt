@@ -3,7 +3,7 @@ target_link_libraries(flight_bench PRIVATE papilio_flight benchmark::benchmark_m
 
 # The flock: 200 butterflies, coarse and full-mesh wings, on 1 and 2 threads (docs/model.md §7).
 add_executable(flock_bench flock_bench.cpp)
-target_link_libraries(flock_bench PRIVATE papilio_flight benchmark::benchmark_main)
+target_link_libraries(flock_bench PRIVATE papilio_flight benchmark::benchmark)
 
 add_executable(control_bench control_bench.cpp)
 target_link_libraries(control_bench PRIVATE papilio_app benchmark::benchmark_main)
@@ -29,9 +29,15 @@ if(PAPILIO_BUILD_TESTS)
   # "0.01s" and "10x" forms came with 1.8). A cross build's programs run under its emulator.
   add_test(NAME bench-smoke.flight_bench COMMAND ${smoke} --benchmarks --
            ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flight_bench> --benchmark_min_time=0.01)
-  # The room's four (the crowd's differ only in where the butterflies start) and the pool's.
-  add_test(NAME bench-smoke.flock_bench COMMAND ${smoke} --benchmarks --
-           ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flock_bench> --benchmark_min_time=0.01
+  # The room's four (the crowd's differ only in where the butterflies start) and the pool's, and
+  # the table of issue 18's figures after them: the room's four rows, wall and CPU each.
+  set(x [[[0-9]+\.[0-9]+x]])
+  add_test(NAME bench-smoke.flock_bench COMMAND ${smoke} --benchmarks
+           --expect "^  room, 64 triangles +1 +${x} +${x} +${x} *$"
+           --expect "^  room, 64 triangles +2 +${x} +${x} +${x} *$"
+           --expect "^  room, 2096 triangles +1 +${x} +${x} +${x} *$"
+           --expect "^  room, 2096 triangles +2 +${x} +${x} +${x} *$"
+           -- ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:flock_bench> --benchmark_min_time=0.01
            --benchmark_filter=crowd:0|PoolRoundTrip)
   add_test(NAME bench-smoke.control_bench COMMAND ${smoke} --benchmarks --
            ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:control_bench> --benchmark_min_time=0.01)
