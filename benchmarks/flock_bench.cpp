@@ -130,21 +130,26 @@ class FlockReporter : public benchmark::ConsoleReporter {
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     for (const Run& r : runs) {
-      if (r.run_type != Run::RT_Iteration || r.error_occurred) continue;
+      // Every run, or (--benchmark_display_aggregates_only, --benchmark_report_aggregates_only)
+      // only the medians.
+      const bool median = r.run_type == Run::RT_Aggregate && r.aggregate_name == "median";
+      if ((r.run_type != Run::RT_Iteration && !median) || r.error_occurred) continue;
       Key k{};
       if (std::sscanf(r.run_name.args.c_str(), "triangles:%d/threads:%d/crowd:%d", &k.triangles, &k.threads,
                       &k.crowd) != 3)
         continue;
-      Runs& into = runs_[k];
+      Runs& into = median ? medians_[k] : runs_[k];
       into.wall.push_back(r.counters.at("sim_s_per_wall_s").value);
       into.cpu.push_back(r.counters.at("sim_s_per_cpu_s").value);
       into.cpu_all.push_back(r.counters.at("sim_s_per_cpu_s_all").value);
     }
   }
-  const std::map<Key, Runs>& runs() const { return runs_; }
+  /// Each run's figures, or the medians alone when only those were reported.
+  const std::map<Key, Runs>& runs() const { return runs_.empty() ? medians_ : runs_; }
+  bool medians_only() const { return runs_.empty() && !medians_.empty(); }
 
  private:
-  std::map<Key, Runs> runs_;
+  std::map<Key, Runs> runs_, medians_;
 };
 
 double median(std::vector<double> v) {
@@ -165,12 +170,15 @@ std::string figure(const std::vector<double>& v) {
   return out;
 }
 
-void print_table(const std::map<FlockReporter::Key, FlockReporter::Runs>& all) {
+void print_table(const FlockReporter& reporter) {
+  const auto& all = reporter.runs();
   if (all.empty()) return;
   std::size_t reps = 0;
   for (const auto& [key, runs] : all) reps = std::max(reps, runs.wall.size());
   std::printf("\nIssue 18's figures: flock step of 200 butterflies at 1 ms steps, simulated seconds per second%s\n",
-              reps > 1 ? ", median (range) of the runs" : "");
+              reporter.medians_only() ? ", median of the runs"
+              : reps > 1              ? ", median (range) of the runs"
+                                      : "");
   std::printf("(wall: by the wall clock; CPU: by the CPU time of the thread stepping part 0, a core of its own;\n"
               " CPU all: by the CPU time of all the flock's threads)\n");
   std::printf("  %-34s %-8s %-22s %-22s %-22s\n", "butterflies", "threads", "wall", "CPU", "CPU all");
@@ -192,7 +200,7 @@ int main(int argc, char** argv) {
   FlockReporter reporter(isatty(STDOUT_FILENO) != 0 ? FlockReporter::OO_ColorTabular : FlockReporter::OO_Tabular);
   benchmark::RunSpecifiedBenchmarks(&reporter);
   benchmark::Shutdown();
-  print_table(reporter.runs());
+  print_table(reporter);
   std::fflush(stdout);
   return 0;
 }

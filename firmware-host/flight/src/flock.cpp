@@ -26,11 +26,17 @@ std::int64_t cell_coordinate(double x, double cell_m) {
   return std::isfinite(q) ? static_cast<std::int64_t>(std::clamp(q, -1e15, 1e15)) : 0;
 }
 
+// Teschner et al. (2003)'s three large primes, one an axis.
+constexpr std::array<std::uint64_t, 3> kCellPrimes{73856093u, 19349663u, 83492791u};
+
+// One axis' term of the hash: the terms are xored.
+std::uint64_t cell_term(std::int64_t c, int axis) {
+  return static_cast<std::uint64_t>(c) * kCellPrimes[static_cast<std::size_t>(axis)];
+}
+std::uint32_t fold_hash(std::uint64_t h) { return static_cast<std::uint32_t>(h ^ (h >> 32)); }
+
 std::uint32_t cell_hash(const std::array<std::int64_t, 3>& c) {  // a Flock::Cell
-  // Teschner et al. (2003)'s three large primes.
-  const auto h = static_cast<std::uint64_t>(c[0]) * 73856093u ^ static_cast<std::uint64_t>(c[1]) * 19349663u ^
-                 static_cast<std::uint64_t>(c[2]) * 83492791u;
-  return static_cast<std::uint32_t>(h ^ (h >> 32));
+  return fold_hash(cell_term(c[0], 0) ^ cell_term(c[1], 1) ^ cell_term(c[2], 2));
 }
 
 bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
@@ -97,12 +103,13 @@ class Flock::Constraint final : public StepConstraint {
     Vec3 d = wanted;
     const double reach = flock_.reach_m_;
     const double len = d.norm();
+    double moved = len;
     if (len > reach) {
       d *= reach / len;
+      moved = d.norm();
       ++cuts_;
     }
     const double min_m = flock_.rules_.min_separation_m + kMarginM;
-    const double moved = d.norm();
     const Scratch& s = scratch_;
     bool bound = false;
     for (int pass = 0; pass < kProjectionPasses; ++pass) {
@@ -280,18 +287,21 @@ void Flock::step_one(int i, Scratch& s) {
   std::array<std::uint32_t, 27> buckets;  // the first bucket_count are set; no need to clear the rest
   int bucket_count = 0;
   ++s.query;
-  // How far the point is from the faces of its cell, below and above, per axis.
-  std::array<std::array<double, 2>, 3> face;  // every entry set below
+  // Per axis and offset d = -1, 0, 1: the square of how far the point is from that neighbour
+  // cell (the face of its own below or above it, or 0), and the neighbour's term of the hash.
+  std::array<std::array<double, 3>, 3> gap2;         // every entry set below
+  std::array<std::array<std::uint64_t, 3>, 3> term;  // every entry set below
   for (int a = 0; a < 3; ++a) {
-    const double lo = me.position[a] - static_cast<double>(my_cell[static_cast<std::size_t>(a)]) * cell_m_;
-    face[static_cast<std::size_t>(a)] = {lo * lo, (cell_m_ - lo) * (cell_m_ - lo)};
+    const auto ua = static_cast<std::size_t>(a);
+    const double lo = me.position[a] - static_cast<double>(my_cell[ua]) * cell_m_;
+    gap2[ua] = {lo * lo, 0.0, (cell_m_ - lo) * (cell_m_ - lo)};
+    for (int d = -1; d <= 1; ++d) term[ua][static_cast<std::size_t>(d + 1)] = cell_term(my_cell[ua] + d, a);
   }
-  auto gap2 = [&](int axis, int d) { return d == 0 ? 0.0 : face[static_cast<std::size_t>(axis)][d < 0 ? 0 : 1]; };
-  for (int dz = -1; dz <= 1; ++dz)
-    for (int dy = -1; dy <= 1; ++dy)
-      for (int dx = -1; dx <= 1; ++dx) {
-        if (gap2(0, dx) + gap2(1, dy) + gap2(2, dz) >= cell2) continue;  // the whole cell is out of reach
-        const std::uint32_t b = cell_hash({my_cell[0] + dx, my_cell[1] + dy, my_cell[2] + dz}) & bucket_mask_;
+  for (std::size_t z = 0; z < 3; ++z)
+    for (std::size_t y = 0; y < 3; ++y)
+      for (std::size_t x = 0; x < 3; ++x) {
+        if (gap2[0][x] + gap2[1][y] + gap2[2][z] >= cell2) continue;  // the whole cell is out of reach
+        const std::uint32_t b = fold_hash(term[0][x] ^ term[1][y] ^ term[2][z]) & bucket_mask_;
         if (bucket_start_[b] == bucket_start_[b + 1] || s.stamp[b] == s.query) continue;
         s.stamp[b] = s.query;
         buckets[static_cast<std::size_t>(bucket_count++)] = b;

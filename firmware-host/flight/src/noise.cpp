@@ -37,6 +37,13 @@ std::array<T, 8> trilinear(const T (&c)[8]) {
 }
 double fade_slope(double t) { return 30.0 * t * t * (t * (t - 2.0) + 1.0); }
 
+// Corner c = (i, j, k), i = bit 0, j = bit 1, k = bit 2, of the cell: its gradient gv dotted with
+// the offset (x, y, z) from it. Every gradient has two components ±1 and one 0, so the three
+// products are exact and at most two are not zero: their sum is the same in any order.
+double corner_value(const double* gv, double x, double y, double z, int c) {
+  return gv[0] * (x - (c & 1)) + gv[1] * (y - ((c >> 1) & 1)) + gv[2] * (z - ((c >> 2) & 1));
+}
+
 }  // namespace
 
 ImprovedNoise::ImprovedNoise(std::uint64_t seed) {
@@ -51,9 +58,30 @@ ImprovedNoise::ImprovedNoise(std::uint64_t seed) {
   for (int i = 0; i < 512; ++i) perm_[i] = p[i & 255];
 }
 
+void ImprovedNoise::corner_hashes(const Cell& cell, int (&h)[8]) const {
+  const int X = cell.X, Y = cell.Y, Z = cell.Z;
+  const int A = perm_[X] + Y, AA = perm_[A] + Z, AB = perm_[A + 1] + Z;
+  const int B = perm_[X + 1] + Y, BA = perm_[B] + Z, BB = perm_[B + 1] + Z;
+  h[0] = perm_[AA];
+  h[1] = perm_[BA];
+  h[2] = perm_[AB];
+  h[3] = perm_[BB];
+  h[4] = perm_[AA + 1];
+  h[5] = perm_[BA + 1];
+  h[6] = perm_[AB + 1];
+  h[7] = perm_[BB + 1];
+}
+
 double ImprovedNoise::value(const Vec3& q) const {
-  Vec3 g;
-  return value_and_gradient(q, g);
+  // value_and_gradient's value, without the gradient: the same corners and the same blend.
+  const Cell cell = cell_of(q);
+  int h[8];
+  corner_hashes(cell, h);
+  double n[8];
+  for (int c = 0; c < 8; ++c) n[c] = corner_value(kGrad[h[c] & 15], cell.x, cell.y, cell.z, c);
+  const auto [k0, k1, k2, k3, k4, k5, k6, k7] = trilinear(n);
+  const double u = cell.u, v = cell.v, w = cell.w;
+  return k0 + k1 * u + k2 * v + k3 * w + k4 * u * v + k5 * v * w + k6 * w * u + k7 * u * v * w;
 }
 
 ImprovedNoise::Cell ImprovedNoise::cell_of(const Vec3& q) {
@@ -78,27 +106,22 @@ double ImprovedNoise::value_and_gradient(const Vec3& q, Vec3& gradient) const {
 }
 
 double ImprovedNoise::value_and_gradient(const Cell& cell, Vec3& gradient) const {
-  const int X = cell.X, Y = cell.Y, Z = cell.Z;
   const double x = cell.x, y = cell.y, z = cell.z;
   const double u = cell.u, v = cell.v, w = cell.w;
   const double du = cell.du, dv = cell.dv, dw = cell.dw;
 
-  const int A = perm_[X] + Y, AA = perm_[A] + Z, AB = perm_[A + 1] + Z;
-  const int B = perm_[X + 1] + Y, BA = perm_[B] + Z, BB = perm_[B + 1] + Z;
-  const int h[8] = {perm_[AA],     perm_[BA],     perm_[AB],     perm_[BB],
-                    perm_[AA + 1], perm_[BA + 1], perm_[AB + 1], perm_[BB + 1]};
-  // Corner c = (i, j, k) with i = bit 0, j = bit 1, k = bit 2. Written per axis in plain doubles
-  // (each Eigen expression of a Vec3 here is the same operations, one axis at a time, which is
-  // what keeps the bits): the compiler keeps them in registers.
+  int h[8];
+  corner_hashes(cell, h);
+  // Written per axis in plain doubles (each Eigen expression of a Vec3 here is the same
+  // operations, one axis at a time, which is what keeps the bits): the compiler keeps them in
+  // registers.
   double gx[8], gy[8], gz[8], n[8];
   for (int c = 0; c < 8; ++c) {
     const double* gv = kGrad[h[c] & 15];
     gx[c] = gv[0];
     gy[c] = gv[1];
     gz[c] = gv[2];
-    // g · (offset to the corner). Every gradient has two components ±1 and one 0, so the three
-    // products are exact and at most two are not zero: their sum is the same in any order.
-    n[c] = gx[c] * (x - (c & 1)) + gy[c] * (y - ((c >> 1) & 1)) + gz[c] * (z - ((c >> 2) & 1));
+    n[c] = corner_value(gv, x, y, z, c);
   }
   // Trilinear blend written as a polynomial in (u, v, w), which makes the gradient exact.
   const auto [k0, k1, k2, k3, k4, k5, k6, k7] = trilinear(n);

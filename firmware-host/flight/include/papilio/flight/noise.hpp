@@ -28,6 +28,9 @@ class ImprovedNoise {
   double value_and_gradient(const Cell& c, Vec3& gradient) const;
 
  private:
+  /// The permutation's hashes of the cell's eight corners, corner (i, j, k) at i + 2j + 4k.
+  void corner_hashes(const Cell& c, int (&h)[8]) const;
+
   std::array<std::uint8_t, 512> perm_{};
 };
 
