@@ -76,6 +76,7 @@ std::optional<Angle> angle_from_name(std::string_view name) {
 Maneuver::Maneuver(const ManeuverParams& params) : params_(params) {
   params_.window_cycles = std::clamp(params_.window_cycles, 1, kMaxWindow);
   for (int i = 0; i < kAngleCount; ++i) source_[i] = accumulator_of(params_, static_cast<Angle>(i));
+  for (int i = 0; i < kAngleCount; ++i) drives_[source_[i]] = true;
   for (int i = 0; i < kAngleCount; ++i) {
     const AngleParams& p = params_.angle[i];
     shape_[i] = {deg2rad(p.amp_pp_deg * 0.5), deg2rad(p.phase_deg), deg2rad(p.mean_deg), i};
@@ -177,6 +178,7 @@ void Maneuver::step(double dt, double speed_norm, double tempo) {
   // (a blend's value is an exp and a log).
   std::array<double, kAngleCount> level{}, freq{};
   for (int i = 0; i < kAngleCount; ++i) {
+    if (!drives_[i]) continue;  // no angle reads it: its memory stays untouched
     level[i] = acc_[i].level.value();
     freq[i] = acc_[i].freq.value();
   }

@@ -113,17 +113,19 @@ class Maneuver {
 
  private:
   // One phase accumulator and the (frequency, amplitude level) it applies.
+  // What every step reads first, together (two cache lines), then the window's history, which
+  // only a cycle's update reads.
   struct Accumulator {
     double phase = 0.0;
     double freq_max_hz = 0.0;
     Blended freq;   // Hz, tempo included
     Blended level;  // σ: amplitude as a fraction of R_A / 2
-    std::array<double, kMaxWindow> hist_freq{};
-    std::array<double, kMaxWindow> hist_level{};
-    int hist_count = 0;
-    int hist_next = 0;
     double since_update_s = 0.0;
     std::uint64_t cycles = 0;
+    int hist_count = 0;
+    int hist_next = 0;
+    std::array<double, kMaxWindow> hist_freq{};
+    std::array<double, kMaxWindow> hist_level{};
   };
 
   void update_parameters(Accumulator& acc, double speed_norm, double tempo) const;
@@ -144,6 +146,7 @@ class Maneuver {
   std::array<Accumulator, kAngleCount> acc_{};  // indexed by the angle that owns it
   std::array<int, kAngleCount> source_{};       // accumulator index per angle
   std::array<Shape, kAngleCount> shape_{};
+  std::array<bool, kAngleCount> drives_{};  // per accumulator: some angle follows it
   AngleSet angles_{};
   AngleSet rates_{};
   bool gliding_ = false;
