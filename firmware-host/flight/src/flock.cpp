@@ -77,11 +77,13 @@ struct Flock::Scratch {
       : near(static_cast<std::size_t>(capacity)),
         dist(static_cast<std::size_t>(capacity)),
         normal(static_cast<std::size_t>(capacity)),
+        hit(static_cast<std::size_t>(capacity)),
         stamp(buckets, 0) {}
   std::vector<int> near;     // the close neighbours (Flock::close_m_)
   std::vector<double> dist;  // their distances
   std::vector<Vec3> normal;  // unit vectors toward them
   int count = 0;
+  std::vector<int> hit;              // the places in the grid of those within reach (each butterfly is in one)
   std::vector<std::uint64_t> stamp;  // per bucket: the query that last took it
   std::uint64_t query = 0;
 };
@@ -214,7 +216,8 @@ Flock::Flock(const FlockParams& params) : rules_(params.rules) {
   while (buckets < 2u * static_cast<std::uint32_t>(n)) buckets *= 2;
   bucket_mask_ = buckets - 1;
   bucket_start_.assign(buckets + 1, 0);
-  for (auto* g : {&grid_x_, &grid_y_, &grid_z_}) g->assign(static_cast<std::size_t>(n), 0.0);
+  for (auto* g : {&grid_x_, &grid_y_, &grid_z_, &grid_vx_, &grid_vy_, &grid_vz_})
+    g->assign(static_cast<std::size_t>(n), 0.0);
   grid_index_.assign(static_cast<std::size_t>(n), 0);
   cell_.assign(static_cast<std::size_t>(n), {0, 0, 0});
   bucket_.assign(static_cast<std::size_t>(n), 0);
@@ -268,6 +271,10 @@ void Flock::build_grid() {
     grid_x_[q] = p.x();
     grid_y_[q] = p.y();
     grid_z_[q] = p.z();
+    const Vec3& v = k[static_cast<std::size_t>(i)].velocity;
+    grid_vx_[q] = v.x();
+    grid_vy_[q] = v.y();
+    grid_vz_[q] = v.z();
     grid_index_[q] = i;
   }
   for (std::size_t b = bucket_start_.size() - 1; b > 0; --b) bucket_start_[b] = bucket_start_[b - 1];
@@ -317,27 +324,36 @@ void Flock::step_one(int i, Scratch& s) {
   const double close2 = close_m_ * close_m_;
   const double reach2 = std::max(near2, close2);
   const double px = me.position.x(), py = me.position.y(), pz = me.position.z();
+  // First, without a branch (which a crowd mispredicts at every other candidate), the places in
+  // the grid of those within reach, in bucket order and then grid order; then those alone, in
+  // the same order, so every sum below is added up as it always was.
+  int hits = 0;
   for (int k = 0; k < bucket_count; ++k) {
     const std::uint32_t b = buckets[static_cast<std::size_t>(k)];
     for (int q = bucket_start_[b]; q < bucket_start_[b + 1]; ++q) {
       const auto u = static_cast<std::size_t>(q);
       const double rx = grid_x_[u] - px, ry = grid_y_[u] - py, rz = grid_z_[u] - pz;
       const double d2 = rx * rx + ry * ry + rz * rz;
-      if (!(d2 < reach2) || grid_index_[u] == i || d2 == 0.0) continue;
-      if (d2 < near2) {
-        const Kinematics& other = before[static_cast<std::size_t>(grid_index_[u])];
-        mean_velocity += other.velocity;
-        centroid += other.position;
-        ++seen;
-      }
-      if (d2 < close2) {
-        const double d = std::sqrt(d2);
-        const double inv = 1.0 / d;
-        const auto slot = static_cast<std::size_t>(s.count++);
-        s.near[slot] = grid_index_[u];
-        s.dist[slot] = d;
-        s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
-      }
+      s.hit[static_cast<std::size_t>(hits)] = q;
+      hits += static_cast<int>((d2 < reach2) & (grid_index_[u] != i) & (d2 != 0.0));
+    }
+  }
+  for (int h = 0; h < hits; ++h) {
+    const auto u = static_cast<std::size_t>(s.hit[static_cast<std::size_t>(h)]);
+    const double rx = grid_x_[u] - px, ry = grid_y_[u] - py, rz = grid_z_[u] - pz;
+    const double d2 = rx * rx + ry * ry + rz * rz;
+    if (d2 < near2) {
+      mean_velocity += Vec3(grid_vx_[u], grid_vy_[u], grid_vz_[u]);
+      centroid += Vec3(grid_x_[u], grid_y_[u], grid_z_[u]);
+      ++seen;
+    }
+    if (d2 < close2) {
+      const double d = std::sqrt(d2);
+      const double inv = 1.0 / d;
+      const auto slot = static_cast<std::size_t>(s.count++);
+      s.near[slot] = grid_index_[u];
+      s.dist[slot] = d;
+      s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
     }
   }
 

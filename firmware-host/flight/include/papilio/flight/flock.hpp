@@ -168,15 +168,15 @@ class Flock {
   // The neighbour grid: a spatial hash of cells cell_m wide (Teschner et al. 2003), built once a
   // step from the "before" buffer by a stable counting sort, so a butterfly's neighbours come in
   // the same order on every run. bucket_start_ has buckets + 1 entries; grid_x_, _y_, _z_ and
-  // _index_ the butterflies by bucket, their positions beside them (a query reads them in order);
-  // cell_ and bucket_ each butterfly's.
+  // _index_ the butterflies by bucket, their positions and velocities (grid_vx_, _vy_, _vz_)
+  // beside them (a query reads them in order); cell_ and bucket_ each butterfly's.
   using Cell = std::array<std::int64_t, 3>;
   double cell_m_ = 1.0;
   double reach_m_ = 0.0;  // the most a step may move a butterfly
   double close_m_ = 0.0;  // within this, a neighbour's direction is kept: separation and the constraint
   std::uint32_t bucket_mask_ = 0;
   std::vector<int> bucket_start_;
-  std::vector<double> grid_x_, grid_y_, grid_z_;
+  std::vector<double> grid_x_, grid_y_, grid_z_, grid_vx_, grid_vy_, grid_vz_;
   std::vector<int> grid_index_;
   std::vector<Cell> cell_;
   std::vector<std::uint32_t> bucket_;
