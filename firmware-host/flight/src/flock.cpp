@@ -26,11 +26,17 @@ std::int64_t cell_coordinate(double x, double cell_m) {
   return std::isfinite(q) ? static_cast<std::int64_t>(std::clamp(q, -1e15, 1e15)) : 0;
 }
 
+// Teschner et al. (2003)'s three large primes, one an axis.
+constexpr std::array<std::uint64_t, 3> kCellPrimes{73856093u, 19349663u, 83492791u};
+
+// One axis' term of the hash: the terms are xored.
+std::uint64_t cell_term(std::int64_t c, int axis) {
+  return static_cast<std::uint64_t>(c) * kCellPrimes[static_cast<std::size_t>(axis)];
+}
+std::uint32_t fold_hash(std::uint64_t h) { return static_cast<std::uint32_t>(h ^ (h >> 32)); }
+
 std::uint32_t cell_hash(const std::array<std::int64_t, 3>& c) {  // a Flock::Cell
-  // Teschner et al. (2003)'s three large primes.
-  const auto h = static_cast<std::uint64_t>(c[0]) * 73856093u ^ static_cast<std::uint64_t>(c[1]) * 19349663u ^
-                 static_cast<std::uint64_t>(c[2]) * 83492791u;
-  return static_cast<std::uint32_t>(h ^ (h >> 32));
+  return fold_hash(cell_term(c[0], 0) ^ cell_term(c[1], 1) ^ cell_term(c[2], 2));
 }
 
 bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
@@ -71,11 +77,13 @@ struct Flock::Scratch {
       : near(static_cast<std::size_t>(capacity)),
         dist(static_cast<std::size_t>(capacity)),
         normal(static_cast<std::size_t>(capacity)),
+        hit(static_cast<std::size_t>(capacity)),
         stamp(buckets, 0) {}
   std::vector<int> near;     // the close neighbours (Flock::close_m_)
   std::vector<double> dist;  // their distances
   std::vector<Vec3> normal;  // unit vectors toward them
   int count = 0;
+  std::vector<int> hit;              // the places in the grid of those within reach (each butterfly is in one)
   std::vector<std::uint64_t> stamp;  // per bucket: the query that last took it
   std::uint64_t query = 0;
 };
@@ -97,12 +105,13 @@ class Flock::Constraint final : public StepConstraint {
     Vec3 d = wanted;
     const double reach = flock_.reach_m_;
     const double len = d.norm();
+    double moved = len;
     if (len > reach) {
       d *= reach / len;
+      moved = d.norm();
       ++cuts_;
     }
     const double min_m = flock_.rules_.min_separation_m + kMarginM;
-    const double moved = d.norm();
     const Scratch& s = scratch_;
     bool bound = false;
     for (int pass = 0; pass < kProjectionPasses; ++pass) {
@@ -207,7 +216,8 @@ Flock::Flock(const FlockParams& params) : rules_(params.rules) {
   while (buckets < 2u * static_cast<std::uint32_t>(n)) buckets *= 2;
   bucket_mask_ = buckets - 1;
   bucket_start_.assign(buckets + 1, 0);
-  for (auto* g : {&grid_x_, &grid_y_, &grid_z_}) g->assign(static_cast<std::size_t>(n), 0.0);
+  for (auto* g : {&grid_x_, &grid_y_, &grid_z_, &grid_vx_, &grid_vy_, &grid_vz_})
+    g->assign(static_cast<std::size_t>(n), 0.0);
   grid_index_.assign(static_cast<std::size_t>(n), 0);
   cell_.assign(static_cast<std::size_t>(n), {0, 0, 0});
   bucket_.assign(static_cast<std::size_t>(n), 0);
@@ -261,6 +271,10 @@ void Flock::build_grid() {
     grid_x_[q] = p.x();
     grid_y_[q] = p.y();
     grid_z_[q] = p.z();
+    const Vec3& v = k[static_cast<std::size_t>(i)].velocity;
+    grid_vx_[q] = v.x();
+    grid_vy_[q] = v.y();
+    grid_vz_[q] = v.z();
     grid_index_[q] = i;
   }
   for (std::size_t b = bucket_start_.size() - 1; b > 0; --b) bucket_start_[b] = bucket_start_[b - 1];
@@ -280,18 +294,21 @@ void Flock::step_one(int i, Scratch& s) {
   std::array<std::uint32_t, 27> buckets;  // the first bucket_count are set; no need to clear the rest
   int bucket_count = 0;
   ++s.query;
-  // How far the point is from the faces of its cell, below and above, per axis.
-  std::array<std::array<double, 2>, 3> face;  // every entry set below
+  // Per axis and offset d = -1, 0, 1: the square of how far the point is from that neighbour
+  // cell (the face of its own below or above it, or 0), and the neighbour's term of the hash.
+  std::array<std::array<double, 3>, 3> gap2;         // every entry set below
+  std::array<std::array<std::uint64_t, 3>, 3> term;  // every entry set below
   for (int a = 0; a < 3; ++a) {
-    const double lo = me.position[a] - static_cast<double>(my_cell[static_cast<std::size_t>(a)]) * cell_m_;
-    face[static_cast<std::size_t>(a)] = {lo * lo, (cell_m_ - lo) * (cell_m_ - lo)};
+    const auto ua = static_cast<std::size_t>(a);
+    const double lo = me.position[a] - static_cast<double>(my_cell[ua]) * cell_m_;
+    gap2[ua] = {lo * lo, 0.0, (cell_m_ - lo) * (cell_m_ - lo)};
+    for (int d = -1; d <= 1; ++d) term[ua][static_cast<std::size_t>(d + 1)] = cell_term(my_cell[ua] + d, a);
   }
-  auto gap2 = [&](int axis, int d) { return d == 0 ? 0.0 : face[static_cast<std::size_t>(axis)][d < 0 ? 0 : 1]; };
-  for (int dz = -1; dz <= 1; ++dz)
-    for (int dy = -1; dy <= 1; ++dy)
-      for (int dx = -1; dx <= 1; ++dx) {
-        if (gap2(0, dx) + gap2(1, dy) + gap2(2, dz) >= cell2) continue;  // the whole cell is out of reach
-        const std::uint32_t b = cell_hash({my_cell[0] + dx, my_cell[1] + dy, my_cell[2] + dz}) & bucket_mask_;
+  for (std::size_t z = 0; z < 3; ++z)
+    for (std::size_t y = 0; y < 3; ++y)
+      for (std::size_t x = 0; x < 3; ++x) {
+        if (gap2[0][x] + gap2[1][y] + gap2[2][z] >= cell2) continue;  // the whole cell is out of reach
+        const std::uint32_t b = fold_hash(term[0][x] ^ term[1][y] ^ term[2][z]) & bucket_mask_;
         if (bucket_start_[b] == bucket_start_[b + 1] || s.stamp[b] == s.query) continue;
         s.stamp[b] = s.query;
         buckets[static_cast<std::size_t>(bucket_count++)] = b;
@@ -307,27 +324,36 @@ void Flock::step_one(int i, Scratch& s) {
   const double close2 = close_m_ * close_m_;
   const double reach2 = std::max(near2, close2);
   const double px = me.position.x(), py = me.position.y(), pz = me.position.z();
+  // First, without a branch (which a crowd mispredicts at every other candidate), the places in
+  // the grid of those within reach, in bucket order and then grid order; then those alone, in
+  // the same order, so every sum below is added up as it always was.
+  int hits = 0;
   for (int k = 0; k < bucket_count; ++k) {
     const std::uint32_t b = buckets[static_cast<std::size_t>(k)];
     for (int q = bucket_start_[b]; q < bucket_start_[b + 1]; ++q) {
       const auto u = static_cast<std::size_t>(q);
       const double rx = grid_x_[u] - px, ry = grid_y_[u] - py, rz = grid_z_[u] - pz;
       const double d2 = rx * rx + ry * ry + rz * rz;
-      if (!(d2 < reach2) || grid_index_[u] == i || d2 == 0.0) continue;
-      if (d2 < near2) {
-        const Kinematics& other = before[static_cast<std::size_t>(grid_index_[u])];
-        mean_velocity += other.velocity;
-        centroid += other.position;
-        ++seen;
-      }
-      if (d2 < close2) {
-        const double d = std::sqrt(d2);
-        const double inv = 1.0 / d;
-        const auto slot = static_cast<std::size_t>(s.count++);
-        s.near[slot] = grid_index_[u];
-        s.dist[slot] = d;
-        s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
-      }
+      s.hit[static_cast<std::size_t>(hits)] = q;
+      hits += static_cast<int>((d2 < reach2) & (grid_index_[u] != i) & (d2 != 0.0));
+    }
+  }
+  for (int h = 0; h < hits; ++h) {
+    const auto u = static_cast<std::size_t>(s.hit[static_cast<std::size_t>(h)]);
+    const double rx = grid_x_[u] - px, ry = grid_y_[u] - py, rz = grid_z_[u] - pz;
+    const double d2 = rx * rx + ry * ry + rz * rz;
+    if (d2 < near2) {
+      mean_velocity += Vec3(grid_vx_[u], grid_vy_[u], grid_vz_[u]);
+      centroid += Vec3(grid_x_[u], grid_y_[u], grid_z_[u]);
+      ++seen;
+    }
+    if (d2 < close2) {
+      const double d = std::sqrt(d2);
+      const double inv = 1.0 / d;
+      const auto slot = static_cast<std::size_t>(s.count++);
+      s.near[slot] = grid_index_[u];
+      s.dist[slot] = d;
+      s.normal[slot] = Vec3(rx * inv, ry * inv, rz * inv);
     }
   }
 

@@ -113,25 +113,40 @@ class Maneuver {
 
  private:
   // One phase accumulator and the (frequency, amplitude level) it applies.
+  // What every step reads first, together (two cache lines), then the window's history, which
+  // only a cycle's update reads.
   struct Accumulator {
     double phase = 0.0;
     double freq_max_hz = 0.0;
     Blended freq;   // Hz, tempo included
     Blended level;  // σ: amplitude as a fraction of R_A / 2
-    std::array<double, kMaxWindow> hist_freq{};
-    std::array<double, kMaxWindow> hist_level{};
-    int hist_count = 0;
-    int hist_next = 0;
     double since_update_s = 0.0;
     std::uint64_t cycles = 0;
+    int hist_count = 0;
+    int hist_next = 0;
+    std::array<double, kMaxWindow> hist_freq{};
+    std::array<double, kMaxWindow> hist_level{};
   };
 
   void update_parameters(Accumulator& acc, double speed_norm, double tempo) const;
-  double blend_rate(const Accumulator& acc) const;
+  /// How fast a blend runs (progress per second) at the accumulator's blended frequency now.
+  double blend_rate(double freq_hz) const;
+
+  // One angle's constants, in radians, from its AngleParams once: its cosine's half amplitude,
+  // phase offset and mean, and the angle whose cosine and sine it shares (itself, or the first
+  // with the same accumulator and offset).
+  struct Shape {
+    double half_amp_rad = 0.0;
+    double phase_rad = 0.0;
+    double mean_rad = 0.0;
+    int trig_from = 0;
+  };
 
   ManeuverParams params_;
   std::array<Accumulator, kAngleCount> acc_{};  // indexed by the angle that owns it
   std::array<int, kAngleCount> source_{};       // accumulator index per angle
+  std::array<Shape, kAngleCount> shape_{};
+  std::array<bool, kAngleCount> drives_{};  // per accumulator: some angle follows it
   AngleSet angles_{};
   AngleSet rates_{};
   bool gliding_ = false;
