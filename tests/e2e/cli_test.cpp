@@ -291,6 +291,45 @@ TEST(Cli, MotionReportsWhatARunsServosPerformed) {
   EXPECT_NE(bad.err.find("Fix:"), std::string::npos) << bad.err;
 }
 
+// The example installation as a user flies it, on 1, 2 and 4 flock threads: the same seed gives
+// byte-identical traces (a row per butterfly a tick, 24 a tick), and the summary gives the flock and
+// the skew between its six buses.
+TEST(Cli, TheFlock24InstallationFliesAndItsTracesAreTheSameOnOneTwoAndFourThreads) {
+  TempDir dir;
+  std::string config = read_file(std::string(PAPILIO_SOURCE_DIR) + "/config/flock-24.toml");
+  const std::string two = "worker_threads = 2";
+  ASSERT_NE(config.find(two), std::string::npos);
+  std::vector<std::string> traces;
+  for (const int threads : {1, 2, 4}) {
+    std::string c = config;
+    c.replace(c.find(two), two.size(), fmt::format("worker_threads = {}", threads));
+    const auto cfg = dir / fmt::format("flock-{}.toml", threads);
+    write(cfg, c);
+    const auto trace = (dir / fmt::format("f{}.csv", threads)).string();
+    const auto r = papilio({"run", "--config", cfg.string(), "--fast", "--duration", "3", "--trace", trace}, dir);
+    ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+    EXPECT_NE(r.out.find(fmt::format("a flock of 24 butterflies on {} thread", threads)), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("  flock      24 butterflies"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("  bus skew   p50"), std::string::npos) << r.out;
+    traces.push_back(read_file(trace));
+  }
+  EXPECT_TRUE(traces[0] == traces[1]) << "2 threads fly another trace than 1";
+  EXPECT_TRUE(traces[0] == traces[2]) << "4 threads fly another trace than 1";
+  // A row per butterfly a tick, the butterfly named in its column.
+  std::istringstream rows(traces[0]);
+  std::string header, first, second;
+  std::getline(rows, header);
+  std::getline(rows, first);
+  std::getline(rows, second);
+  EXPECT_NE(header.find(",left_flap_cmd_deg,left_flap_fb_deg,"), std::string::npos) << header;
+  EXPECT_EQ(header.substr(header.rfind(',') + 1), "butterfly");
+  EXPECT_EQ(first.substr(first.rfind(',') + 1), "b01");
+  EXPECT_EQ(second.substr(second.rfind(',') + 1), "b02");
+  EXPECT_EQ(first.substr(0, first.find(',')), second.substr(0, second.find(','))) << "one tick's rows share t_s";
+  const auto lines = std::count(traces[0].begin(), traces[0].end(), '\n') - 1;
+  EXPECT_EQ(lines % 24, 0) << "24 rows a tick";
+}
+
 // A flock end to end (docs/motion.md, "A flock"): three butterflies of config/flock-24.toml's room,
 // the second with its two flaps only. The run's own summary measures the flock; papilio motion
 // gives a line per butterfly, or one butterfly's whole report; the plot draws each in its colour.

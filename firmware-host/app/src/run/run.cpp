@@ -237,6 +237,10 @@ void print_summary(const Settings& s, const control::ControlLoop& loop, const Te
               loop.supervisor().reason() == control::StopReason::none
                   ? ""
                   : fmt::format(" ({})", stop_reason_text(loop)).c_str());
+  if (!s.butterflies.empty())
+    std::printf("  (the keypoint, path, altitude, speed and flapping lines are the first butterfly's, %s, against "
+                "the room's target; `papilio motion` measures each)\n",
+                s.butterflies.front().name.c_str());
   long visited = 0, arrivals = 0;
   std::string per;
   for (std::size_t i = 0; i < st.arrivals.size(); ++i) {
@@ -386,11 +390,18 @@ void print_network_summary(const DirectJoints* d, const show::SacnSender* out, d
                 static_cast<unsigned long long>(d->frames()), static_cast<unsigned long long>(d->superseded()),
                 us(l.percentile(0.5)).c_str(), ticks(l.percentile(0.5)), us(l.percentile(0.99)).c_str(),
                 ticks(l.percentile(0.99)));
+    // The node's ticks locked to the conductor's frames (docs/show-control.md, "Phase lock").
+    if (const show::PhaseLock* lock = d->phase_lock())
+      std::printf("  show       phase lock: %s at the end; %llu corrections, %.2f ms moved in all\n",
+                  lock->locked() ? "locked" : "free-running", static_cast<unsigned long long>(lock->corrections()),
+                  static_cast<double>(lock->shifted_ns()) * 1e-6);
   }
   if (out) {
     const show::SenderCounters c = out->counters();
-    std::printf("  show       sACN out: %llu frames, %llu packets, %llu replaced before sending, %llu send errors\n",
+    std::printf("  show       sACN out: %llu frames, %llu packets (%llu sync, %llu discovery), %llu replaced before "
+                "sending, %llu send errors\n",
                 static_cast<unsigned long long>(c.frames), static_cast<unsigned long long>(c.packets),
+                static_cast<unsigned long long>(c.sync), static_cast<unsigned long long>(c.discovery),
                 static_cast<unsigned long long>(c.replaced), static_cast<unsigned long long>(c.errors));
   }
 }
