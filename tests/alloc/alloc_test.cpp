@@ -548,6 +548,16 @@ class Advancing final : public control::TickObserver {
   std::int64_t period_;
 };
 
+// Starts `loop` and ticks it (through `obs`, which moves the simulated hardware on) until it runs.
+::testing::AssertionResult start_and_fly(control::ControlLoop& loop, Advancing& obs) {
+  std::string error;
+  if (!loop.start(error)) return ::testing::AssertionFailure() << error;
+  for (int k = 0; k < 5000 && loop.sample().state != control::SafetyState::running; ++k) loop.run(1, &obs);
+  if (loop.sample().state != control::SafetyState::running)
+    return ::testing::AssertionFailure() << "not running after 5000 ticks: " << control::to_string(loop.sample().state);
+  return ::testing::AssertionSuccess();
+}
+
 TEST(HardwareSteadyState, ThousandsOfTicksAllocateNothing) {
   const app::Settings s = app::load_settings(fmt::format("{}/config/sim.toml", PAPILIO_SOURCE_DIR));
   flight::FlightModel model(s.flight);
@@ -557,10 +567,7 @@ TEST(HardwareSteadyState, ThousandsOfTicksAllocateNothing) {
   control::ControlLoop loop(world.sculpture(model), s.safety, s.limiter);
   const control::ControlLoop* lp = &loop;
   Advancing obs(world, lp, std::llround(s.period_s() * 1e9));
-  std::string error;
-  ASSERT_TRUE(loop.start(error)) << error;
-  for (int k = 0; k < 5000 && loop.sample().state != control::SafetyState::running; ++k) loop.run(1, &obs);
-  ASSERT_EQ(loop.sample().state, control::SafetyState::running);
+  ASSERT_TRUE(start_and_fly(loop, obs));
   ASSERT_TRUE(loop.run(500, &obs));
   obs.ticks = obs.running = 0;
   Counting c;
@@ -634,10 +641,7 @@ TEST(FlockLoopSteadyState, TheFlock24InstallationsTicksAllocateNothing) {
   control::Visitors visitors(flock, {pir}, control::RestParams{}, s.altitude_band_m, std::nullopt);
   const control::ControlLoop* lp = &loop;
   Advancing obs(world, lp, std::llround(s.period_s() * 1e9));
-  std::string error;
-  ASSERT_TRUE(loop.start(error)) << error;
-  for (int k = 0; k < 5000 && loop.sample().state != control::SafetyState::running; ++k) loop.run(1, &obs);
-  ASSERT_EQ(loop.sample().state, control::SafetyState::running);
+  ASSERT_TRUE(start_and_fly(loop, obs));
   visitors.begin(loop.sample().t_s);
   ASSERT_TRUE(loop.run(100, &obs));
   obs.ticks = obs.running = 0;

@@ -234,17 +234,27 @@ void read_flock(ConfigSection& f, Settings& s) {
   f.finish();
 }
 
+// A [[bus]]'s or [[butterfly]]'s `name`: a plain name (`example` in the fix), not one of `taken`'s
+// (`twice` says so); the table is named after it in later messages.
+template <class Table>
+std::string read_table_name(ConfigSection& t, std::string_view kind, std::string_view example,
+                            const std::vector<Table>& taken, std::string_view twice) {
+  std::string name = t.get_string("name", "");
+  if (!valid_name(name))
+    t.fail("name", fmt::format("is missing or not a plain name. Fix: give each [[{}]] a name of letters, digits, _ "
+                               "or -, e.g. name = \"{}\"",
+                               kind, example));
+  t.rename(fmt::format("{} \"{}\"", kind, name));
+  for (const Table& other : taken)
+    if (other.name == name) t.fail("name", fmt::format("\"{}\" {}. Fix: rename one", name, twice));
+  return name;
+}
+
 // One [[butterfly]]: what it has of its own over the room's [flight], [maneuver] and [target].
 void read_butterfly(ConfigSection& b, Settings& s, std::size_t index) {
   ButterflySettings bs;
   bs.line = b.line();
-  bs.name = b.get_string("name", "");
-  if (!valid_name(bs.name))
-    b.fail("name", "is missing or not a plain name. Fix: give each [[butterfly]] a name of letters, digits, _ or -, "
-                   "e.g. name = \"b01\"");
-  b.rename(fmt::format("butterfly \"{}\"", bs.name));
-  for (const auto& other : s.butterflies)
-    if (other.name == bs.name) b.fail("name", fmt::format("\"{}\" names two butterflies. Fix: rename one", bs.name));
+  bs.name = read_table_name(b, "butterfly", "b01", s.butterflies, "names two butterflies");
   flight::FlightParams& p = bs.flight;
   p = s.flight;
   p.species =
@@ -332,13 +342,7 @@ void read_buses(ConfigSection& top, Settings& s, const hal::BusBackendRegistry& 
   for (ConfigSection& b : top.section_array("bus")) {
     BusSettings bus;
     bus.line = b.line();
-    bus.name = b.get_string("name", "");
-    if (!valid_name(bus.name))
-      b.fail("name", "is missing or not a plain name. Fix: give each [[bus]] a name of letters, digits, _ or -, "
-                     "e.g. name = \"servos\"");
-    b.rename(fmt::format("bus \"{}\"", bus.name));
-    for (const auto& other : s.buses)
-      if (other.name == bus.name) b.fail("name", fmt::format("\"{}\" is used by two buses. Fix: rename one", bus.name));
+    bus.name = read_table_name(b, "bus", "servos", s.buses, "is used by two buses");
     bus.type = b.get_choice("type", "", types);
     if (bus.type.empty()) {
       std::string list;
