@@ -94,7 +94,11 @@ void write_refusal(const mg_connection* conn, int code, const char* reason, cons
 }  // namespace
 
 PanelServer::PanelServer(const PanelSettings& settings, PanelModel model, const PanelControls& initial)
-    : settings_(settings), model_(std::move(model)), controls_(initial), ring_(kRingSamples) {
+    : settings_(settings),
+      model_(std::move(model)),
+      controls_(initial),
+      ring_(kRingSamples),
+      flock_(model_.butterflies.size(), std::array<double, 3>{0.0, 0.0, 0.0}) {
   static_root_ = find_static_root(settings_.static_root);
   if (!fs::exists(fs::path(settings_.three_root) / "build/three.min.js"))
     throw std::runtime_error("[panel] three_root \"" + settings_.three_root +
@@ -181,6 +185,11 @@ void PanelServer::on_sample(const control::TickSample& sample) {
   const bool fresh = status_box_.take(taken_status_);
   std::lock_guard lock(mutex_);
   ring_[ring_next_] = sample;
+  ring_[ring_next_].flock = nullptr;  // telemetry's, valid only during this call
+  // The flock where it is now (the page draws it at the newest sample); sized once, no allocation.
+  if (sample.flock)
+    for (std::size_t b = 0; b < flock_.size() && b < static_cast<std::size_t>(sample.butterflies); ++b)
+      flock_[b] = {sample.flock[b].position.x(), sample.flock[b].position.y(), sample.flock[b].position.z()};
   ring_next_ = (ring_next_ + 1) % ring_.size();
   ring_count_ = std::min(ring_count_ + 1, ring_.size());
   ++counters_.samples;
@@ -351,6 +360,7 @@ void PanelServer::on_close(const mg_connection* conn) {
 void PanelServer::writer_main(Client& c) {
   std::vector<control::TickSample> batch;
   batch.reserve(kRingSamples);
+  std::vector<std::array<double, 3>> flock;
   std::int64_t wait_ns = 50'000'000;
   for (;;) {
     std::string text;
@@ -407,11 +417,12 @@ void PanelServer::writer_main(Client& c) {
       if (!batch.empty()) s.last_tick = batch.back().tick;
       sub = s;
       status = status_;
+      flock = flock_;
       counters = counters_;
       counters.dropped_clients = dropped_clients_.load();
       wait_ns = std::clamp<std::int64_t>(s.next_ns - now, 1'000'000, 50'000'000);
     }
-    std::string update = format_update(sub, batch, status, model_, counters, now, started_ns_);
+    std::string update = format_update(sub, batch, status, model_, counters, now, started_ns_, flock);
     if (update.empty()) continue;
     {
       std::lock_guard lock(c.m);

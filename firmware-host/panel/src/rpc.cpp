@@ -141,6 +141,7 @@ json info_json(const PanelModel& m) {
           {"joints", std::move(joints)},
           {"keypoints", m.keypoints},
           {"path", m.path},
+          {"butterflies", m.butterflies},
           {"cues", {"wake", "rest", "flee", "stop", "keypoint"}},
           {"objects", {"angles", "joints", "position", "limiter", "status"}},
           {"limits", {{"speed", {0.0, 1.0}}, {"tempo", {0.0, 3.0}}, {"rate_hz", {1.0, 30.0}}}}};
@@ -457,7 +458,7 @@ Reply handle_frame(std::string_view frame, Session& session, RpcContext& ctx) {
 
 std::string format_update(const Subscription& sub, std::span<const control::TickSample> samples,
                           const PanelStatus& status, const PanelModel& model, const PanelCounters& counters,
-                          std::int64_t now_ns, std::int64_t started_ns) {
+                          std::int64_t now_ns, std::int64_t started_ns, std::span<const std::array<double, 3>> flock) {
   if (!sub.active || (samples.empty() && (sub.objects & kStatus) == 0)) return {};
   json rows = json::array();
   const std::size_t n = samples.size();
@@ -495,6 +496,11 @@ std::string format_update(const Subscription& sub, std::span<const control::Tick
     rows.push_back(std::move(r));
   }
   json params = {{"subscription", sub.id}, {"samples", std::move(rows)}, {"skipped", n - keep}};
+  if ((sub.objects & kPosition) && !flock.empty() && n > 0) {
+    json where = json::array();
+    for (const auto& p : flock) where.push_back(p);
+    params["flock"] = std::move(where);
+  }
   if (sub.objects & kStatus) params["status"] = status_json(status, model, counters, nullptr, now_ns, started_ns);
   const json note = {{"jsonrpc", "2.0"}, {"method", "notify_update"}, {"params", std::move(params)}};
   return note.dump(-1, ' ', false, json::error_handler_t::replace);

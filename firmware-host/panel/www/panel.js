@@ -221,6 +221,7 @@ function onUpdate(p) {
     panel.history.push({ t: s.t, angles: s.angles, cmd: s.cmd, fb: s.fb });
     if (s.pos) panel.trail.push(s.pos);
   }
+  if (p.flock) panel.flock = p.flock;
   const last = panel.lastSample;
   if (!last) return;
   while (panel.history.length > 2 && panel.history[0].t < last.t - HISTORY_S) panel.history.shift();
@@ -332,6 +333,17 @@ function buildScene(info) {
   view.trailGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(600 * 3), 3));
   view.trail = new THREE.Line(view.trailGeom, new THREE.LineBasicMaterial({ color: 0x4fb3ff }));
   view.scene.add(view.trail);
+  // A flock: every butterfly as a small marker, in a colour of its own; the first is the one the
+  // wings, the trail and the charts show.
+  if (info.butterflies && info.butterflies.length > 1) {
+    view.flock = info.butterflies.map((name, i) => {
+      const color = new THREE.Color().setHSL((i * 0.618034) % 1, 0.75, 0.6);
+      const m = new THREE.Mesh(new THREE.SphereGeometry(0.04, 10, 6), new THREE.MeshBasicMaterial({ color }));
+      m.name = name;
+      view.scene.add(m);
+      return m;
+    });
+  }
   view.body = new THREE.Group();
   view.body.rotation.order = 'ZYX';  // heading about z, then the thorax pitch β about y
   view.scene.add(view.body);
@@ -424,6 +436,8 @@ function poseScene(s) {
     w.hindR.rotation.set(-gamma, 0, 0);
   }
   view.target.position.set(s.target[0], s.target[1], s.target[2]);
+  if (view.flock && panel.flock)
+    panel.flock.forEach((q, i) => { if (view.flock[i]) view.flock[i].position.set(q[0], q[1], q[2]); });
   const a = view.trailGeom.attributes.position;
   const n = Math.min(panel.trail.length, 600);
   for (let i = 0; i < n; i++) a.setXYZ(i, ...panel.trail[panel.trail.length - n + i]);

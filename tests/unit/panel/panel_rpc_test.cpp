@@ -315,6 +315,25 @@ TEST(PanelRpc, AnUpdateCarriesTheObjectsAskedForSpreadOverItsSamples) {
   EXPECT_TRUE(format_update(none, samples, f.status, f.model, f.counters, 0, 0).empty());
 }
 
+// A flock's update: with `position` asked for, every butterfly where it is now, in info's order.
+TEST(PanelRpc, AFlocksUpdateCarriesEveryButterflysPositionWithThePositionAskedFor) {
+  Fixture f;
+  f.model.butterflies = {"b01", "b02", "b03"};
+  const std::vector<std::array<double, 3>> flock{{1, 2, 3}, {4, 5, 6}, {7, 8, 9}};
+  std::vector<control::TickSample> samples(2);
+  samples[1].tick = 1;
+  EXPECT_EQ(f.req("info").at("result").at("butterflies"), json({"b01", "b02", "b03"}));
+  f.req("subscribe", {{"objects", {"angles"}}, {"rate_hz", 20}});
+  json u = json::parse(format_update(f.session.sub, samples, f.status, f.model, f.counters, 0, 0, flock));
+  EXPECT_FALSE(u.at("params").contains("flock")) << "not without position";
+  f.req("subscribe", {{"objects", {"position"}}, {"rate_hz", 20}});
+  u = json::parse(format_update(f.session.sub, samples, f.status, f.model, f.counters, 0, 0, flock));
+  ASSERT_TRUE(u.at("params").contains("flock"));
+  EXPECT_EQ(u.at("params").at("flock"), json({{1.0, 2.0, 3.0}, {4.0, 5.0, 6.0}, {7.0, 8.0, 9.0}}));
+  u = json::parse(format_update(f.session.sub, samples, f.status, f.model, f.counters, 0, 0));
+  EXPECT_FALSE(u.at("params").contains("flock")) << "one butterfly: no flock";
+}
+
 // ---- [panel] ----------------------------------------------------------------------------------
 
 PanelSettings read(const std::string& text) {

@@ -37,6 +37,7 @@ panel::PanelModel panel_model(const Settings& s, const flight::FlightModel& mode
     m.joints.push_back({j.name, std::string(flight::kAngleNames[static_cast<std::size_t>(j.source)]), j.side, j.gain,
                         j.min_deg, j.max_deg});
   for (const flight::Vec3& k : s.flight.path.keypoints) m.keypoints.push_back(xyz(k));
+  for (const ButterflySettings& b : s.butterflies) m.butterflies.push_back(b.name);
   if (s.flight.path.mode == flight::TargetMode::path) {
     const flight::SampledSpline curve(s.flight.path.spline);
     // A point every 5 cm, at most 400: enough to draw the curve, small enough to send.

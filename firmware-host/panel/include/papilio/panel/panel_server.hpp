@@ -97,7 +97,9 @@ class PanelServer {
   PanelStatus status_{};
   PanelControls controls_{};
   // The newest samples, a ring: writers copy out those newer than their last push.
-  std::vector<control::TickSample> ring_;
+  std::vector<control::TickSample> ring_;  ///< their `flock` pointers cleared: it is telemetry's
+  /// A flock's positions at the newest sample (one per PanelModel butterfly; empty: one butterfly).
+  std::vector<std::array<double, 3>> flock_;
   std::size_t ring_next_ = 0, ring_count_ = 0;
 
   hal::LatestMailbox<PanelStatus> status_box_;      // loop → telemetry thread

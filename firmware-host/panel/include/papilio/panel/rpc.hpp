@@ -52,6 +52,7 @@ struct PanelModel {
   std::vector<Joint> joints;
   std::vector<std::array<double, 3>> keypoints;  ///< [target] keypoints (m)
   std::vector<std::array<double, 3>> path;       ///< path mode's curve, sampled (m); empty otherwise
+  std::vector<std::string> butterflies;          ///< a flock's names, in its order (empty: one butterfly)
   bool lockstep = false;                         ///< --fast: loop time runs faster than the wall's
   std::string mesh_json;                         ///< `mesh`'s result, made once (mesh_json())
 };
@@ -151,9 +152,12 @@ Reply handle_frame(std::string_view frame, Session& session, RpcContext& ctx);
 /// The `notify_update` notification of `sub` for `samples` (oldest first, all newer than
 /// sub.last_tick), with `status` when the subscription asks for it. Spreads more than
 /// kMaxSamplesPerPush over that many. Empty when there is nothing to send.
+/// With `flock` (a flock's positions at the newest sample, one per butterfly) and the position
+/// subscribed, the update carries them as "flock": [[x, y, z], ...].
 std::string format_update(const Subscription& sub, std::span<const control::TickSample> samples,
                           const PanelStatus& status, const PanelModel& model, const PanelCounters& counters,
-                          std::int64_t now_ns, std::int64_t started_ns);
+                          std::int64_t now_ns, std::int64_t started_ns,
+                          std::span<const std::array<double, 3>> flock = {});
 
 /// The `mesh` result for wings of `fore` and `hind` (2-D vertices in each wing's frame, triangles)
 /// rooted at `fore_root` and `hind_root` (body frame, m): computed once.
