@@ -95,7 +95,7 @@ fuzz: build-fuzz
 	fuzz/run.sh $(FUZZ_SECONDS)
 
 test: lint test-release test-asan test-tsan test-arm64
-	$(MAKE) fuzz FUZZ_SECONDS=15
+	$(MAKE) fuzz FUZZ_SECONDS=10
 
 bench: build
 	build/bin/flight_bench

@@ -306,7 +306,11 @@ TEST(Cli, TheFlock24InstallationFliesAndItsTracesAreTheSameOnOneTwoAndFourThread
     const auto cfg = dir / fmt::format("flock-{}.toml", threads);
     write(cfg, c);
     const auto trace = (dir / fmt::format("f{}.csv", threads)).string();
-    const auto r = papilio({"run", "--config", cfg.string(), "--fast", "--duration", "3", "--trace", trace}, dir);
+    // Past homing (about a second) into the flight; under qemu-user and the sanitizers less of it.
+    const auto r =
+        papilio({"run", "--config", cfg.string(), "--fast", "--duration",
+                 papilio::testing::kEmulated || papilio::testing::kSanitized ? "1.6" : "3", "--trace", trace},
+                dir);
     ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
     EXPECT_NE(r.out.find(fmt::format("a flock of 24 butterflies on {} thread", threads)), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("  flock      24 butterflies"), std::string::npos) << r.out;

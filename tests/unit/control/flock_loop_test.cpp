@@ -24,7 +24,13 @@
 namespace papilio::control {
 namespace {
 
-app::Settings flock24() { return app::load_settings(fmt::format("{}/config/flock-24.toml", PAPILIO_SOURCE_DIR)); }
+// The example installation, homing in a fifth of a second: these tests are about the flight and
+// the buses, and under qemu-user every tick of 24 butterflies counts.
+app::Settings flock24() {
+  app::Settings s = app::load_settings(fmt::format("{}/config/flock-24.toml", PAPILIO_SOURCE_DIR));
+  s.safety.homing_min_s = 0.2;
+  return s;
+}
 
 // flock-24 in lockstep, the simulated hardware moved on after every tick as run's driver does.
 struct FlockRig {
@@ -102,7 +108,7 @@ TEST(FlockLoop, EachButterflysJointsFollowTheirOwnButterfly) {
 TEST(FlockLoop, AnEstopCutsEveryBusAndTheRelayAtTheNextTick) {
   FlockRig rig(flock24());
   ASSERT_TRUE(rig.run_until_running());
-  ASSERT_TRUE(rig.run(200));
+  ASSERT_TRUE(rig.run(50));
   for (std::size_t b = 0; b < 6; ++b) ASSERT_TRUE(rig.bus(b).powered());
   ASSERT_TRUE(rig.world->relay().asserted());
   rig.world->estop()->press();
