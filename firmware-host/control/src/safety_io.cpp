@@ -83,8 +83,7 @@ void SafetyIo::sample(SupervisorInputs& in) {
 
 int SafetyIo::failing_bus(double timeout_s) const {
   for (std::size_t b = 0; b < s_.buses.size(); ++b)
-    if ((s_.bus_critical.empty() || s_.bus_critical[b]) &&
-        static_cast<double>(s_.buses[b]->health().failing_for_ns) * 1e-9 > timeout_s)
+    if (s_.critical(b) && static_cast<double>(s_.buses[b]->health().failing_for_ns) * 1e-9 > timeout_s)
       return static_cast<int>(b);
   return -1;
 }

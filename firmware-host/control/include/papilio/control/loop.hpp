@@ -142,6 +142,8 @@ struct Sculpture {
   /// not critical may fail on its own: its joints hold, the others fly on, and it rejoins (homing
   /// again) when it comes back.
   std::vector<bool> bus_critical;
+  /// Whether bus b's loss stops the sculpture (bus_critical's rule).
+  bool critical(std::size_t b) const { return bus_critical.empty() || bus_critical.at(b); }
   std::vector<JointSpec> joints;
   std::vector<Calibration> calibration;  ///< one per joint
   std::vector<hal::ServoBus*> buses;
@@ -328,8 +330,8 @@ class ControlLoop {
   static ModelView view_model(const flight::FlightModel& f);
   /// Notes each model's state after this tick's steps; the sample then shows the one preview_s ago.
   void record_model_views();
-  /// A bus that is not critical: its failure leaves the others flying (Sculpture::bus_critical).
-  bool critical(std::size_t b) const { return s_.bus_critical.empty() || s_.bus_critical.at(b); }
+  /// A bus that is not critical may fail alone while the others fly on (Sculpture::critical).
+  bool critical(std::size_t b) const { return s_.critical(b); }
   /// Notes the buses out (not critical, failing) and starts a rejoin for each that came back.
   void watch_buses_out();
   // The buses' health beyond failing: their devices' fault bits, and the frames they deliver.
